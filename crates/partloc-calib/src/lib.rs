@@ -1,0 +1,3 @@
+//! # partloc-calib
+//!
+//! Intrinsic calibration: checkerboard detection, subpixel corners, Zhang initialisation, Levenberg-Marquardt refinement.

@@ -1,0 +1,3 @@
+//! # partloc-handeye
+//!
+//! Robot-camera calibration: PnP, hand-eye solvers (AX=XB, AX=ZB), joint refinement, frames.

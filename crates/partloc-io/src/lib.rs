@@ -1,0 +1,3 @@
+//! # partloc-io
+//!
+//! Readers and writers: PCD, PLY, STL, OBJ, depth PNG, images, camera YAML/JSON, BOP datasets.

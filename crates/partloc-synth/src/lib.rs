@@ -1,0 +1,3 @@
+//! # partloc-synth
+//!
+//! Synthetic RGB-D scenes: a depth renderer with a D415-like noise model, ground truth.

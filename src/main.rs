@@ -1,0 +1,4 @@
+//! partloc command line.
+fn main() {
+    println!("partloc");
+}
