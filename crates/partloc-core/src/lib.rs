@@ -26,6 +26,7 @@
 
 pub mod camera;
 pub mod cloud;
+pub mod image;
 pub mod knn;
 pub mod lm;
 pub mod mesh;

@@ -1,0 +1,1 @@
+//! BOP datasets: models, cameras, ground truth, targets, results CSV.

@@ -1,0 +1,1 @@
+//! Depth images (16-bit PNG) to organized clouds.

@@ -1,0 +1,1 @@
+//! PNG and JPEG images to and from core image types.

@@ -1,0 +1,1 @@
+//! Robot pose files (CSV, JSON, YAML) in stated conventions.

@@ -1,0 +1,1 @@
+//! STL meshes (ascii and binary).
