@@ -1,3 +1,23 @@
 //! # partloc-registration
 //!
-//! Registration: RANSAC on feature correspondences, ICP (point-to-point, point-to-plane) over one optimizer, scores.
+//! Rigid registration of point clouds: global RANSAC on feature correspondences, then local ICP
+//! refinement, and the scores used to compare poses.
+//!
+//! ## Entry points
+//! - [`kabsch::rigid_from_correspondences`]: closed-form weighted rigid fit (Kabsch / Umeyama).
+//! - [`kabsch::rigid_from_correspondences`]: closed-form weighted rigid fit.
+//!
+//! ## Conventions
+//! - Transforms are named `target_from_source`: `p_target = target_from_source * p_source`.
+//! - Units are metres (distances, thresholds) and radians (angles).
+//! - Points are `f32` storage; all estimation is done in `f64`.
+//! - Results are deterministic: the same input (and seed) gives bit-identical output on any
+//!   number of rayon threads.
+
+pub mod error;
+pub mod kabsch;
+mod reduce;
+pub mod se3;
+
+pub use error::RegistrationError;
+pub use kabsch::rigid_from_correspondences;
