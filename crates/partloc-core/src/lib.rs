@@ -30,6 +30,7 @@ pub mod image;
 pub mod knn;
 pub mod lm;
 pub mod mesh;
+pub mod shapes;
 pub mod transform;
 
 pub use cloud::PointCloud;
