@@ -17,9 +17,12 @@
 pub mod bop;
 pub mod camera_info;
 pub mod depth;
+pub mod error;
 pub mod image;
 pub mod obj;
 pub mod pcd;
 pub mod ply;
 pub mod robot_poses;
 pub mod stl;
+
+pub use error::{Error, FormatError, Result};
