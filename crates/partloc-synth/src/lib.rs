@@ -1,3 +1,52 @@
 //! # partloc-synth
 //!
-//! Synthetic RGB-D scenes: a depth renderer with a D415-like noise model, ground truth.
+//! Synthetic RGB-D scenes with exact ground truth: a CPU triangle rasteriser, scene primitives,
+//! stable resting poses of parts, a D415-like depth sensor model, and scene generation for
+//! single parts on a table, bins of touching parts, and part-free scenes. No file I/O here:
+//! `partloc_io::bop` writes the images as a BOP dataset.
+//!
+//! ## Entry points
+//! - [`synthesize`] / [`scene::generate`]`(params, models, seed) -> Vec<SynthImage>`: complete
+//!   images (16-bit depth, RGB, visible masks, ground-truth poses and visibility statistics).
+//! - [`render::render`]: depth (m), object ids and camera-frame normals of placed meshes;
+//!   [`render::stereo_shadow`]: pixels the second stereo view cannot see.
+//! - [`noise::apply_depth_noise`], [`noise::quantize_depth`], [`noise::NoiseParams`]: the sensor
+//!   model (`sigma(z) = a + b z^2`, shadows, edge dropout, flying pixels, random dropout, range).
+//! - [`primitives`]: table, box, cylinder, sphere, capsule and tote meshes.
+//! - [`stable::stable_poses`], [`stable::convex_hull`]: resting poses of a part on a plane.
+//!
+//! ## Conventions
+//! - Camera frame: OpenCV optical frame (x right, y down, z forward). Pixel centres are at
+//!   integer coordinates: pixel `(x, y)` is the ray through `((x - cx)/fx, (y - cy)/fy, 1)`.
+//!   The renderer uses the pinhole part of the camera; lens distortion is ignored.
+//! - Depth images hold z (distance along the optical axis, not along the ray). Float depth is
+//!   metres with 0 = no surface; 16-bit depth is in units of `depth_scale_mm` millimetres
+//!   (`depth_mm = value * depth_scale_mm`, BOP's convention), 0 = invalid.
+//! - Everything here is metres (models too); BOP files are millimetres, converted by
+//!   `partloc_io::bop` at the boundary.
+//! - World frame of generated scenes: table top is the plane `z = 0`, z up.
+//! - Transforms are `target_from_source`; ground truth is `camera_from_model` (BOP
+//!   `cam_R_m2c`, `cam_t_m2c`).
+//! - BOP object ids are the model index + 1. Render ids 0 mean background.
+//! - Determinism: each image draws from its own `Pcg64` seeded from `(seed, scene_id, im_id)`;
+//!   parallel work is split in fixed units, so the output is bit-identical on any thread count.
+
+pub mod noise;
+pub mod primitives;
+pub mod render;
+pub mod scene;
+pub mod stable;
+
+pub use noise::NoiseParams;
+pub use render::{RenderObject, RenderOutput, render};
+pub use scene::{GtInfo, GtPose, SynthError, SynthImage, SynthMode, SynthParams, generate};
+
+/// Generates synthetic images of `models` (meshes in metres) according to `params`; the CLI's
+/// `partloc synth` entry point. Same as [`scene::generate`].
+pub fn synthesize(
+    params: &SynthParams,
+    models: &[partloc_core::TriangleMesh],
+    seed: u64,
+) -> Result<Vec<SynthImage>, SynthError> {
+    scene::generate(params, models, seed)
+}

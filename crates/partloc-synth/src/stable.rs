@@ -1,0 +1,335 @@
+//! Convex hull and quasi-static resting poses of a rigid part on a plane.
+//!
+//! A part dropped on a table comes to rest on a facet of its convex hull; the facet is stable
+//! when the centre of mass projects inside it. The probability of each resting facet is taken
+//! as the solid angle it subtends from the centre of mass (the quasi-static model of
+//! Wiegley et al., "A complete algorithm for designing passive fences to orient parts",
+//! 1996; Moll & Erdmann 2002): a part released in a uniformly random orientation falls onto
+//! the facet its gravity vector points through.
+
+use nalgebra::{Point3, UnitQuaternion, Vector3};
+use partloc_core::TriangleMesh;
+use std::collections::HashMap;
+
+/// A convex hull with outward, counter-clockwise triangles.
+#[derive(Debug, Clone)]
+pub struct ConvexHull {
+    /// The input points (the hull refers to them by index).
+    pub points: Vec<Point3<f64>>,
+    /// Hull triangles, counter-clockwise seen from outside.
+    pub triangles: Vec<[usize; 3]>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Face {
+    v: [usize; 3],
+    n: Vector3<f64>,
+    d: f64,
+    alive: bool,
+}
+
+fn make_face(p: &[Point3<f64>], v: [usize; 3]) -> Face {
+    let n = (p[v[1]] - p[v[0]]).cross(&(p[v[2]] - p[v[0]]));
+    let n = n / n.norm().max(1e-300);
+    Face {
+        v,
+        n,
+        d: n.dot(&p[v[0]].coords),
+        alive: true,
+    }
+}
+
+/// Incremental convex hull (Clarkson–Shor style insertion, visible faces replaced by a cone to
+/// the horizon). `O(n F)`; fine for part models of up to some 10^5 vertices. Returns `None` for
+/// fewer than 4 points or when all points are (nearly) coplanar.
+pub fn convex_hull(points: &[Point3<f64>]) -> Option<ConvexHull> {
+    let n = points.len();
+    if n < 4 {
+        return None;
+    }
+    let p = points;
+    let mut lo = p[0];
+    let mut hi = p[0];
+    for q in p {
+        lo = lo.inf(q);
+        hi = hi.sup(q);
+    }
+    let scale = (hi - lo).norm();
+    if !(scale > 0.0) || !scale.is_finite() {
+        return None;
+    }
+    let eps = 1e-9 * scale;
+    // Initial tetrahedron: two extreme points along x, the farthest from their line, the
+    // farthest from their plane.
+    let i0 = (0..n).min_by(|&a, &b| p[a].x.total_cmp(&p[b].x))?;
+    let i1 = (0..n).max_by(|&a, &b| {
+        (p[a] - p[i0])
+            .norm_squared()
+            .total_cmp(&(p[b] - p[i0]).norm_squared())
+    })?;
+    let dir = (p[i1] - p[i0]).normalize();
+    let line_dist = |q: &Point3<f64>| {
+        let r = q - p[i0];
+        (r - dir * r.dot(&dir)).norm()
+    };
+    let i2 = (0..n).max_by(|&a, &b| line_dist(&p[a]).total_cmp(&line_dist(&p[b])))?;
+    if line_dist(&p[i2]) < eps {
+        return None;
+    }
+    let pn = (p[i1] - p[i0]).cross(&(p[i2] - p[i0])).normalize();
+    let plane_dist = |q: &Point3<f64>| pn.dot(&(q - p[i0]));
+    let i3 = (0..n).max_by(|&a, &b| plane_dist(&p[a]).abs().total_cmp(&plane_dist(&p[b]).abs()))?;
+    if plane_dist(&p[i3]).abs() < eps {
+        return None;
+    }
+    let centre = Point3::from((p[i0].coords + p[i1].coords + p[i2].coords + p[i3].coords) / 4.0);
+    let mut faces: Vec<Face> = Vec::new();
+    for v in [[i0, i1, i2], [i0, i3, i1], [i1, i3, i2], [i0, i2, i3]] {
+        let mut f = make_face(p, v);
+        if f.n.dot(&centre.coords) - f.d > 0.0 {
+            f = make_face(p, [v[0], v[2], v[1]]);
+        }
+        faces.push(f);
+    }
+    let seeds = [i0, i1, i2, i3];
+    let mut visible: Vec<usize> = Vec::new();
+    let mut edges: HashMap<(usize, usize), ()> = HashMap::new();
+    for (k, q) in p.iter().enumerate() {
+        if seeds.contains(&k) {
+            continue;
+        }
+        visible.clear();
+        for (fi, f) in faces.iter().enumerate() {
+            if f.alive && f.n.dot(&q.coords) - f.d > eps {
+                visible.push(fi);
+            }
+        }
+        if visible.is_empty() {
+            continue;
+        }
+        edges.clear();
+        for &fi in &visible {
+            let v = faces[fi].v;
+            for e in 0..3 {
+                edges.insert((v[e], v[(e + 1) % 3]), ());
+            }
+        }
+        // Horizon: directed edges of visible faces whose twin is not in a visible face, in
+        // visible-face order (deterministic).
+        let mut horizon = Vec::new();
+        for &fi in &visible {
+            let v = faces[fi].v;
+            for e in 0..3 {
+                let (a, b) = (v[e], v[(e + 1) % 3]);
+                if !edges.contains_key(&(b, a)) {
+                    horizon.push((a, b));
+                }
+            }
+        }
+        for &fi in &visible {
+            faces[fi].alive = false;
+        }
+        for (a, b) in horizon {
+            faces.push(make_face(p, [a, b, k]));
+        }
+        // Compact now and then so the visibility scan stays proportional to the hull size.
+        if faces.len() > 64 && faces.iter().filter(|f| f.alive).count() * 2 < faces.len() {
+            faces.retain(|f| f.alive);
+        }
+    }
+    Some(ConvexHull {
+        points: points.to_vec(),
+        triangles: faces.iter().filter(|f| f.alive).map(|f| f.v).collect(),
+    })
+}
+
+/// Centre of mass of a closed mesh (uniform density), from signed tetrahedra to the origin;
+/// the vertex mean when the mesh encloses no volume.
+pub fn centre_of_mass(mesh: &TriangleMesh) -> Option<Point3<f64>> {
+    let mut vol = 0.0;
+    let mut acc = Vector3::zeros();
+    for t in &mesh.triangles {
+        let a = mesh.vertices.get(t[0] as usize)?.coords.cast::<f64>();
+        let b = mesh.vertices.get(t[1] as usize)?.coords.cast::<f64>();
+        let c = mesh.vertices.get(t[2] as usize)?.coords.cast::<f64>();
+        let v = a.dot(&b.cross(&c)) / 6.0;
+        vol += v;
+        acc += (a + b + c) * (v / 4.0);
+    }
+    let b = mesh.bounds()?;
+    let diag = b.diagonal() as f64;
+    if vol.abs() > 1e-9 * diag.powi(3) {
+        return Some(Point3::from(acc / vol));
+    }
+    let n = mesh.vertices.len() as f64;
+    let mean: Vector3<f64> = mesh.vertices.iter().map(|v| v.coords.cast::<f64>()).sum();
+    Some(Point3::from(mean / n))
+}
+
+/// A way a part can rest on a horizontal plane.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StablePose {
+    /// Rotation taking model coordinates to a frame whose -z is gravity (the part then rests
+    /// on the plane after a translation; yaw about z is free).
+    pub rest_from_model: UnitQuaternion<f64>,
+    /// Outward normal of the resting facet in model coordinates.
+    pub facet_normal_model: Vector3<f64>,
+    /// Probability of coming to rest on this facet (solid-angle model, normalised over the
+    /// stable facets).
+    pub probability: f64,
+}
+
+/// Solid angle of triangle `a b c` seen from the origin (Van Oosterom & Strackee, IEEE TBME
+/// 1983: `tan(Omega/2) = |a.(b x c)| / (|a||b||c| + (a.b)|c| + (a.c)|b| + (b.c)|a|)`).
+fn solid_angle(a: Vector3<f64>, b: Vector3<f64>, c: Vector3<f64>) -> f64 {
+    let (la, lb, lc) = (a.norm(), b.norm(), c.norm());
+    let num = a.dot(&b.cross(&c)).abs();
+    let den = la * lb * lc + a.dot(&b) * lc + a.dot(&c) * lb + b.dot(&c) * la;
+    2.0 * num.atan2(den)
+}
+
+/// Stable resting poses of `mesh`, most probable first. Empty when the hull is degenerate.
+pub fn stable_poses(mesh: &TriangleMesh) -> Vec<StablePose> {
+    let pts: Vec<Point3<f64>> = mesh.vertices.iter().map(|v| v.cast::<f64>()).collect();
+    let Some(hull) = convex_hull(&pts) else {
+        return Vec::new();
+    };
+    let Some(com) = centre_of_mass(mesh) else {
+        return Vec::new();
+    };
+    // Group hull triangles into facets by normal (on a convex hull one supporting plane per
+    // direction, so equal normals mean the same facet).
+    struct Facet {
+        normal_sum: Vector3<f64>,
+        n0: Vector3<f64>,
+        tris: Vec<[usize; 3]>,
+    }
+    let mut facets: Vec<Facet> = Vec::new();
+    for t in &hull.triangles {
+        let [a, b, c] = [pts[t[0]], pts[t[1]], pts[t[2]]];
+        let cr = (b - a).cross(&(c - a));
+        let area2 = cr.norm();
+        if area2 <= 0.0 {
+            continue;
+        }
+        let n = cr / area2;
+        match facets.iter_mut().find(|f| f.n0.dot(&n) > 1.0 - 1e-7) {
+            Some(f) => {
+                f.normal_sum += cr;
+                f.tris.push(*t);
+            }
+            None => facets.push(Facet {
+                normal_sum: cr,
+                n0: n,
+                tris: vec![*t],
+            }),
+        }
+    }
+    let mut poses = Vec::new();
+    for f in &facets {
+        let n = f.normal_sum.normalize();
+        let p0 = pts[f.tris[0][0]];
+        let q = com - n * n.dot(&(com - p0));
+        // The projected centre of mass must lie inside the facet (one of its triangles),
+        // strictly: on the boundary the part would tip.
+        let inside = f.tris.iter().any(|t| {
+            let [a, b, c] = [pts[t[0]], pts[t[1]], pts[t[2]]];
+            let e = |u: Point3<f64>, v: Point3<f64>| n.dot(&(v - u).cross(&(q - u)));
+            let scale = (b - a).norm() * 1e-9;
+            e(a, b) > -scale && e(b, c) > -scale && e(c, a) > -scale
+        });
+        if !inside {
+            continue;
+        }
+        let omega: f64 = f
+            .tris
+            .iter()
+            .map(|t| solid_angle(pts[t[0]] - com, pts[t[1]] - com, pts[t[2]] - com))
+            .sum();
+        let down = -Vector3::z();
+        let rot = UnitQuaternion::rotation_between(&n, &down).unwrap_or_else(|| {
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        });
+        poses.push(StablePose {
+            rest_from_model: rot,
+            facet_normal_model: n,
+            probability: omega,
+        });
+    }
+    let total: f64 = poses.iter().map(|p| p.probability).sum();
+    if total > 0.0 {
+        for p in &mut poses {
+            p.probability /= total;
+        }
+    }
+    poses.sort_by(|a, b| b.probability.total_cmp(&a.probability));
+    poses
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::primitives::{box_between, box_mesh, cylinder_mesh};
+
+    #[test]
+    fn hull_of_a_cube_with_interior_points_has_12_triangles_and_is_closed() {
+        let mut m = box_mesh([1.0, 1.0, 1.0]);
+        // Interior and face-centre points must not appear.
+        let mut pts: Vec<Point3<f64>> = m.vertices.iter().map(|v| v.cast()).collect();
+        pts.push(Point3::new(0.1, 0.2, -0.1));
+        pts.push(Point3::new(0.0, 0.0, 0.5));
+        let h = convex_hull(&pts).unwrap();
+        assert_eq!(h.triangles.len(), 12);
+        m.triangles = h
+            .triangles
+            .iter()
+            .map(|t| [t[0] as u32, t[1] as u32, t[2] as u32])
+            .collect();
+        m.vertices = pts.iter().map(|p| p.cast()).collect();
+        let (vol, closed) = crate::primitives::tests::volume_and_closed(&m);
+        assert!(closed);
+        assert!((vol - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn flat_box_rests_on_its_large_faces_most_often() {
+        let poses = stable_poses(&box_mesh([0.1, 0.06, 0.02]));
+        assert_eq!(poses.len(), 6);
+        // The two 10 x 6 faces come first and have equal probability.
+        assert!(poses[0].facet_normal_model.z.abs() > 0.999);
+        assert!(poses[1].facet_normal_model.z.abs() > 0.999);
+        assert!((poses[0].probability - poses[1].probability).abs() < 1e-9);
+        assert!(poses[0].probability > 0.3);
+        let total: f64 = poses.iter().map(|p| p.probability).sum();
+        assert!((total - 1.0).abs() < 1e-9);
+        // The rotation puts the facet normal down.
+        let n = poses[0].rest_from_model * poses[0].facet_normal_model;
+        assert!((n + Vector3::z()).norm() < 1e-9);
+    }
+
+    #[test]
+    fn off_centre_mass_makes_a_facet_unstable() {
+        // An L: a long foot plus a tall post at one end. Standing on the post's narrow end
+        // face is unstable because the mass centre lies over the foot.
+        let mut m = box_between([0.0, 0.0, 0.0], [0.2, 0.02, 0.02]);
+        let post = box_between([0.0, 0.0, 0.02], [0.02, 0.02, 0.1]);
+        let off = m.vertices.len() as u32;
+        m.vertices.extend(post.vertices);
+        m.triangles.extend(
+            post.triangles
+                .iter()
+                .map(|t| [t[0] + off, t[1] + off, t[2] + off]),
+        );
+        let poses = stable_poses(&m);
+        assert!(!poses.is_empty());
+        // The face x = 0.2 (end of the foot) of height 0.02: the mass centre, far to -x, projects
+        // onto the x = 0.2 plane at z ~ 0.03 > 0.02 -> outside -> unstable.
+        assert!(poses.iter().all(|p| p.facet_normal_model.x < 0.99));
+    }
+
+    #[test]
+    fn cylinder_prefers_its_side_when_long() {
+        let poses = stable_poses(&cylinder_mesh(0.01, 0.2, 24));
+        assert!(poses[0].facet_normal_model.z.abs() < 1e-6);
+    }
+}
