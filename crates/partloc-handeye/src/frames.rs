@@ -1,0 +1,1 @@
+//! Frame graph and rotation conversions.
