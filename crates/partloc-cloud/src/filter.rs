@@ -1,0 +1,527 @@
+//! Point filters: crop box (pass-through), removal of a sentinel point, voxel-grid
+//! down-sampling, statistical and radius outlier removal.
+
+use nalgebra::Vector3;
+use partloc_core::knn::{NearestNeighbors, Neighbor};
+use partloc_core::{Point3f, PointCloud, Vector3f};
+use rayon::prelude::*;
+
+use crate::CloudError;
+
+/// Points per parallel work item of the per-point passes (fixed, so results never depend on
+/// the thread count).
+pub(crate) const CHUNK: usize = 8192;
+
+#[inline]
+fn finite(p: &Point3f) -> bool {
+    p.x.is_finite() && p.y.is_finite() && p.z.is_finite()
+}
+
+/// Indices (ascending) of the points for which `keep` is true, computed in parallel chunks.
+fn indices_where(points: &[Point3f], keep: impl Fn(&Point3f) -> bool + Sync) -> Vec<usize> {
+    let parts: Vec<Vec<usize>> = points
+        .par_chunks(CHUNK)
+        .enumerate()
+        .map(|(c, chunk)| {
+            let base = c * CHUNK;
+            chunk
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| keep(p))
+                .map(|(i, _)| base + i)
+                .collect()
+        })
+        .collect();
+    let mut out = Vec::with_capacity(parts.iter().map(Vec::len).sum());
+    for p in parts {
+        out.extend_from_slice(&p);
+    }
+    out
+}
+
+/// Indices (ascending) of the finite points inside the box `min <= p <= max` (inclusive on
+/// every axis).
+///
+/// Same result as PCL's `PassThrough` chained on x, y and z (limits inclusive, NaN removed) and
+/// as Open3D's `crop(AxisAlignedBoundingBox)`, which is also inclusive.
+pub fn crop_box_indices(cloud: &PointCloud, min: Point3f, max: Point3f) -> Vec<usize> {
+    indices_where(&cloud.points, |p| {
+        // NaN fails every comparison, so non-finite points are dropped here too (an infinite
+        // coordinate can only pass with an infinite limit; `finite` guards that case).
+        p.x >= min.x
+            && p.x <= max.x
+            && p.y >= min.y
+            && p.y <= max.y
+            && p.z >= min.z
+            && p.z <= max.z
+            && finite(p)
+    })
+}
+
+/// The finite points inside the inclusive box `[min, max]`, attributes kept, original order
+/// kept; the result is unorganized. See [`crop_box_indices`].
+pub fn crop_box(cloud: &PointCloud, min: Point3f, max: Point3f) -> PointCloud {
+    cloud.select(&crop_box_indices(cloud, min, max))
+}
+
+/// Indices (ascending) of the finite points farther than `tolerance` from `p`.
+pub fn remove_points_at_indices(cloud: &PointCloud, p: Point3f, tolerance: f32) -> Vec<usize> {
+    let tol2 = tolerance * tolerance;
+    indices_where(&cloud.points, |q| {
+        finite(q) && (q - p).norm_squared() > tol2
+    })
+}
+
+/// Drops every point within `tolerance` (inclusive, metres) of `p`, and non-finite points.
+///
+/// Used for the D415 recordings whose invalid pixels were stored as (0, 0, 0) in the camera
+/// frame and so all sit exactly at the camera origin in the base frame. PCL and Open3D have no
+/// direct equivalent (they rely on NaN); `tolerance = 0` removes exact copies only.
+pub fn remove_points_at(cloud: &PointCloud, p: Point3f, tolerance: f32) -> PointCloud {
+    cloud.select(&remove_points_at_indices(cloud, p, tolerance))
+}
+
+/// Per-axis voxel index bit widths packed into one `u64` key, x most significant, so that
+/// sorting the keys sorts voxels lexicographically by (ix, iy, iz).
+#[derive(Debug, Clone, Copy)]
+struct KeyLayout {
+    shift_x: u32,
+    shift_y: u32,
+}
+
+fn bits_for(max_index: u64) -> u32 {
+    64 - max_index.leading_zeros()
+}
+
+/// Voxel-grid down-sampling with Open3D `voxel_down_sample` semantics.
+///
+/// - Grid origin `min_bound = min(finite points) - voxel_size / 2`; the voxel of `p` is
+///   `floor((p - min_bound) / voxel_size)`, computed in `f64` (as Open3D does on its `f64`
+///   points).
+/// - Each occupied voxel gives one point: the centroid (accumulated in `f64`) of its points.
+/// - Normals (if present) are averaged and then normalised (a zero average stays zero);
+///   colours are averaged and rounded to the nearest integer; intensities averaged.
+/// - Output order is deterministic: voxels sorted by (ix, iy, iz). Open3D's order follows its
+///   hash map and is unspecified; this is the only difference. PCL's `VoxelGrid` differs in
+///   its grid origin (voxel boundaries at multiples of the leaf size).
+/// - Non-finite points are ignored. The result is unorganized.
+///
+/// Errors when `voxel_size` is not positive and finite, or so small that the voxel indices of
+/// the cloud's extent do not fit in 64 bits (Open3D errors similarly beyond `i32` indices).
+pub fn voxel_downsample(cloud: &PointCloud, voxel_size: f64) -> Result<PointCloud, CloudError> {
+    if !(voxel_size.is_finite() && voxel_size > 0.0) {
+        return Err(CloudError::InvalidParameter {
+            name: "voxel_size",
+            value: voxel_size.to_string(),
+            reason: "must be positive and finite",
+        });
+    }
+    cloud.validate().map_err(CloudError::InvalidCloud)?;
+    let Some(bounds) = cloud.bounds() else {
+        return Ok(PointCloud::from_points(Vec::new()));
+    };
+    let min_bound = bounds.min.coords.cast::<f64>() - Vector3::repeat(voxel_size * 0.5);
+    let extent = bounds.max.coords.cast::<f64>() - min_bound;
+    let max_index = extent.map(|e| (e / voxel_size).floor().max(0.0));
+    if max_index.max() >= (1u64 << 62) as f64 {
+        return Err(CloudError::InvalidParameter {
+            name: "voxel_size",
+            value: voxel_size.to_string(),
+            reason: "too small for the extent of the cloud",
+        });
+    }
+    let bx = bits_for(max_index.x as u64);
+    let by = bits_for(max_index.y as u64);
+    let bz = bits_for(max_index.z as u64);
+    if bx + by + bz > 64 {
+        return Err(CloudError::InvalidParameter {
+            name: "voxel_size",
+            value: voxel_size.to_string(),
+            reason: "too small for the extent of the cloud (voxel key exceeds 64 bits)",
+        });
+    }
+    let layout = KeyLayout {
+        shift_x: by + bz,
+        shift_y: bz,
+    };
+    let key_of = |p: &Point3f| -> u64 {
+        // `voxel_size` divides as in Open3D: (p - min_bound) / voxel_size.
+        let r = (p.coords.cast::<f64>() - min_bound) / voxel_size;
+        let ix = r.x.floor().max(0.0) as u64;
+        let iy = r.y.floor().max(0.0) as u64;
+        let iz = r.z.floor().max(0.0) as u64;
+        (ix << layout.shift_x) | (iy << layout.shift_y) | iz
+    };
+
+    // (key, index) pairs are unique, so even an unstable parallel sort has one result.
+    let mut keyed: Vec<(u64, u32)> = cloud
+        .points
+        .par_chunks(CHUNK)
+        .enumerate()
+        .flat_map_iter(|(c, chunk)| {
+            let base = c * CHUNK;
+            chunk
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| finite(p))
+                .map(move |(i, p)| (key_of(p), (base + i) as u32))
+        })
+        .collect();
+    keyed.par_sort_unstable();
+
+    // Run boundaries: start of each voxel's run in `keyed`.
+    let mut starts: Vec<usize> = Vec::with_capacity(keyed.len() / 4 + 1);
+    for i in 0..keyed.len() {
+        if i == 0 || keyed[i].0 != keyed[i - 1].0 {
+            starts.push(i);
+        }
+    }
+    starts.push(keyed.len());
+    let voxels = starts.len() - 1;
+
+    let normals = cloud.normals.as_deref();
+    let colors = cloud.colors.as_deref();
+    let intensity = cloud.intensity.as_deref();
+
+    struct Voxel {
+        point: Point3f,
+        normal: Vector3f,
+        color: [u8; 3],
+        intensity: f32,
+    }
+    let out: Vec<Voxel> = (0..voxels)
+        .into_par_iter()
+        .with_min_len(256)
+        .map(|v| {
+            let run = &keyed[starts[v]..starts[v + 1]];
+            let n = run.len() as f64;
+            let mut sp = Vector3::<f64>::zeros();
+            let mut sn = Vector3::<f64>::zeros();
+            let mut sc = [0u64; 3];
+            let mut si = 0.0f64;
+            for &(_, i) in run {
+                let i = i as usize;
+                sp += cloud.points[i].coords.cast::<f64>();
+                if let Some(ns) = normals {
+                    sn += ns[i].cast::<f64>();
+                }
+                if let Some(cs) = colors {
+                    for k in 0..3 {
+                        sc[k] += cs[i][k] as u64;
+                    }
+                }
+                if let Some(is) = intensity {
+                    si += is[i] as f64;
+                }
+            }
+            let mean_n = sn / n;
+            let norm = mean_n.norm();
+            let count = run.len() as u64;
+            Voxel {
+                point: Point3f::from((sp / n).cast::<f32>()),
+                normal: if norm > 0.0 {
+                    (mean_n / norm).cast::<f32>()
+                } else {
+                    Vector3f::zeros()
+                },
+                color: sc.map(|s| ((s + count / 2) / count) as u8),
+                intensity: (si / n) as f32,
+            }
+        })
+        .collect();
+
+    let points: Vec<Point3f> = out.iter().map(|v| v.point).collect();
+    let mut result = PointCloud::from_points(points);
+    if normals.is_some() {
+        result.normals = Some(out.iter().map(|v| v.normal).collect());
+    }
+    if colors.is_some() {
+        result.colors = Some(out.iter().map(|v| v.color).collect());
+    }
+    if intensity.is_some() {
+        result.intensity = Some(out.iter().map(|v| v.intensity).collect());
+    }
+    Ok(result)
+}
+
+fn check_index(cloud: &PointCloud, index: &impl NearestNeighbors) -> Result<(), CloudError> {
+    if index.len() != cloud.len() {
+        return Err(CloudError::InvalidParameter {
+            name: "index",
+            value: format!("{} points", index.len()),
+            reason: "must be built from the cloud's points",
+        });
+    }
+    Ok(())
+}
+
+/// Statistical outlier removal with PCL `StatisticalOutlierRemoval` semantics.
+///
+/// For every finite point, `mean_d` is the mean Euclidean distance to its `k` nearest
+/// neighbours *excluding itself* (PCL searches `k + 1` and skips the query; Open3D's
+/// `remove_statistical_outlier` instead counts the point itself among its `nb_neighbors`, so
+/// Open3D `nb_neighbors = k + 1` is the equivalent). With the mean `mu` and the sample standard
+/// deviation `sigma` (divisor n - 1, as PCL and Open3D) of all `mean_d`, a point is kept when
+/// `mean_d <= mu + std_ratio * sigma` (PCL; Open3D uses `<`). Points without any neighbour and
+/// non-finite points are removed.
+///
+/// `index` must be built from `cloud.points`. Returns the filtered cloud and the kept indices
+/// (ascending).
+pub fn statistical_outlier_removal(
+    cloud: &PointCloud,
+    index: &impl NearestNeighbors,
+    k: usize,
+    std_ratio: f64,
+) -> Result<(PointCloud, Vec<usize>), CloudError> {
+    check_index(cloud, index)?;
+    if k == 0 {
+        return Err(CloudError::InvalidParameter {
+            name: "k",
+            value: "0".into(),
+            reason: "need at least one neighbour",
+        });
+    }
+    // Mean neighbour distance per point; NaN for points that cannot be judged.
+    let mean_d: Vec<f64> = cloud
+        .points
+        .par_iter()
+        .enumerate()
+        .with_min_len(1024)
+        .map_init(Vec::<Neighbor>::new, |buf, (i, p)| {
+            if !finite(p) {
+                return f64::NAN;
+            }
+            index.knn(p, k + 1, buf);
+            let mut sum = 0.0f64;
+            let mut used = 0usize;
+            let mut skipped_self = false;
+            for n in buf.iter() {
+                if !skipped_self && n.index == i {
+                    skipped_self = true;
+                    continue;
+                }
+                if used == k {
+                    break;
+                }
+                sum += (n.dist2 as f64).sqrt();
+                used += 1;
+            }
+            if used == 0 {
+                f64::NAN
+            } else {
+                sum / used as f64
+            }
+        })
+        .collect();
+    let (mut s, mut s2, mut n) = (0.0f64, 0.0f64, 0usize);
+    for &d in &mean_d {
+        if d.is_finite() {
+            s += d;
+            s2 += d * d;
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return Ok((cloud.select(&[]), Vec::new()));
+    }
+    let mean = s / n as f64;
+    let var = if n > 1 {
+        ((s2 - s * s / n as f64) / (n as f64 - 1.0)).max(0.0)
+    } else {
+        0.0
+    };
+    let threshold = mean + std_ratio * var.sqrt();
+    let kept: Vec<usize> = (0..mean_d.len())
+        .filter(|&i| mean_d[i] <= threshold)
+        .collect();
+    Ok((cloud.select(&kept), kept))
+}
+
+/// Radius outlier removal: keeps the finite points that have at least `min_neighbors` other
+/// points within `radius` (inclusive).
+///
+/// PCL `RadiusOutlierRemoval::setMinNeighborsInRadius(m)` counts neighbours excluding the
+/// point itself, as here; Open3D `remove_radius_outlier(nb_points, radius)` counts the point
+/// itself, so Open3D `nb_points = min_neighbors + 1` is the equivalent. `index` must be built
+/// from `cloud.points`. Returns the filtered cloud and the kept indices (ascending).
+pub fn radius_outlier_removal(
+    cloud: &PointCloud,
+    index: &impl NearestNeighbors,
+    radius: f32,
+    min_neighbors: usize,
+) -> Result<(PointCloud, Vec<usize>), CloudError> {
+    check_index(cloud, index)?;
+    if !(radius.is_finite() && radius >= 0.0) {
+        return Err(CloudError::InvalidParameter {
+            name: "radius",
+            value: radius.to_string(),
+            reason: "must be non-negative and finite",
+        });
+    }
+    let keep: Vec<bool> = cloud
+        .points
+        .par_iter()
+        .enumerate()
+        .with_min_len(1024)
+        .map_init(Vec::<Neighbor>::new, |buf, (i, p)| {
+            if !finite(p) {
+                return false;
+            }
+            // A hybrid search stops early once enough neighbours are found.
+            index.hybrid(p, radius, min_neighbors + 1, buf);
+            buf.iter().filter(|n| n.index != i).count() >= min_neighbors
+        })
+        .collect();
+    let kept: Vec<usize> = (0..keep.len()).filter(|&i| keep[i]).collect();
+    Ok((cloud.select(&kept), kept))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::KdTree;
+
+    fn grid_cloud() -> PointCloud {
+        let mut pts = vec![];
+        for x in 0..10 {
+            for y in 0..10 {
+                pts.push(Point3f::new(x as f32 * 0.01, y as f32 * 0.01, 0.0));
+            }
+        }
+        PointCloud::from_points(pts)
+    }
+
+    #[test]
+    fn crop_is_inclusive_and_drops_nan() {
+        let mut c = grid_cloud();
+        c.points.push(Point3f::new(f32::NAN, 0.02, 0.0));
+        c.points.push(Point3f::new(f32::INFINITY, 0.02, 0.0));
+        c.width = c.points.len();
+        c.colors = Some((0..c.len()).map(|i| [i as u8, 0, 0]).collect());
+        let lo = Point3f::new(0.02, 0.02, 0.0);
+        let hi = Point3f::new(0.04, 0.05, 0.0);
+        let idx = crop_box_indices(&c, lo, hi);
+        // x in {0.02, 0.03, 0.04} (f32 products equal the f32 literals), y in {0.02..0.05}.
+        assert_eq!(idx.len(), 3 * 4);
+        let out = crop_box(&c, lo, hi);
+        assert_eq!(out.len(), 12);
+        assert_eq!(out.colors.as_ref().unwrap()[0][0] as usize, idx[0]);
+        assert!(out.validate().is_ok());
+        let all = crop_box(
+            &c,
+            Point3f::new(f32::NEG_INFINITY, f32::NEG_INFINITY, f32::NEG_INFINITY),
+            Point3f::new(f32::INFINITY, f32::INFINITY, f32::INFINITY),
+        );
+        assert_eq!(all.len(), 100);
+    }
+
+    #[test]
+    fn remove_points_at_drops_sentinel() {
+        let origin = Point3f::new(0.9637014, 0.02123857, 0.33466165);
+        let mut c = grid_cloud();
+        for _ in 0..5 {
+            c.points.push(origin);
+        }
+        c.width = c.points.len();
+        let out = remove_points_at(&c, origin, 0.0);
+        assert_eq!(out.len(), 100);
+        let out = remove_points_at(&c, Point3f::new(0.0, 0.0, 0.0), 0.0101);
+        assert_eq!(out.len(), 105 - 3);
+    }
+
+    #[test]
+    fn voxel_centroids_and_order() {
+        // Two points per voxel of 0.1: centroid in the middle.
+        let pts = vec![
+            Point3f::new(0.31, 0.0, 0.0),
+            Point3f::new(0.0, 0.0, 0.0),
+            Point3f::new(0.02, 0.0, 0.0),
+            Point3f::new(0.33, 0.0, 0.0),
+            Point3f::new(f32::NAN, 0.0, 0.0),
+        ];
+        let mut c = PointCloud::from_points(pts);
+        c.normals = Some(vec![
+            Vector3f::new(0.0, 0.0, 1.0),
+            Vector3f::new(1.0, 0.0, 0.0),
+            Vector3f::new(0.0, 1.0, 0.0),
+            Vector3f::new(0.0, 0.0, 1.0),
+            Vector3f::new(0.0, 0.0, 1.0),
+        ]);
+        c.colors = Some(vec![
+            [10, 0, 0],
+            [0, 0, 0],
+            [3, 0, 0],
+            [20, 0, 0],
+            [0, 0, 0],
+        ]);
+        let v = voxel_downsample(&c, 0.1).unwrap();
+        assert_eq!(v.len(), 2);
+        // min_bound = -0.05: voxel 0 holds x in [-0.05, 0.05), voxel 3 holds [0.25, 0.35).
+        assert!((v.points[0].x - 0.01).abs() < 1e-7);
+        assert!((v.points[1].x - 0.32).abs() < 1e-6);
+        let n0 = v.normals.as_ref().unwrap()[0];
+        assert!((n0 - Vector3f::new(1.0, 1.0, 0.0).normalize()).norm() < 1e-6);
+        assert_eq!(v.colors.as_ref().unwrap()[0], [2, 0, 0]); // (0 + 3) / 2 = 1.5 -> 2
+        assert_eq!(v.colors.as_ref().unwrap()[1], [15, 0, 0]);
+        assert!(voxel_downsample(&c, 0.0).is_err());
+        assert!(voxel_downsample(&c, f64::NAN).is_err());
+    }
+
+    #[test]
+    fn voxel_output_sorted_by_key_and_deterministic() {
+        let mut pts = vec![];
+        let mut s = 12345u64;
+        for _ in 0..20000 {
+            let mut r = || {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((s >> 40) as f32) / (1u64 << 24) as f32
+            };
+            pts.push(Point3f::new(r(), r() * 0.5, r() * 0.2));
+        }
+        let c = PointCloud::from_points(pts);
+        let a = voxel_downsample(&c, 0.05).unwrap();
+        let b = voxel_downsample(&c, 0.05).unwrap();
+        assert_eq!(a, b);
+        // Sorted by voxel index (x major).
+        let min = c.bounds().unwrap().min.coords.cast::<f64>() - Vector3::repeat(0.025);
+        let keys: Vec<(i64, i64, i64)> = a
+            .points
+            .iter()
+            .map(|p| {
+                let r = (p.coords.cast::<f64>() - min) / 0.05;
+                (r.x.floor() as i64, r.y.floor() as i64, r.z.floor() as i64)
+            })
+            .collect();
+        assert!(keys.windows(2).all(|w| w[0] < w[1]));
+        // 20 x 10 x 4 voxels (plus the half-voxel border row) are all occupied at this density.
+        assert!(a.len() >= 20 * 10 * 4);
+    }
+
+    #[test]
+    fn statistical_removes_far_point() {
+        let mut c = grid_cloud();
+        c.points.push(Point3f::new(0.5, 0.5, 0.5));
+        c.width = c.points.len();
+        let tree = KdTree::new(&c.points).unwrap();
+        let (out, kept) = statistical_outlier_removal(&c, &tree, 8, 1.0).unwrap();
+        assert_eq!(kept.len(), 100);
+        assert_eq!(out.len(), 100);
+        assert!(!kept.contains(&100));
+    }
+
+    #[test]
+    fn radius_removes_isolated_point() {
+        let mut c = grid_cloud();
+        c.points.push(Point3f::new(0.5, 0.5, 0.5));
+        c.width = c.points.len();
+        let tree = KdTree::new(&c.points).unwrap();
+        // Corner grid points have 3 neighbours within 0.0142 (2 edge + 1 diagonal).
+        let (_, kept) = radius_outlier_removal(&c, &tree, 0.0142, 3).unwrap();
+        assert_eq!(kept.len(), 100);
+        let (_, kept) = radius_outlier_removal(&c, &tree, 0.0142, 4).unwrap();
+        assert_eq!(kept.len(), 100 - 4);
+        assert!(radius_outlier_removal(&c, &tree, f32::NAN, 3).is_err());
+    }
+}

@@ -1,0 +1,285 @@
+//! kd-tree nearest-neighbour index (kiddo 6, immutable tree) with exact, deterministic results.
+//!
+//! kiddo orders results by its own distance only, so equal distances come back in tree order,
+//! and its distance arithmetic is free to differ from ours by a few ulp (SIMD paths). To return
+//! *exactly* what [`BruteForce`](partloc_core::knn::BruteForce) returns, every candidate's
+//! squared distance is recomputed here as `(p - q).norm_squared()` in `f32` (the same
+//! expression as `BruteForce`), radius bounds passed to kiddo are inflated by a relative margin
+//! far above any rounding difference, and the final filter and sort use our distances with ties
+//! broken by the smaller index. For k-nearest queries, `k + 1` candidates are fetched: when the
+//! `(k+1)`-th is clearly farther than the `k`-th the answer is complete; otherwise (ties or
+//! near-ties at the boundary, e.g. duplicate points) all points up to the `k`-th distance are
+//! collected with a radius query and the smallest `k` by (distance, index) are kept.
+//!
+//! Semantics match Open3D's `KDTreeFlann` (`SearchKNN`, `SearchRadius` with inclusive radius,
+//! `SearchHybrid`) and PCL's `KdTreeFLANN` except for the deterministic tie order.
+
+use std::num::NonZeroUsize;
+
+use kiddo::SquaredEuclidean;
+use partloc_core::Point3f;
+use partloc_core::knn::{NearestNeighbors, Neighbor, sort_neighbors};
+
+use crate::CloudError;
+
+type Tree = kiddo::ImmutableKdTree<f32, 3>;
+
+/// Relative margin between kiddo's and our squared distance: rounding differences are a few
+/// ulp (~1e-7 relative); 1e-5 leaves two orders of magnitude of headroom.
+const REL_MARGIN: f32 = 1.0e-5;
+
+/// A kd-tree over a slice of points. Non-finite points are skipped at build time (they are
+/// never returned), but indices always refer to the slice the tree was built from.
+pub struct KdTree {
+    tree: Option<Tree>,
+    /// Finite points in original order (compacted).
+    points: Vec<Point3f>,
+    /// Original index of each compacted point; `None` when every point was finite (identity).
+    original: Option<Vec<u32>>,
+    /// Length of the slice the tree was built from.
+    len: usize,
+}
+
+impl std::fmt::Debug for KdTree {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("KdTree")
+            .field("len", &self.len)
+            .field("finite", &self.points.len())
+            .finish()
+    }
+}
+
+fn is_finite(p: &Point3f) -> bool {
+    p.x.is_finite() && p.y.is_finite() && p.z.is_finite()
+}
+
+fn inflate(r2: f32) -> f32 {
+    r2 * (1.0 + REL_MARGIN) + f32::MIN_POSITIVE
+}
+
+impl KdTree {
+    /// Builds the tree. Fails only for more than `u32::MAX` points.
+    pub fn new(points: &[Point3f]) -> Result<KdTree, CloudError> {
+        if points.len() > u32::MAX as usize {
+            return Err(CloudError::KdTreeBuild {
+                points: points.len(),
+                message: "more than u32::MAX points".into(),
+            });
+        }
+        let all_finite = points.iter().all(is_finite);
+        let (compact, original) = if all_finite {
+            (points.to_vec(), None)
+        } else {
+            let mut compact = Vec::with_capacity(points.len());
+            let mut original = Vec::with_capacity(points.len());
+            for (i, p) in points.iter().enumerate() {
+                if is_finite(p) {
+                    compact.push(*p);
+                    original.push(i as u32);
+                }
+            }
+            (compact, Some(original))
+        };
+        let tree = if compact.is_empty() {
+            None
+        } else {
+            // Point3<f32> is not layout-guaranteed as [f32; 3] without unsafe; copy once.
+            let coords: Vec<[f32; 3]> = compact.iter().map(|p| [p.x, p.y, p.z]).collect();
+            Some(
+                Tree::new_from_slice(&coords).map_err(|e| CloudError::KdTreeBuild {
+                    points: points.len(),
+                    message: e.to_string(),
+                })?,
+            )
+        };
+        Ok(KdTree {
+            tree,
+            points: compact,
+            original,
+            len: points.len(),
+        })
+    }
+
+    /// Number of finite (searchable) points.
+    pub fn finite_len(&self) -> usize {
+        self.points.len()
+    }
+
+    #[inline]
+    fn orig(&self, compact: usize) -> usize {
+        match &self.original {
+            Some(o) => o[compact] as usize,
+            None => compact,
+        }
+    }
+
+    #[inline]
+    fn neighbor(&self, compact: usize, query: &Point3f) -> Neighbor {
+        Neighbor {
+            index: self.orig(compact),
+            dist2: (self.points[compact] - query).norm_squared(),
+        }
+    }
+
+    /// Every point with our `dist2 <= r2` (unsorted) appended to `out`.
+    fn collect_within(&self, tree: &Tree, query: &Point3f, r2: f32, out: &mut Vec<Neighbor>) {
+        if r2.is_infinite() {
+            for c in 0..self.points.len() {
+                let n = self.neighbor(c, query);
+                if n.dist2.is_finite() {
+                    out.push(n);
+                }
+            }
+            return;
+        }
+        let q = [query.x, query.y, query.z];
+        tree.query(&q)
+            .within::<SquaredEuclidean<f32>>(inflate(r2))
+            .unsorted()
+            .visit(|r| {
+                let n = self.neighbor(r.item as usize, query);
+                if n.dist2 <= r2 {
+                    out.push(n);
+                }
+            });
+    }
+
+    /// The at most `k` nearest points with `dist2 <= r2`, sorted (`r2` may be infinite).
+    fn knn_bounded(&self, query: &Point3f, k: usize, r2: f32, out: &mut Vec<Neighbor>) {
+        out.clear();
+        let Some(tree) = &self.tree else { return };
+        if k == 0 || r2.is_nan() || !is_finite(query) {
+            return;
+        }
+        if k >= self.points.len() {
+            self.collect_within(tree, query, r2, out);
+            sort_neighbors(out);
+            out.truncate(k);
+            return;
+        }
+        let q = [query.x, query.y, query.z];
+        let fetch = NonZeroUsize::MIN.saturating_add(k); // k + 1 candidates
+        let candidates = if r2.is_infinite() {
+            tree.query(&q)
+                .nearest_n::<SquaredEuclidean<f32>>(fetch)
+                .execute()
+        } else {
+            tree.query(&q)
+                .nearest_n::<SquaredEuclidean<f32>>(fetch)
+                .within(inflate(r2))
+                .execute()
+        };
+        out.extend(
+            candidates
+                .iter()
+                .map(|r| self.neighbor(r.item as usize, query))
+                .filter(|n| n.dist2.is_finite()),
+        );
+        sort_neighbors(out);
+        if out.len() <= k {
+            // Everything kiddo could see within the (inflated) bound: complete.
+            out.retain(|n| n.dist2 <= r2);
+            return;
+        }
+        let dk = out[k - 1].dist2;
+        let dk1 = out[k].dist2;
+        if dk1 * (1.0 - 2.0 * REL_MARGIN) > dk {
+            // Clear gap: any point outside the candidates is farther than the k-th.
+            out.truncate(k);
+            out.retain(|n| n.dist2 <= r2);
+            return;
+        }
+        // Tie or near-tie at the boundary: the true k nearest all have dist2 <= dk.
+        let bound = dk.min(r2);
+        out.clear();
+        self.collect_within(tree, query, bound, out);
+        sort_neighbors(out);
+        out.truncate(k);
+    }
+}
+
+impl NearestNeighbors for KdTree {
+    fn len(&self) -> usize {
+        self.len
+    }
+
+    fn nearest(&self, query: &Point3f) -> Option<Neighbor> {
+        let mut out = Vec::with_capacity(2);
+        self.knn_bounded(query, 1, f32::INFINITY, &mut out);
+        out.first().copied()
+    }
+
+    fn knn(&self, query: &Point3f, k: usize, out: &mut Vec<Neighbor>) {
+        self.knn_bounded(query, k, f32::INFINITY, out);
+    }
+
+    fn within_radius(&self, query: &Point3f, radius: f32, out: &mut Vec<Neighbor>) {
+        out.clear();
+        let r2 = radius * radius;
+        let Some(tree) = &self.tree else { return };
+        if r2.is_nan() || !is_finite(query) {
+            return;
+        }
+        self.collect_within(tree, query, r2, out);
+        sort_neighbors(out);
+    }
+
+    fn hybrid(&self, query: &Point3f, radius: f32, max_nn: usize, out: &mut Vec<Neighbor>) {
+        self.knn_bounded(query, max_nn, radius * radius, out);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use partloc_core::knn::BruteForce;
+
+    #[test]
+    fn empty_and_all_nan() {
+        let t = KdTree::new(&[]).unwrap();
+        assert!(t.nearest(&Point3f::origin()).is_none());
+        let t = KdTree::new(&[Point3f::new(f32::NAN, 0.0, 0.0)]).unwrap();
+        assert_eq!(t.len(), 1);
+        assert!(t.nearest(&Point3f::origin()).is_none());
+        let mut out = vec![];
+        t.within_radius(&Point3f::origin(), 10.0, &mut out);
+        assert!(out.is_empty());
+    }
+
+    #[test]
+    fn skips_non_finite_and_keeps_original_indices() {
+        let pts = vec![
+            Point3f::new(f32::NAN, 0.0, 0.0),
+            Point3f::new(1.0, 0.0, 0.0),
+            Point3f::new(f32::INFINITY, 0.0, 0.0),
+            Point3f::new(0.5, 0.0, 0.0),
+        ];
+        let t = KdTree::new(&pts).unwrap();
+        assert_eq!(t.finite_len(), 2);
+        let n = t.nearest(&Point3f::origin()).unwrap();
+        assert_eq!(n.index, 3);
+        let mut out = vec![];
+        t.knn(&Point3f::origin(), 5, &mut out);
+        let idx: Vec<usize> = out.iter().map(|n| n.index).collect();
+        assert_eq!(idx, vec![3, 1]);
+    }
+
+    #[test]
+    fn ties_broken_by_index_like_brute_force() {
+        // Eight corners of a cube around the query: all at the same distance.
+        let mut pts = vec![];
+        for i in 0..8 {
+            let s = |b: i32| if i & b != 0 { 1.0 } else { -1.0 };
+            pts.push(Point3f::new(s(1), s(2), s(4)));
+        }
+        pts.extend(pts.clone()); // duplicates
+        let t = KdTree::new(&pts).unwrap();
+        let bf = BruteForce::new(&pts);
+        let (mut a, mut b) = (vec![], vec![]);
+        for k in 0..=17 {
+            t.knn(&Point3f::origin(), k, &mut a);
+            bf.knn(&Point3f::origin(), k, &mut b);
+            assert_eq!(a, b, "k = {k}");
+        }
+    }
+}
