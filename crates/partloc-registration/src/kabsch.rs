@@ -42,7 +42,7 @@ where
     let mut cs = Vector3::zeros();
     let mut cd = Vector3::zeros();
     for (s, d, w) in pairs.clone() {
-        if !(w.is_finite() && w >= 0.0) || !s.iter().chain(d.iter()).all(|v| v.is_finite()) {
+        if !w.is_finite() || w < 0.0 || !s.iter().chain(d.iter()).all(|v| v.is_finite()) {
             return None;
         }
         if w > 0.0 {
@@ -70,7 +70,7 @@ where
     let mut sv = svd.singular_values;
     // nalgebra sorts singular values in decreasing order; be explicit anyway.
     sv.as_mut_slice().sort_by(|a, b| b.total_cmp(a));
-    if !(sv[0] > 0.0) || sv[1] <= COLLINEAR_RATIO * sv[0] {
+    if !sv[0].is_finite() || sv[0] <= 0.0 || sv[1] <= COLLINEAR_RATIO * sv[0] {
         return None;
     }
     let v = v_t.transpose();

@@ -15,9 +15,13 @@
 //!   number of rayon threads.
 
 pub mod error;
+pub mod icp;
 pub mod kabsch;
 mod reduce;
+pub mod score;
 pub mod se3;
 
 pub use error::RegistrationError;
+pub use icp::{IcpConfig, IcpMethod, IcpResult, RobustKernel, icp};
 pub use kabsch::rigid_from_correspondences;
+pub use score::{RegistrationScore, evaluate_registration};
