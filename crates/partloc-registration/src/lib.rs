@@ -15,6 +15,7 @@
 //!   number of rayon threads.
 
 pub mod error;
+pub mod features;
 pub mod icp;
 pub mod kabsch;
 mod reduce;
@@ -22,6 +23,7 @@ pub mod score;
 pub mod se3;
 
 pub use error::RegistrationError;
+pub use features::{Correspondence, FeatureMatchConfig, match_features};
 pub use icp::{IcpConfig, IcpMethod, IcpResult, RobustKernel, icp};
 pub use kabsch::rigid_from_correspondences;
 pub use score::{RegistrationScore, evaluate_registration};
