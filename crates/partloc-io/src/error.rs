@@ -92,6 +92,18 @@ pub enum Error {
     },
 }
 
+/// A cloud cannot take the requested organized shape.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("cannot arrange {points} points as {width} x {height}")]
+pub struct ShapeError {
+    /// Points in the cloud.
+    pub points: usize,
+    /// Requested columns.
+    pub width: usize,
+    /// Requested rows.
+    pub height: usize,
+}
+
 /// Result of the path-based readers and writers.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 

@@ -25,4 +25,4 @@ pub mod ply;
 pub mod robot_poses;
 pub mod stl;
 
-pub use error::{Error, FormatError, Result};
+pub use error::{Error, FormatError, Result, ShapeError};
