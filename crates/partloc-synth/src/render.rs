@@ -39,6 +39,57 @@ pub struct RenderObject<'a> {
     pub world_from_object: Isometry3,
     /// Identifier written into [`RenderOutput::object_id`]; use ids >= 1 (0 is background).
     pub id: u32,
+    /// Skip triangles facing away from the camera. Only correct for closed meshes with
+    /// outward winding (see [`is_closed_outward`]), where a back face is always hidden behind a
+    /// front face; it halves the work. `false` renders both sides.
+    pub cull_back_faces: bool,
+}
+
+impl<'a> RenderObject<'a> {
+    /// A two-sided object (works for any mesh).
+    pub fn new(mesh: &'a TriangleMesh, world_from_object: Isometry3, id: u32) -> Self {
+        RenderObject {
+            mesh,
+            world_from_object,
+            id,
+            cull_back_faces: false,
+        }
+    }
+
+    /// Culls back faces when the mesh is closed with outward winding (checked here, `O(T)`).
+    pub fn auto(mesh: &'a TriangleMesh, world_from_object: Isometry3, id: u32) -> Self {
+        RenderObject {
+            cull_back_faces: is_closed_outward(mesh),
+            ..Self::new(mesh, world_from_object, id)
+        }
+    }
+}
+
+/// Whether every edge of `mesh` is shared by exactly two triangles traversing it in opposite
+/// directions (closed, consistently oriented) and the enclosed signed volume is positive
+/// (outward winding).
+pub fn is_closed_outward(mesh: &TriangleMesh) -> bool {
+    if mesh.validate().is_err() || mesh.triangles.is_empty() {
+        return false;
+    }
+    let mut edges: Vec<(u32, u32)> = Vec::with_capacity(3 * mesh.triangles.len());
+    let mut vol = 0.0f64;
+    for t in &mesh.triangles {
+        for k in 0..3 {
+            edges.push((t[k], t[(k + 1) % 3]));
+        }
+        let p = |i: u32| mesh.vertices[i as usize].coords.cast::<f64>();
+        vol += p(t[0]).dot(&p(t[1]).cross(&p(t[2])));
+    }
+    edges.sort_unstable();
+    // Each directed edge once, and its twin present.
+    if edges.windows(2).any(|w| w[0] == w[1]) {
+        return false;
+    }
+    edges
+        .iter()
+        .all(|&(a, b)| edges.binary_search(&(b, a)).is_ok())
+        && vol > 0.0
 }
 
 /// Images rendered by [`render`].
@@ -55,10 +106,10 @@ pub struct RenderOutput {
 /// A clipped, projected triangle ready for rasterisation.
 #[derive(Debug, Clone, Copy)]
 struct ScreenTriangle {
-    /// Screen positions `(u, v)` of the corners.
-    uv: [[f64; 2]; 3],
-    /// `1/z` of the corners.
-    inv_z: [f64; 3],
+    /// Barycentric weight functions (see [`edge_coefficients`]).
+    edges: [(f64, f64, f64); 3],
+    /// `1/z = a u + b v + c` over the triangle (affine in screen space).
+    inv_z_plane: [f64; 3],
     /// Face normal in the camera frame, facing the camera.
     normal: [f32; 3],
     id: u32,
@@ -79,79 +130,109 @@ pub(crate) fn raster_triangle(
     yr: (usize, usize),
     mut f: impl FnMut(usize, usize, [f64; 3]),
 ) {
-    let area =
-        (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
-    if area.abs() < 1e-12 || !area.is_finite() {
+    let Some(e) = edge_coefficients(p) else {
         return;
-    }
-    let inv_area = 1.0 / area;
-    // Edge function of edge (i, j) evaluated at q, divided by the area: the weight of the
-    // vertex opposite to the edge. Affine in q: w(q) = a q.x + b q.y + c.
-    let coef = |i: usize, j: usize| {
-        let a = -(p[j][1] - p[i][1]) * inv_area;
-        let b = (p[j][0] - p[i][0]) * inv_area;
-        let c = -(a * p[i][0] + b * p[i][1]);
-        (a, b, c)
     };
-    let e = [coef(1, 2), coef(2, 0), coef(0, 1)];
-    // Tolerance so that a pixel centre exactly on an edge is not lost to rounding.
-    const EPS: f64 = -1e-10;
     for y in yr.0..=yr.1 {
         let yf = y as f64;
-        // Restrict x to the span where all three weights are >= 0 on this row.
-        let mut lo = xr.0 as f64;
-        let mut hi = xr.1 as f64;
-        for &(a, b, c) in &e {
-            let r = b * yf + c; // w = a x + r
-            if a.abs() < 1e-300 {
-                if r < EPS {
-                    lo = f64::INFINITY;
-                }
-            } else if a > 0.0 {
-                lo = lo.max((EPS - r) / a);
-            } else {
-                hi = hi.min((EPS - r) / a);
-            }
-        }
-        if !(lo <= hi) {
+        let Some((xa, xb)) = row_span(&e, yf, xr) else {
             continue;
-        }
-        let xa = lo.ceil().max(xr.0 as f64) as usize;
-        let xb = hi.floor().min(xr.1 as f64);
-        if xb < xa as f64 {
-            continue;
-        }
-        for x in xa..=(xb as usize) {
+        };
+        for x in xa..=xb {
             let xf = x as f64;
             let l = [
                 e[0].0 * xf + e[0].1 * yf + e[0].2,
                 e[1].0 * xf + e[1].1 * yf + e[1].2,
                 e[2].0 * xf + e[2].1 * yf + e[2].2,
             ];
-            if l[0] >= EPS && l[1] >= EPS && l[2] >= EPS {
-                f(x, y, l);
-            }
+            f(x, y, l);
         }
     }
 }
 
-/// Clips a camera-frame polygon against `z >= NEAR_PLANE_M` (Sutherland–Hodgman, one plane).
-fn clip_near(tri: &[Point3<f64>; 3]) -> Vec<Point3<f64>> {
-    let mut out = Vec::with_capacity(4);
+/// Clips a camera-frame triangle against `z >= NEAR_PLANE_M` (Sutherland–Hodgman, one plane):
+/// a polygon of up to 4 corners and its corner count.
+fn clip_near(tri: &[Point3<f64>; 3]) -> ([Point3<f64>; 4], usize) {
+    let mut out = [Point3::origin(); 4];
+    let mut n = 0;
     for i in 0..3 {
         let a = tri[i];
         let b = tri[(i + 1) % 3];
         let a_in = a.z >= NEAR_PLANE_M;
         let b_in = b.z >= NEAR_PLANE_M;
         if a_in {
-            out.push(a);
+            out[n] = a;
+            n += 1;
         }
         if a_in != b_in {
             let t = (NEAR_PLANE_M - a.z) / (b.z - a.z);
-            out.push(a + (b - a) * t);
+            out[n] = a + (b - a) * t;
+            n += 1;
         }
     }
-    out
+    (out, n)
+}
+
+/// Coefficients `(a, b, c)` of the affine function `f(u, v) = a u + b v + c` taking the values
+/// `f` at the 2-D points `p`; `None` for a degenerate triangle.
+fn affine_plane(p: &[[f64; 2]; 3], f: [f64; 3]) -> Option<[f64; 3]> {
+    let (e1, e2) = (
+        [p[1][0] - p[0][0], p[1][1] - p[0][1]],
+        [p[2][0] - p[0][0], p[2][1] - p[0][1]],
+    );
+    let det = e1[0] * e2[1] - e1[1] * e2[0];
+    if det.abs() < 1e-12 || !det.is_finite() {
+        return None;
+    }
+    let (d1, d2) = (f[1] - f[0], f[2] - f[0]);
+    let a = (d1 * e2[1] - d2 * e1[1]) / det;
+    let b = (e1[0] * d2 - e2[0] * d1) / det;
+    Some([a, b, f[0] - a * p[0][0] - b * p[0][1]])
+}
+
+/// Inclusive column span `[xa, xb]` of pixel centres on row `y` inside the 2-D triangle `p`,
+/// clamped to `xr`; `None` when the row misses it. `edges` are from [`edge_coefficients`].
+#[inline]
+fn row_span(edges: &[(f64, f64, f64); 3], y: f64, xr: (usize, usize)) -> Option<(usize, usize)> {
+    const EPS: f64 = -1e-10;
+    let mut lo = xr.0 as f64;
+    let mut hi = xr.1 as f64;
+    for &(a, b, c) in edges {
+        let r = b * y + c; // weight = a x + r
+        if a.abs() < 1e-300 {
+            if r < EPS {
+                return None;
+            }
+        } else if a > 0.0 {
+            lo = lo.max((EPS - r) / a);
+        } else {
+            hi = hi.min((EPS - r) / a);
+        }
+    }
+    if lo.is_nan() || hi.is_nan() || lo > hi {
+        return None;
+    }
+    let xa = lo.ceil().max(xr.0 as f64);
+    let xb = hi.floor().min(xr.1 as f64);
+    (xb >= xa).then_some((xa as usize, xb as usize))
+}
+
+/// Barycentric weight functions of triangle `p`: weight `i` is `a x + b y + c` for the `i`-th
+/// tuple; `None` when degenerate.
+fn edge_coefficients(p: &[[f64; 2]; 3]) -> Option<[(f64, f64, f64); 3]> {
+    let area =
+        (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
+    if area.abs() < 1e-12 || !area.is_finite() {
+        return None;
+    }
+    let inv_area = 1.0 / area;
+    let coef = |i: usize, j: usize| {
+        let a = -(p[j][1] - p[i][1]) * inv_area;
+        let b = (p[j][0] - p[i][0]) * inv_area;
+        let c = -(a * p[i][0] + b * p[i][1]);
+        (a, b, c)
+    };
+    Some([coef(1, 2), coef(2, 0), coef(0, 1)])
 }
 
 /// Projects and clips every triangle of the scene.
@@ -187,24 +268,27 @@ fn setup_triangles(
             }
             let mut n: Vector3<f64> = (b - a).cross(&(c - a));
             let len = n.norm();
-            if !(len > 0.0) || !len.is_finite() {
+            if len.is_nan() || len <= 0.0 || !len.is_finite() {
                 continue;
             }
             n /= len;
             // Two-sided: turn the normal towards the camera centre (the origin).
             if n.dot(&a.coords) > 0.0 {
+                if obj.cull_back_faces {
+                    continue;
+                }
                 n = -n;
             }
             let normal = [n.x as f32, n.y as f32, n.z as f32];
-            let poly = clip_near(&[a, b, c]);
-            if poly.len() < 3 {
+            let (poly, n_poly) = clip_near(&[a, b, c]);
+            if n_poly < 3 {
                 continue;
             }
-            let proj: Vec<([f64; 2], f64)> = poly
-                .iter()
-                .map(|p| ([fx * p.x / p.z + cx, fy * p.y / p.z + cy], 1.0 / p.z))
-                .collect();
-            for k in 1..proj.len() - 1 {
+            let mut proj = [([0.0f64; 2], 0.0f64); 4];
+            for (q, p) in proj.iter_mut().zip(&poly[..n_poly]) {
+                *q = ([fx * p.x / p.z + cx, fy * p.y / p.z + cy], 1.0 / p.z);
+            }
+            for k in 1..n_poly - 1 {
                 let corners = [proj[0], proj[k], proj[k + 1]];
                 let uv = [corners[0].0, corners[1].0, corners[2].0];
                 let umin = uv[0][0].min(uv[1][0]).min(uv[2][0]);
@@ -222,9 +306,17 @@ fn setup_triangles(
                 if x1 < x0 as f64 || y1 < y0 as f64 {
                     continue;
                 }
+                let Some(inv_z_plane) =
+                    affine_plane(&uv, [corners[0].1, corners[1].1, corners[2].1])
+                else {
+                    continue;
+                };
+                let Some(edges) = edge_coefficients(&uv) else {
+                    continue;
+                };
                 out.push(ScreenTriangle {
-                    uv,
-                    inv_z: [corners[0].1, corners[1].1, corners[2].1],
+                    edges,
+                    inv_z_plane,
                     normal,
                     id: obj.id,
                     x0,
@@ -254,7 +346,8 @@ pub fn render(
             bands[b].push(i as u32);
         }
     }
-    let mut inv_z_buf = vec![0.0f64; w * h];
+    // 1/z per pixel (0 = empty), converted to depth in place at the end.
+    let mut inv_z_buf = vec![0.0f32; w * h];
     let mut ids = vec![0u32; w * h];
     let mut normals = vec![[0.0f32; 3]; w * h];
     inv_z_buf
@@ -272,21 +365,30 @@ pub fn render(
                 if yr.0 > yr.1 {
                     continue;
                 }
-                raster_triangle(&t.uv, (t.x0, t.x1), yr, |x, y, l| {
-                    let iz = l[0] * t.inv_z[0] + l[1] * t.inv_z[1] + l[2] * t.inv_z[2];
-                    let k = (y - row0) * w + x;
-                    if iz > zb[k] {
-                        zb[k] = iz;
-                        idb[k] = t.id;
-                        nb[k] = t.normal;
+                let [pa, pb, pc] = t.inv_z_plane;
+                for y in yr.0..=yr.1 {
+                    let yf = y as f64;
+                    let Some((xa, xb)) = row_span(&t.edges, yf, (t.x0, t.x1)) else {
+                        continue;
+                    };
+                    let row = (y - row0) * w;
+                    let base = pb * yf + pc;
+                    for x in xa..=xb {
+                        let iz = (pa * x as f64 + base) as f32;
+                        let k = row + x;
+                        if iz > zb[k] {
+                            zb[k] = iz;
+                            idb[k] = t.id;
+                            nb[k] = t.normal;
+                        }
                     }
-                });
+                }
             }
         });
-    let depth: Vec<f32> = inv_z_buf
-        .iter()
-        .map(|&iz| if iz > 0.0 { (1.0 / iz) as f32 } else { 0.0 })
-        .collect();
+    let mut depth = inv_z_buf;
+    for d in depth.iter_mut() {
+        *d = if *d > 0.0 { 1.0 / *d } else { 0.0 };
+    }
     RenderOutput {
         depth_m: Image {
             width: w,
@@ -402,16 +504,8 @@ mod tests {
         let far = quad(1.0, 1.0);
         let near = quad(0.5, 0.05);
         let scene = [
-            RenderObject {
-                mesh: &far,
-                world_from_object: Isometry3::identity(),
-                id: 1,
-            },
-            RenderObject {
-                mesh: &near,
-                world_from_object: Isometry3::identity(),
-                id: 2,
-            },
+            RenderObject::new(&far, Isometry3::identity(), 1),
+            RenderObject::new(&near, Isometry3::identity(), 2),
         ];
         let out = render(&scene, &cam(), &Isometry3::identity());
         assert_eq!(out.object_id.get(31, 23), 2);
@@ -436,11 +530,7 @@ mod tests {
         };
         let c = cam();
         let out = render(
-            &[RenderObject {
-                mesh: &floor,
-                world_from_object: Isometry3::identity(),
-                id: 1,
-            }],
+            &[RenderObject::new(&floor, Isometry3::identity(), 1)],
             &c,
             &Isometry3::identity(),
         );
@@ -461,16 +551,8 @@ mod tests {
         let wall = quad(1.0, 2.0);
         let plate = quad(0.5, 0.1);
         let scene = [
-            RenderObject {
-                mesh: &wall,
-                world_from_object: Isometry3::identity(),
-                id: 1,
-            },
-            RenderObject {
-                mesh: &plate,
-                world_from_object: Isometry3::identity(),
-                id: 2,
-            },
+            RenderObject::new(&wall, Isometry3::identity(), 1),
+            RenderObject::new(&plate, Isometry3::identity(), 2),
         ];
         let c = CameraModel::pinhole(200, 100, 100.0, 100.0, 99.5, 49.5);
         let out = render(&scene, &c, &Isometry3::identity());

@@ -4,7 +4,7 @@ use crate::noise::{NoiseParams, apply_depth_noise, quantize_depth, standard_norm
 use crate::primitives::{
     box_mesh, capsule_mesh, cylinder_mesh, sphere_mesh, table_mesh, tote_mesh,
 };
-use crate::render::{RenderObject, raster_triangle, render, stereo_shadow};
+use crate::render::{RenderObject, is_closed_outward, raster_triangle, render, stereo_shadow};
 use crate::stable::{StablePose, stable_poses};
 use nalgebra::{Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use partloc_core::camera::CameraModel;
@@ -229,6 +229,8 @@ struct Placed<'a> {
     world_from_object: Isometry3,
     color: [f32; 3],
     obj_id: Option<u32>,
+    /// The mesh is closed with outward winding: back faces can be culled.
+    cull: bool,
 }
 
 enum MeshRef<'a> {
@@ -251,6 +253,8 @@ struct ModelInfo<'a> {
     stable: Vec<StablePose>,
     /// Radius of the bounding sphere about the model origin.
     radius: f64,
+    /// Closed with outward winding.
+    closed: bool,
 }
 
 /// SplitMix64 finaliser: decorrelates the seeds of neighbouring images.
@@ -511,6 +515,7 @@ fn add_distractors<'a>(
             world_from_object: pose,
             color: random_color(rng),
             obj_id: None,
+            cull: true,
         });
     }
 }
@@ -529,6 +534,7 @@ fn compose<'a>(
         world_from_object: Isometry3::identity(),
         color: TABLE_COLOR,
         obj_id: None,
+        cull: true,
     }];
     match params.mode {
         SynthMode::Single => {
@@ -554,6 +560,7 @@ fn compose<'a>(
                     world_from_object: bpose,
                     color: random_color(rng),
                     obj_id: None,
+                    cull: true,
                 });
                 let pose =
                     Isometry3::from_parts(Translation3::new(xy.0, xy.1, 0.5), random_rotation(rng));
@@ -580,6 +587,7 @@ fn compose<'a>(
                 world_from_object: part_pose,
                 color: PART_COLOR,
                 obj_id: Some(k as u32 + 1),
+                cull: m.closed,
             });
             add_distractors(
                 rng,
@@ -615,6 +623,7 @@ fn compose<'a>(
                 world_from_object: Isometry3::identity(),
                 color: TOTE_COLOR,
                 obj_id: None,
+                cull: true,
             });
             let n = rng.random_range(params.bin_min..=params.bin_max);
             let first = im_id % models.len();
@@ -648,6 +657,7 @@ fn compose<'a>(
                     world_from_object: pose,
                     color: PART_COLOR,
                     obj_id: Some(k as u32 + 1),
+                    cull: m.closed,
                 });
             }
             (placed, Point3::new(0.0, 0.0, 0.03))
@@ -754,6 +764,7 @@ fn synth_one(
             mesh: p.mesh.get(),
             world_from_object: p.world_from_object,
             id: i as u32 + 1,
+            cull_back_faces: p.cull,
         })
         .collect();
     let cam = &params.camera;
@@ -872,6 +883,7 @@ pub fn generate(
             mesh: m,
             stable: stable_poses(m),
             radius,
+            closed: is_closed_outward(m),
         });
     }
     let scenes = if params.mode == SynthMode::Single {

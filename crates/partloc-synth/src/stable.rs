@@ -55,7 +55,7 @@ pub fn convex_hull(points: &[Point3<f64>]) -> Option<ConvexHull> {
         hi = hi.sup(q);
     }
     let scale = (hi - lo).norm();
-    if !(scale > 0.0) || !scale.is_finite() {
+    if scale.is_nan() || scale <= 0.0 || !scale.is_finite() {
         return None;
     }
     let eps = 1e-9 * scale;
