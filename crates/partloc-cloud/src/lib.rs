@@ -14,10 +14,13 @@
 //!   Parallel stages work on fixed-size chunks whose results are combined in chunk order.
 //! - Neighbour lists are sorted by (squared distance, index), like `BruteForce`.
 
+mod eigen3;
 pub mod filter;
 pub mod kdtree;
+pub mod plane;
 
 pub use kdtree::KdTree;
+pub use plane::{Plane, PlaneFit, PlaneOptions, segment_plane, segment_plane_with};
 
 /// Errors of the cloud-processing functions.
 #[derive(Debug, thiserror::Error)]
