@@ -48,10 +48,17 @@ pub fn pose_plus(pose: &Isometry3, step: &[f64]) -> Isometry3 {
     )
 }
 
+/// Angle (rad) of the rotation between two rotations, accurate down to 1e-16 (nalgebra's
+/// `angle_to` goes through `acos(w)`, which cannot resolve angles below ~2e-8).
+pub fn rotation_distance(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
+    let d = a.inverse() * b;
+    2.0 * d.imag().norm().atan2(d.w.abs())
+}
+
 /// Rotation angle (rad) and translation distance between two poses.
 pub fn pose_distance(a: &Isometry3, b: &Isometry3) -> (f64, f64) {
     (
-        a.rotation.angle_to(&b.rotation),
+        rotation_distance(&a.rotation, &b.rotation),
         (a.translation.vector - b.translation.vector).norm(),
     )
 }
