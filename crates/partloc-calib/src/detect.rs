@@ -1,0 +1,1058 @@
+//! Checkerboard detection: X-junction candidates, grid growing, corner order, subpixel refinement.
+//!
+//! 1. **Candidates.** The image is smoothed with a Gaussian (sigma [`DetectOptions::response_sigmas`])
+//!    and the saddle response `S = Ixy^2 - Ixx Iyy = -det(H)` of the Hessian is computed. At an
+//!    ideal X-junction of contrast `C` seen at scale `sigma`, `Ixy = C / (pi sigma^2)` and
+//!    `Ixx = Iyy = 0`, so `sqrt(S) pi sigma^2` estimates the junction's contrast in grey levels;
+//!    edges (rank-1 Hessian) and blobs (`det H > 0`) give no response. Local maxima above
+//!    [`DetectOptions::min_contrast`] are candidates. Each candidate gets its two edge directions
+//!    (the two modes of a gradient-orientation histogram around it) and its polarity (the
+//!    direction of the bright diagonal: the eigenvector of the larger Hessian eigenvalue). Along
+//!    an edge the polarity of neighbouring junctions turns by about 90 degrees; along a diagonal
+//!    it stays.
+//! 2. **Grid.** From the strongest candidates as seeds, a 3x3 patch is built from the nearest
+//!    candidates along the seed's edge directions (opposite polarity, an edge of the neighbour
+//!    pointing back) and the diagonal predictions, then grown one full row or column at a time
+//!    with perspective-aware extrapolation. A grid whose size is the requested `cols x rows` (in
+//!    either orientation) is the board; grids of other sizes are reported in the rejection, so a
+//!    7x9 board beside the requested 8x9 one is ignored.
+//! 3. **Order.** See [`BoardSpec`]: corner `r * cols + c`, board x along the rows of `cols`
+//!    corners. Of the four numberings with that shape, the two mirrored ones are discarded (the
+//!    board frame must be right-handed with z into the board, i.e. the image-space cross product
+//!    of the x and y steps is positive), and of the remaining two the one whose square between
+//!    corners `0, 1, cols, cols + 1` is dark is chosen. This fixes the origin from the printed
+//!    pattern whenever `cols + rows` is odd (e.g. 8x9, 6x9), so poses do not flip between views.
+//!    For boards with `cols + rows` even the pattern is symmetric under a half turn and corner 0
+//!    is the candidate closest to the image's top-left corner.
+//! 4. **Subpixel.** Every corner is refined by the gradient-orthogonality condition of Förstner &
+//!    Gülch (1987) (the principle of OpenCV's `cornerSubPix`): in a neighbourhood of the corner
+//!    `q`, the image gradient `g_p` at each pixel `p` on an edge is orthogonal to `q - p`, so `q`
+//!    minimizes `sum w_p (g_p . (q - p))^2`. The weights are a Gaussian of the distance to the
+//!    current estimate with a radius derived from the local square size (a fraction of the
+//!    distance to the nearest grid neighbour), never a fixed window, so the window cannot reach
+//!    a neighbouring corner's edges on small squares and the iteration cannot jump to it.
+
+use crate::board::BoardSpec;
+use nalgebra::{Matrix2, Point2, Vector2};
+use partloc_core::image::GrayImage;
+use serde::Serialize;
+
+/// Detector settings.
+#[derive(Debug, Clone)]
+pub struct DetectOptions {
+    /// Gaussian scales of the saddle response in pixels, tried in order until the board is
+    /// found (the larger ones bridge motion blur and over-exposure, where the dark squares no
+    /// longer touch at their corners).
+    pub response_sigmas: Vec<f32>,
+    /// Minimum junction contrast (grey levels) of a candidate.
+    pub min_contrast: f32,
+    /// At most this many candidates (the strongest) are kept.
+    pub max_candidates: usize,
+    /// At most this many seeds are tried.
+    pub max_seeds: usize,
+    /// Subpixel refinement window radius as a fraction of the local corner spacing.
+    pub window_fraction: f64,
+    /// Refine corners to subpixel accuracy.
+    pub refine: bool,
+}
+
+impl Default for DetectOptions {
+    fn default() -> Self {
+        DetectOptions {
+            response_sigmas: vec![1.5, 3.0, 2.2, 4.5],
+            min_contrast: 10.0,
+            max_candidates: 3000,
+            max_seeds: 80,
+            window_fraction: 0.7,
+            refine: true,
+        }
+    }
+}
+
+/// A detected board.
+#[derive(Debug, Clone, Serialize)]
+pub struct BoardDetection {
+    /// Inner corners per row.
+    pub cols: usize,
+    /// Rows of inner corners.
+    pub rows: usize,
+    /// Corner pixels in board order (`r * cols + c`), pixel centres at integers.
+    pub corners: Vec<Point2<f64>>,
+    /// Subpixel window radius used for each corner (pixels).
+    pub window_radius: Vec<f64>,
+    /// True when corner 0 was fixed by the colour of the squares (always for `cols + rows` odd).
+    pub origin_from_colour: bool,
+}
+
+/// Why no board was returned for an image.
+#[derive(Debug, Clone, PartialEq, thiserror::Error, Serialize)]
+pub enum Rejection {
+    /// The requested pattern is degenerate.
+    #[error("board of {cols}x{rows} inner corners is invalid (need at least 2x2)")]
+    InvalidBoard {
+        /// Requested columns.
+        cols: usize,
+        /// Requested rows.
+        rows: usize,
+    },
+    /// Image smaller than any board could be.
+    #[error("image of {width}x{height} pixels is too small")]
+    ImageTooSmall {
+        /// Width.
+        width: usize,
+        /// Height.
+        height: usize,
+    },
+    /// Fewer X-junctions than corners.
+    #[error("only {found} X-junction candidates in the image, the board needs {needed}")]
+    TooFewJunctions {
+        /// Candidates found.
+        found: usize,
+        /// Corners of the board.
+        needed: usize,
+    },
+    /// No checkerboard grid at all.
+    #[error("no checkerboard grid found")]
+    NoGrid,
+    /// Grids were found, none of the requested size.
+    #[error("checkerboard grids found with {found:?} inner corners, none with {cols}x{rows}")]
+    WrongSize {
+        /// Requested columns.
+        cols: usize,
+        /// Requested rows.
+        rows: usize,
+        /// Sizes (cols, rows) of the largest grids found.
+        found: Vec<(usize, usize)>,
+    },
+    /// Subpixel refinement moved a corner implausibly far.
+    #[error("subpixel refinement of corner {index} failed (moved {moved_px:.2} px)")]
+    RefinementFailed {
+        /// Corner index.
+        index: usize,
+        /// How far it moved.
+        moved_px: f64,
+    },
+}
+
+/// An X-junction candidate.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    p: Vector2<f32>,
+    strength: f32,
+    /// Angle (mod pi) of the bright diagonal.
+    bright: f32,
+    /// Unit edge directions.
+    edges: [Vector2<f32>; 2],
+}
+
+/// Float image with the derived maps the detector needs.
+struct Maps {
+    sigma: f32,
+    w: usize,
+    h: usize,
+    /// Smoothed image.
+    smooth: Vec<f32>,
+}
+
+/// Finds the `board.cols x board.rows` checkerboard in `image`.
+pub fn detect_board(
+    image: &GrayImage,
+    board: &BoardSpec,
+    opts: &DetectOptions,
+) -> Result<BoardDetection, Rejection> {
+    let (cols, rows) = (board.cols, board.rows);
+    if cols < 2 || rows < 2 {
+        return Err(Rejection::InvalidBoard { cols, rows });
+    }
+    let (w, h) = (image.width, image.height);
+    if w < 16 || h < 16 || image.data.len() != w * h {
+        return Err(Rejection::ImageTooSmall {
+            width: w,
+            height: h,
+        });
+    }
+    let raw: Vec<f32> = image.data.iter().map(|&v| v as f32).collect();
+    let mut first_err = None;
+    for &sigma in &opts.response_sigmas {
+        match detect_at_scale(&raw, w, h, sigma, board, opts) {
+            Ok(d) => return Ok(d),
+            Err(e) => {
+                // Keep the most informative reason: a grid of the wrong size beats "no grid".
+                let better = match (&first_err, &e) {
+                    (None, _) => true,
+                    (Some(Rejection::WrongSize { .. }), _) => false,
+                    (Some(_), Rejection::WrongSize { .. }) => true,
+                    _ => false,
+                };
+                if better {
+                    first_err = Some(e);
+                }
+            }
+        }
+    }
+    Err(first_err.unwrap_or(Rejection::NoGrid))
+}
+
+fn detect_at_scale(
+    raw: &[f32],
+    w: usize,
+    h: usize,
+    sigma: f32,
+    board: &BoardSpec,
+    opts: &DetectOptions,
+) -> Result<BoardDetection, Rejection> {
+    let (cols, rows) = (board.cols, board.rows);
+    let smooth = gaussian_blur(raw, w, h, sigma);
+    let maps = Maps {
+        sigma,
+        w,
+        h,
+        smooth,
+    };
+    let cands = candidates(&maps, opts);
+    if cands.len() < 9 {
+        return Err(Rejection::TooFewJunctions {
+            found: cands.len(),
+            needed: cols * rows,
+        });
+    }
+    let mut used = vec![false; cands.len()];
+    let mut found_sizes: Vec<(usize, usize)> = Vec::new();
+    let max_dim = cols.max(rows) + 2;
+    let mut seeds_tried = 0;
+    for seed in 0..cands.len() {
+        if used[seed] {
+            continue;
+        }
+        if seeds_tried >= opts.max_seeds {
+            break;
+        }
+        seeds_tried += 1;
+        let Some(mut grid) = seed_grid(&cands, seed, &used) else {
+            continue;
+        };
+        grow(&cands, &mut grid, max_dim);
+        for row in &grid {
+            for &i in row {
+                used[i] = true;
+            }
+        }
+        let ni = grid.len();
+        let nj = grid[0].len();
+        let grid = if nj == cols && ni == rows {
+            grid
+        } else if nj == rows && ni == cols {
+            transpose(&grid)
+        } else {
+            found_sizes.push((nj, ni));
+            continue;
+        };
+        let pts: Vec<Vec<Vector2<f64>>> = grid
+            .iter()
+            .map(|r| r.iter().map(|&i| cands[i].p.cast::<f64>()).collect())
+            .collect();
+        let (ordered, from_colour) = order_grid(pts, board, &maps);
+        let mut corners: Vec<Point2<f64>> = ordered.iter().map(|p| Point2::from(*p)).collect();
+        let spacing = local_spacing(&corners, cols, rows);
+        let window_radius: Vec<f64> = spacing
+            .iter()
+            .map(|s| (s * opts.window_fraction).clamp(2.0, 20.0))
+            .collect();
+        if opts.refine {
+            refine_corners(raw, w, h, &mut corners, &window_radius, &spacing)?;
+        }
+        return Ok(BoardDetection {
+            cols,
+            rows,
+            corners,
+            window_radius,
+            origin_from_colour: from_colour,
+        });
+    }
+    if found_sizes.is_empty() {
+        if cands.len() < cols * rows {
+            return Err(Rejection::TooFewJunctions {
+                found: cands.len(),
+                needed: cols * rows,
+            });
+        }
+        return Err(Rejection::NoGrid);
+    }
+    found_sizes.sort_by_key(|&(a, b)| std::cmp::Reverse(a * b));
+    found_sizes.dedup();
+    found_sizes.truncate(3);
+    Err(Rejection::WrongSize {
+        cols,
+        rows,
+        found: found_sizes,
+    })
+}
+
+/// Separable Gaussian blur (clamped borders), `f32`.
+pub(crate) fn gaussian_blur(src: &[f32], w: usize, h: usize, sigma: f32) -> Vec<f32> {
+    let r = (2.5 * sigma).ceil().max(1.0) as usize;
+    let mut k: Vec<f32> = (0..=2 * r)
+        .map(|i| {
+            let d = i as f32 - r as f32;
+            (-d * d / (2.0 * sigma * sigma)).exp()
+        })
+        .collect();
+    let s: f32 = k.iter().sum();
+    k.iter_mut().for_each(|v| *v /= s);
+    let mut tmp = vec![0.0f32; w * h];
+    let mut line = vec![0.0f32; w.max(h) + 2 * r];
+    for y in 0..h {
+        let row = &src[y * w..(y + 1) * w];
+        for i in 0..w + 2 * r {
+            line[i] = row[(i as i64 - r as i64).clamp(0, w as i64 - 1) as usize];
+        }
+        let out = &mut tmp[y * w..(y + 1) * w];
+        for (t, kv) in k.iter().enumerate() {
+            for (o, l) in out.iter_mut().zip(&line[t..t + w]) {
+                *o += kv * l;
+            }
+        }
+    }
+    let mut out = vec![0.0f32; w * h];
+    for (t, kv) in k.iter().enumerate() {
+        for y in 0..h {
+            let yy = (y as i64 + t as i64 - r as i64).clamp(0, h as i64 - 1) as usize;
+            let src_row = &tmp[yy * w..(yy + 1) * w];
+            let dst = &mut out[y * w..(y + 1) * w];
+            for (d, s) in dst.iter_mut().zip(src_row) {
+                *d += kv * s;
+            }
+        }
+    }
+    out
+}
+
+/// Saddle-response candidates, strongest first.
+fn candidates(m: &Maps, opts: &DetectOptions) -> Vec<Candidate> {
+    let (w, h) = (m.w, m.h);
+    let s = &m.smooth;
+    let hessian = |i: usize| {
+        let ixx = s[i + 1] - 2.0 * s[i] + s[i - 1];
+        let iyy = s[i + w] - 2.0 * s[i] + s[i - w];
+        let ixy = 0.25 * (s[i + w + 1] - s[i + w - 1] - s[i - w + 1] + s[i - w - 1]);
+        [ixx, ixy, iyy]
+    };
+    let mut resp = vec![0.0f32; w * h];
+    let n = w - 2;
+    for y in 1..h - 1 {
+        // Equal-length shifted slices let the compiler drop bounds checks and vectorize.
+        let up = &s[(y - 1) * w..y * w];
+        let mid = &s[y * w..(y + 1) * w];
+        let dn = &s[(y + 1) * w..(y + 2) * w];
+        let (ul, ur) = (&up[0..n], &up[2..n + 2]);
+        let (ml, mc, mr) = (&mid[0..n], &mid[1..n + 1], &mid[2..n + 2]);
+        let (dl, dc, dr) = (&dn[0..n], &dn[1..n + 1], &dn[2..n + 2]);
+        let uc = &up[1..n + 1];
+        let out = &mut resp[y * w + 1..y * w + 1 + n];
+        for k in 0..n {
+            let ixx = mr[k] - 2.0 * mc[k] + ml[k];
+            let iyy = dc[k] - 2.0 * mc[k] + uc[k];
+            let ixy = 0.25 * (dr[k] - dl[k] - ur[k] + ul[k]);
+            out[k] = (ixy * ixy - ixx * iyy).max(0.0);
+        }
+    }
+    let scale = std::f32::consts::PI * m.sigma * m.sigma;
+    let thr = (opts.min_contrast / scale).powi(2);
+    let border = 3usize;
+    let mut out: Vec<Candidate> = Vec::new();
+    for y in border..h - border {
+        for x in border..w - border {
+            let i = y * w + x;
+            let v = resp[i];
+            if v <= thr {
+                continue;
+            }
+            // 5x5 non-maximum suppression; ties go to the first pixel in raster order.
+            if resp[i - 1] >= v || resp[i + 1] > v || resp[i - w] >= v || resp[i + w] > v {
+                continue;
+            }
+            let mut is_max = true;
+            'nms: for dy in -2i64..=2 {
+                for dx in -2i64..=2 {
+                    if dx == 0 && dy == 0 {
+                        continue;
+                    }
+                    let j = ((y as i64 + dy) as usize) * w + (x as i64 + dx) as usize;
+                    let u = resp[j];
+                    if u > v || (u == v && j < i) {
+                        is_max = false;
+                        break 'nms;
+                    }
+                }
+            }
+            if !is_max {
+                continue;
+            }
+            // Quadratic peak interpolation.
+            let fit = |a: f32, b: f32, c: f32| {
+                let d = a - 2.0 * b + c;
+                if d < 0.0 {
+                    (0.5 * (a - c) / d).clamp(-0.5, 0.5)
+                } else {
+                    0.0
+                }
+            };
+            let ox = fit(resp[i - 1], v, resp[i + 1]);
+            let oy = fit(resp[i - w], v, resp[i + w]);
+            let [a, b, c] = hessian(i);
+            let bright = 0.5 * (2.0 * b).atan2(a - c);
+            let p = Vector2::new(x as f32 + ox, y as f32 + oy);
+            if !point_symmetric(m, p) {
+                continue;
+            }
+            let Some(edges) = edge_directions(m, x, y) else {
+                continue;
+            };
+            out.push(Candidate {
+                p,
+                strength: v.sqrt() * scale,
+                bright,
+                edges,
+            });
+        }
+    }
+    out.sort_by(|a, b| b.strength.total_cmp(&a.strength));
+    out.truncate(opts.max_candidates);
+    out
+}
+
+/// Bilinear sample of the smoothed image (clamped).
+fn sample(m: &Maps, x: f32, y: f32) -> f32 {
+    let x = x.clamp(0.0, (m.w - 1) as f32 - 1e-3);
+    let y = y.clamp(0.0, (m.h - 1) as f32 - 1e-3);
+    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+    let i = y0 * m.w + x0;
+    let s = &m.smooth;
+    (s[i] * (1.0 - fx) + s[i + 1] * fx) * (1.0 - fy)
+        + (s[i + m.w] * (1.0 - fx) + s[i + m.w + 1] * fx) * fy
+}
+
+/// X-junction test of Bennett & Lasenby's ChESS detector (2014): on a ring around an X-junction
+/// opposite samples are equal (the pattern is point-symmetric) while samples a quarter turn
+/// apart differ; at an L-corner (a square's corner against a uniform margin) opposite samples
+/// differ as much as quarter-turn ones. Accept when the "difference" response is below half of
+/// the "sum" response.
+fn point_symmetric(m: &Maps, p: Vector2<f32>) -> bool {
+    const N: usize = 16;
+    let r = (2.7 * m.sigma).max(4.0);
+    let mut ring = [0.0f32; N];
+    for (k, v) in ring.iter_mut().enumerate() {
+        let a = k as f32 * std::f32::consts::TAU / N as f32;
+        *v = sample(m, p.x + r * a.cos(), p.y + r * a.sin());
+    }
+    let mut sum = 0.0;
+    for n in 0..N / 4 {
+        sum += ((ring[n] + ring[n + 8]) - (ring[n + 4] + ring[n + 12])).abs();
+    }
+    let mut diff = 0.0;
+    for n in 0..N / 2 {
+        diff += (ring[n] - ring[n + 8]).abs();
+    }
+    // sum has 4 terms of about 2C, diff 8 terms of about C (L-corner: 4 of them).
+    diff < 0.5 * sum
+}
+
+/// The two dominant gradient orientations around a pixel, as unit edge directions.
+fn edge_directions(m: &Maps, x: usize, y: usize) -> Option<[Vector2<f32>; 2]> {
+    const BINS: usize = 36;
+    let rr = (2.7 * m.sigma).round().max(4.0) as i64;
+    let (w, h) = (m.w as i64, m.h as i64);
+    let s = &m.smooth;
+    let mut hist = [0.0f32; BINS];
+    for dy in -rr..=rr {
+        for dx in -rr..=rr {
+            if dx * dx + dy * dy > rr * rr {
+                continue;
+            }
+            let (xx, yy) = (x as i64 + dx, y as i64 + dy);
+            if xx < 1 || yy < 1 || xx >= w - 1 || yy >= h - 1 {
+                continue;
+            }
+            let i = (yy * w + xx) as usize;
+            let gx = 0.5 * (s[i + 1] - s[i - 1]);
+            let gy = 0.5 * (s[i + m.w] - s[i - m.w]);
+            let mag = (gx * gx + gy * gy).sqrt();
+            if mag < 1e-3 {
+                continue;
+            }
+            let mut a = gy.atan2(gx);
+            if a < 0.0 {
+                a += std::f32::consts::PI;
+            }
+            let f = a / std::f32::consts::PI * BINS as f32;
+            let b0 = (f.floor() as usize) % BINS;
+            let t = f - f.floor();
+            hist[b0] += mag * (1.0 - t);
+            hist[(b0 + 1) % BINS] += mag * t;
+        }
+    }
+    let mut sm = [0.0f32; BINS];
+    for b in 0..BINS {
+        sm[b] = 0.25 * hist[(b + BINS - 1) % BINS] + 0.5 * hist[b] + 0.25 * hist[(b + 1) % BINS];
+    }
+    let b1 = (0..BINS).max_by(|&a, &b| sm[a].total_cmp(&sm[b]))?;
+    let circ = |a: usize, b: usize| {
+        let d = a.abs_diff(b);
+        d.min(BINS - d)
+    };
+    let b2 = (0..BINS)
+        .filter(|&b| circ(b, b1) >= 5)
+        .max_by(|&a, &b| sm[a].total_cmp(&sm[b]))?;
+    if sm[b2] < 0.2 * sm[b1] {
+        return None;
+    }
+    let peak = |b: usize| {
+        let (l, c, r) = (sm[(b + BINS - 1) % BINS], sm[b], sm[(b + 1) % BINS]);
+        let d = l - 2.0 * c + r;
+        let off = if d < 0.0 { 0.5 * (l - r) / d } else { 0.0 };
+        // Bin b covers [b, b+1) of the linear splat: its centre is at b.
+        let normal = (b as f32 + off) / BINS as f32 * std::f32::consts::PI;
+        let e = normal + std::f32::consts::FRAC_PI_2;
+        Vector2::new(e.cos(), e.sin())
+    };
+    Some([peak(b1), peak(b2)])
+}
+
+/// |cos| of the angle between two directions (sign-free).
+fn alignment(a: &Vector2<f32>, b: &Vector2<f32>) -> f32 {
+    (a.dot(b) / (a.norm() * b.norm()).max(1e-12)).abs()
+}
+
+/// True when two candidates have opposite polarity (their bright diagonals differ by more than
+/// 45 degrees).
+fn opposite(a: &Candidate, b: &Candidate) -> bool {
+    let mut d = (a.bright - b.bright).abs() % std::f32::consts::PI;
+    if d > std::f32::consts::FRAC_PI_2 {
+        d = std::f32::consts::PI - d;
+    }
+    d > std::f32::consts::FRAC_PI_4
+}
+
+/// Has one of its edges along `v` within the tolerance.
+fn edge_along(c: &Candidate, v: &Vector2<f32>, cos_tol: f32) -> bool {
+    c.edges.iter().any(|e| alignment(e, v) > cos_tol)
+}
+
+const EDGE_COS: f32 = 0.94; // 20 degrees
+
+/// Nearest valid edge neighbour of `from` along `dir`.
+fn neighbour_along(
+    cands: &[Candidate],
+    from: usize,
+    dir: Vector2<f32>,
+    used: &[bool],
+) -> Option<usize> {
+    let c = &cands[from];
+    let mut best: Option<(usize, f32)> = None;
+    for (k, n) in cands.iter().enumerate() {
+        if k == from || used[k] {
+            continue;
+        }
+        let v = n.p - c.p;
+        let d = v.norm();
+        if !(2.5..=250.0).contains(&d) {
+            continue;
+        }
+        if v.dot(&dir) / d < EDGE_COS {
+            continue;
+        }
+        if best.is_some_and(|(_, bd)| d >= bd) {
+            continue;
+        }
+        if !opposite(c, n) || !edge_along(n, &v, EDGE_COS) {
+            continue;
+        }
+        best = Some((k, d));
+    }
+    best.map(|b| b.0)
+}
+
+/// Candidate nearest to `pred` within `radius`, passing `ok`.
+fn nearest_to(
+    cands: &[Candidate],
+    pred: Vector2<f32>,
+    radius: f32,
+    ok: impl Fn(usize, &Candidate) -> bool,
+) -> Option<usize> {
+    let mut best: Option<(usize, f32)> = None;
+    let r2 = radius * radius;
+    for (k, n) in cands.iter().enumerate() {
+        let d2 = (n.p - pred).norm_squared();
+        if d2 > r2 || best.is_some_and(|(_, bd)| d2 >= bd) {
+            continue;
+        }
+        if ok(k, n) {
+            best = Some((k, d2));
+        }
+    }
+    best.map(|b| b.0)
+}
+
+/// The 3x3 patch around a seed, rows along the seed's second edge direction.
+fn seed_grid(cands: &[Candidate], seed: usize, used: &[bool]) -> Option<Vec<Vec<usize>>> {
+    let c = &cands[seed];
+    let [e1, e2] = c.edges;
+    let r1 = neighbour_along(cands, seed, e1, used)?;
+    let l1 = neighbour_along(cands, seed, -e1, used)?;
+    let d2 = neighbour_along(cands, seed, e2, used)?;
+    let u2 = neighbour_along(cands, seed, -e2, used)?;
+    let len = |a: usize| (cands[a].p - c.p).norm();
+    let ratio_ok = |a: f32, b: f32| (0.5..=2.0).contains(&(a / b));
+    if !ratio_ok(len(r1), len(l1)) || !ratio_ok(len(d2), len(u2)) {
+        return None;
+    }
+    let min_len = len(r1).min(len(l1)).min(len(d2)).min(len(u2));
+    let diag = |a: usize, b: usize| {
+        let pred = cands[a].p + cands[b].p - c.p;
+        nearest_to(cands, pred, 0.35 * min_len, |k, n| {
+            !used[k] && k != seed && !opposite(c, n)
+        })
+    };
+    let ul = diag(l1, u2)?;
+    let ur = diag(r1, u2)?;
+    let dl = diag(l1, d2)?;
+    let dr = diag(r1, d2)?;
+    let grid = vec![vec![ul, u2, ur], vec![l1, seed, r1], vec![dl, d2, dr]];
+    let mut all: Vec<usize> = grid.iter().flatten().copied().collect();
+    all.sort_unstable();
+    all.dedup();
+    (all.len() == 9).then_some(grid)
+}
+
+/// Grows the grid by full rows and columns while every new corner is found.
+fn grow(cands: &[Candidate], grid: &mut Vec<Vec<usize>>, max_dim: usize) {
+    let mut in_grid = vec![false; cands.len()];
+    for row in grid.iter() {
+        for &i in row {
+            in_grid[i] = true;
+        }
+    }
+    // Sides: 0 = rows after the last, 1 = rows before the first, 2 = columns after, 3 = before.
+    let mut open = [true; 4];
+    while open.iter().any(|&o| o) {
+        for side in 0..4 {
+            if !open[side] {
+                continue;
+            }
+            let (ni, nj) = (grid.len(), grid[0].len());
+            if (side < 2 && ni >= max_dim) || (side >= 2 && nj >= max_dim) {
+                open[side] = false;
+                continue;
+            }
+            // Lines perpendicular to the side, ordered towards it.
+            let lines: Vec<Vec<usize>> = match side {
+                0 => (0..nj)
+                    .map(|j| (0..ni).map(|i| grid[i][j]).collect())
+                    .collect(),
+                1 => (0..nj)
+                    .map(|j| (0..ni).rev().map(|i| grid[i][j]).collect())
+                    .collect(),
+                2 => (0..ni).map(|i| grid[i].clone()).collect(),
+                _ => (0..ni)
+                    .map(|i| grid[i].iter().rev().copied().collect())
+                    .collect(),
+            };
+            let mut new = Vec::with_capacity(lines.len());
+            for line in &lines {
+                let n = line.len();
+                let p1 = cands[line[n - 1]].p;
+                let p0 = cands[line[n - 2]].p;
+                let step = p1 - p0;
+                let mut ratio = 1.0;
+                if n >= 3 {
+                    let pm = cands[line[n - 3]].p;
+                    ratio = (step.norm() / (p0 - pm).norm().max(1e-6)).clamp(0.7, 1.4);
+                }
+                let pred = p1 + step * ratio;
+                let last = &cands[line[n - 1]];
+                let found = nearest_to(cands, pred, 0.35 * step.norm() * ratio, |k, c| {
+                    let v = c.p - last.p;
+                    !in_grid[k]
+                        && opposite(last, c)
+                        && edge_along(c, &v, EDGE_COS)
+                        && edge_along(last, &v, EDGE_COS)
+                });
+                match found {
+                    Some(k) => new.push(k),
+                    None => break,
+                }
+            }
+            let mut dedup = new.clone();
+            dedup.sort_unstable();
+            dedup.dedup();
+            if new.len() != lines.len() || dedup.len() != new.len() {
+                open[side] = false;
+                continue;
+            }
+            for &k in &new {
+                in_grid[k] = true;
+            }
+            match side {
+                0 => grid.push(new),
+                1 => grid.insert(0, new),
+                2 => grid.iter_mut().zip(&new).for_each(|(r, &k)| r.push(k)),
+                _ => grid.iter_mut().zip(&new).for_each(|(r, &k)| r.insert(0, k)),
+            }
+        }
+    }
+}
+
+fn transpose<T: Copy>(g: &[Vec<T>]) -> Vec<Vec<T>> {
+    let (ni, nj) = (g.len(), g[0].len());
+    (0..nj)
+        .map(|j| (0..ni).map(|i| g[i][j]).collect())
+        .collect()
+}
+
+/// Mean of the smoothed image in a small disc.
+fn mean_around(m: &Maps, p: Vector2<f64>, r: f64) -> f64 {
+    let ri = r.ceil() as i64;
+    let (cx, cy) = (p.x.round() as i64, p.y.round() as i64);
+    let mut acc = 0.0;
+    let mut n = 0.0;
+    for dy in -ri..=ri {
+        for dx in -ri..=ri {
+            let (x, y) = (cx + dx, cy + dy);
+            if x < 0 || y < 0 || x >= m.w as i64 || y >= m.h as i64 {
+                continue;
+            }
+            if ((x as f64 - p.x).powi(2) + (y as f64 - p.y).powi(2)) > r * r {
+                continue;
+            }
+            acc += m.smooth[y as usize * m.w + x as usize] as f64;
+            n += 1.0;
+        }
+    }
+    if n > 0.0 { acc / n } else { 0.0 }
+}
+
+/// Chooses the corner numbering (see the module doc) and flattens the grid.
+fn order_grid(
+    mut g: Vec<Vec<Vector2<f64>>>,
+    board: &BoardSpec,
+    m: &Maps,
+) -> (Vec<Vector2<f64>>, bool) {
+    let (cols, rows) = (board.cols, board.rows);
+    let handed = |g: &Vec<Vec<Vector2<f64>>>| {
+        let mut s = 0.0;
+        for r in 0..rows - 1 {
+            for c in 0..cols - 1 {
+                let dx = g[r][c + 1] - g[r][c];
+                let dy = g[r + 1][c] - g[r][c];
+                s += dx.x * dy.y - dx.y * dy.x;
+            }
+        }
+        s
+    };
+    let flip_rows = |g: &mut Vec<Vec<Vector2<f64>>>| g.reverse();
+    let rot180 = |g: &mut Vec<Vec<Vector2<f64>>>| {
+        g.reverse();
+        g.iter_mut().for_each(|r| r.reverse());
+    };
+    if handed(&g) < 0.0 {
+        flip_rows(&mut g);
+    }
+    let cell_centre = |g: &Vec<Vec<Vector2<f64>>>, r: usize, c: usize| {
+        (g[r][c] + g[r][c + 1] + g[r + 1][c] + g[r + 1][c + 1]) * 0.25
+    };
+    let cell_radius = |g: &Vec<Vec<Vector2<f64>>>, r: usize, c: usize| {
+        0.2 * ((g[r][c] - g[r + 1][c + 1]).norm()).min((g[r][c + 1] - g[r + 1][c]).norm())
+    };
+    if board.origin_from_colour() {
+        // Dark cell (0,0) versus its bright neighbours (0,1) and (1,0), averaged over the board
+        // for robustness: compare the sum over all cells of the "even" and "odd" colour classes.
+        let mut even = 0.0;
+        let mut odd = 0.0;
+        for r in 0..rows - 1 {
+            for c in 0..cols - 1 {
+                let v = mean_around(m, cell_centre(&g, r, c), cell_radius(&g, r, c).max(1.0));
+                if (r + c) % 2 == 0 {
+                    even += v;
+                } else {
+                    odd += v;
+                }
+            }
+        }
+        let ne = (0..rows - 1)
+            .flat_map(|r| (0..cols - 1).map(move |c| (r + c) % 2 == 0))
+            .filter(|&e| e)
+            .count() as f64;
+        let no = ((rows - 1) * (cols - 1)) as f64 - ne;
+        if even / ne.max(1.0) > odd / no.max(1.0) {
+            rot180(&mut g);
+        }
+        (g.into_iter().flatten().collect(), true)
+    } else {
+        let mut best = g.clone();
+        let score = |g: &Vec<Vec<Vector2<f64>>>| g[0][0].x + g[0][0].y;
+        let mut alt = g.clone();
+        rot180(&mut alt);
+        if score(&alt) < score(&best) {
+            best = alt;
+        }
+        if cols == rows {
+            for k in 0..2 {
+                // Quarter turns keep the handedness: transpose then flip rows.
+                let mut q = transpose(&g);
+                flip_rows(&mut q);
+                if k == 1 {
+                    rot180(&mut q);
+                }
+                if score(&q) < score(&best) {
+                    best = q;
+                }
+            }
+        }
+        (best.into_iter().flatten().collect(), false)
+    }
+}
+
+/// Distance of every corner to its nearest grid neighbour.
+fn local_spacing(c: &[Point2<f64>], cols: usize, rows: usize) -> Vec<f64> {
+    let mut out = vec![f64::INFINITY; c.len()];
+    for r in 0..rows {
+        for k in 0..cols {
+            let i = r * cols + k;
+            let mut best = f64::INFINITY;
+            if k + 1 < cols {
+                best = best.min((c[i + 1] - c[i]).norm());
+            }
+            if k > 0 {
+                best = best.min((c[i - 1] - c[i]).norm());
+            }
+            if r + 1 < rows {
+                best = best.min((c[i + cols] - c[i]).norm());
+            }
+            if r > 0 {
+                best = best.min((c[i - cols] - c[i]).norm());
+            }
+            out[i] = best;
+        }
+    }
+    out
+}
+
+/// Refines every corner on a lightly smoothed crop around the board (the smoothing, sigma
+/// [`GRADIENT_SIGMA`], suppresses pixel noise and demosaicing artefacts in the gradients without
+/// biasing them: a symmetric blur keeps an edge's gradient normal to it).
+fn refine_corners(
+    raw: &[f32],
+    w: usize,
+    h: usize,
+    corners: &mut [Point2<f64>],
+    window_radius: &[f64],
+    spacing: &[f64],
+) -> Result<(), Rejection> {
+    let pad = window_radius.iter().fold(0.0f64, |a, &b| a.max(b)) + 6.0;
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for c in corners.iter() {
+        x0 = x0.min(c.x);
+        y0 = y0.min(c.y);
+        x1 = x1.max(c.x);
+        y1 = y1.max(c.y);
+    }
+    let cx0 = ((x0 - pad).floor().max(0.0)) as usize;
+    let cy0 = ((y0 - pad).floor().max(0.0)) as usize;
+    let cx1 = ((x1 + pad).ceil() as usize).min(w - 1);
+    let cy1 = ((y1 + pad).ceil() as usize).min(h - 1);
+    let (cw, ch) = (cx1 - cx0 + 1, cy1 - cy0 + 1);
+    let mut crop = Vec::with_capacity(cw * ch);
+    for y in cy0..=cy1 {
+        crop.extend_from_slice(&raw[y * w + cx0..=y * w + cx1]);
+    }
+    let crop = gaussian_blur(&crop, cw, ch, GRADIENT_SIGMA);
+    let grad = gradients(&crop, cw, ch);
+    let offset = Vector2::new(cx0 as f64, cy0 as f64);
+    for (k, c) in corners.iter_mut().enumerate() {
+        let start = c.coords - offset;
+        let q = refine_corner(&grad, cw, ch, start, window_radius[k]);
+        let moved = (q - start).norm();
+        if !moved.is_finite() || moved > 0.35 * spacing[k] {
+            return Err(Rejection::RefinementFailed {
+                index: k,
+                moved_px: moved,
+            });
+        }
+        *c = Point2::from(q + offset);
+    }
+    Ok(())
+}
+
+/// Smoothing of the image before the subpixel gradients are taken (pixels).
+const GRADIENT_SIGMA: f32 = 0.7;
+
+/// Central-difference gradients.
+fn gradients(img: &[f32], w: usize, h: usize) -> Vec<[f32; 2]> {
+    let mut g = vec![[0.0f32; 2]; w * h];
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let i = y * w + x;
+            g[i] = [
+                0.5 * (img[i + 1] - img[i - 1]),
+                0.5 * (img[i + w] - img[i - w]),
+            ];
+        }
+    }
+    g
+}
+
+/// Förstner gradient-orthogonality corner refinement with a Gaussian window of radius `radius`.
+fn refine_corner(
+    grad: &[[f32; 2]],
+    w: usize,
+    h: usize,
+    start: Vector2<f64>,
+    radius: f64,
+) -> Vector2<f64> {
+    let sigma = radius / 2.0;
+    let inv2s2 = 1.0 / (2.0 * sigma * sigma);
+    let mut q = start;
+    for _ in 0..30 {
+        let x0 = ((q.x - radius).floor() as i64).max(1);
+        let x1 = ((q.x + radius).ceil() as i64).min(w as i64 - 2);
+        let y0 = ((q.y - radius).floor() as i64).max(1);
+        let y1 = ((q.y + radius).ceil() as i64).min(h as i64 - 2);
+        let mut a = Matrix2::<f64>::zeros();
+        let mut b = Vector2::<f64>::zeros();
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let dx = x as f64 - q.x;
+                let dy = y as f64 - q.y;
+                let d2 = dx * dx + dy * dy;
+                if d2 > radius * radius {
+                    continue;
+                }
+                let wgt = (-d2 * inv2s2).exp();
+                let [gx, gy] = grad[y as usize * w + x as usize];
+                let (gx, gy) = (gx as f64, gy as f64);
+                let (gxx, gxy, gyy) = (wgt * gx * gx, wgt * gx * gy, wgt * gy * gy);
+                a[(0, 0)] += gxx;
+                a[(0, 1)] += gxy;
+                a[(1, 0)] += gxy;
+                a[(1, 1)] += gyy;
+                b.x += gxx * x as f64 + gxy * y as f64;
+                b.y += gxy * x as f64 + gyy * y as f64;
+            }
+        }
+        let Some(inv) = a.try_inverse() else {
+            return q;
+        };
+        let next = inv * b;
+        let step = (next - q).norm();
+        q = next;
+        if !step.is_finite() || step < 1e-3 {
+            break;
+        }
+    }
+    q
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::{RenderOptions, board_pose, render_board};
+    use partloc_core::camera::{CameraModel, DistortionModel};
+
+    fn camera() -> CameraModel {
+        CameraModel {
+            width: 640,
+            height: 480,
+            fx: 620.0,
+            fy: 622.0,
+            cx: 318.0,
+            cy: 243.0,
+            model: DistortionModel::PlumbBob,
+            distortion: vec![0.12, -0.3, 0.002, -0.003, 0.1],
+        }
+    }
+
+    fn errors(d: &BoardDetection, truth: &[Point2<f64>]) -> Vec<f64> {
+        let mut e: Vec<f64> = d
+            .corners
+            .iter()
+            .zip(truth)
+            .map(|(a, b)| (a - b).norm())
+            .collect();
+        e.sort_by(f64::total_cmp);
+        e
+    }
+
+    #[test]
+    fn finds_board_in_clutter_with_subpixel_accuracy_and_fixed_origin() {
+        let board = BoardSpec::new(8, 9, 0.025);
+        // Spins of 0 and 180 degrees: the same physical corner must come out first.
+        for (k, spin) in [0.2f64, 0.2 + std::f64::consts::PI].into_iter().enumerate() {
+            let pose = board_pose(&board, 0.6, Vector2::new(0.01, -0.01), 0.4, -0.3, spin);
+            let view = render_board(
+                &camera(),
+                &board,
+                &pose,
+                &RenderOptions {
+                    seed: k as u64,
+                    ..Default::default()
+                },
+            );
+            assert!(view.all_visible);
+            let d = detect_board(&view.image, &board, &DetectOptions::default()).unwrap();
+            assert!(d.origin_from_colour);
+            let e = errors(&d, &view.corners);
+            // Noise 2 grey levels at contrast 190, blur 0.7 px: a few hundredths of a pixel.
+            assert!(e[e.len() / 2] < 0.05, "median {}", e[e.len() / 2]);
+            assert!(e[e.len() - 1] < 0.3, "max {}", e[e.len() - 1]);
+        }
+    }
+
+    #[test]
+    fn ignores_board_of_other_size() {
+        let other = BoardSpec::new(7, 9, 0.02);
+        let pose = board_pose(&other, 0.5, Vector2::zeros(), 0.2, 0.1, 0.1);
+        let view = render_board(&camera(), &other, &pose, &RenderOptions::default());
+        let wanted = BoardSpec::new(8, 9, 0.02);
+        match detect_board(&view.image, &wanted, &DetectOptions::default()) {
+            Err(Rejection::WrongSize { found, .. }) => {
+                assert!(
+                    found.contains(&(7, 9)) || found.contains(&(9, 7)),
+                    "{found:?}"
+                );
+            }
+            other => panic!("expected WrongSize, got {other:?}"),
+        }
+        // The same image does hold the 7x9 board.
+        let d = detect_board(&view.image, &other, &DetectOptions::default()).unwrap();
+        assert_eq!(d.corners.len(), 63);
+    }
+
+    #[test]
+    fn blank_and_tiny_images_are_rejected_with_reasons() {
+        let board = BoardSpec::new(8, 9, 0.02);
+        let blank = GrayImage {
+            width: 64,
+            height: 48,
+            data: vec![128; 64 * 48],
+        };
+        assert!(matches!(
+            detect_board(&blank, &board, &DetectOptions::default()),
+            Err(Rejection::TooFewJunctions { .. })
+        ));
+        let tiny = GrayImage {
+            width: 4,
+            height: 4,
+            data: vec![0; 16],
+        };
+        assert!(matches!(
+            detect_board(&tiny, &board, &DetectOptions::default()),
+            Err(Rejection::ImageTooSmall { .. })
+        ));
+        let bad = BoardSpec::new(1, 9, 0.02);
+        assert!(matches!(
+            detect_board(&blank, &bad, &DetectOptions::default()),
+            Err(Rejection::InvalidBoard { .. })
+        ));
+    }
+}
