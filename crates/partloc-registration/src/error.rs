@@ -43,6 +43,16 @@ pub enum RegistrationError {
         /// What is expected.
         reason: &'static str,
     },
+    /// Fewer items than the method needs.
+    #[error("{what}: {got} given, at least {needed} needed")]
+    TooFew {
+        /// What is counted.
+        what: &'static str,
+        /// How many there are.
+        got: usize,
+        /// How many are needed.
+        needed: usize,
+    },
     /// A correspondence refers to a point that does not exist.
     #[error(
         "correspondence {position} = ({source_index}, {target_index}) is out of range ({num_source} source, {num_target} target points)"

@@ -220,3 +220,56 @@ pub fn sample_part(rng: &mut Pcg64, n: usize) -> Surface {
 pub fn pose_error(a: &Isometry3, b: &Isometry3) -> (f64, f64) {
     partloc_core::transform::pose_error(a, b)
 }
+
+/// Synthetic 33-D descriptors with a controlled share of wrong matches.
+///
+/// Every target point gets a random descriptor (uniform in `[0, 1]^33`, so two of them are
+/// ~2.3 apart). Source points whose true partner `j` (the target point nearest to
+/// `truth * s_i`, if within `partner_distance`) exists get `f_t[j]` plus Gaussian noise of 0.03
+/// per component (~0.17 in norm: the nearest descriptor is then `j`) with the probability that
+/// makes `1 - outlier_ratio` of ALL source points such true matches (when enough have partners);
+/// every other source point gets a fresh random descriptor, which matches an arbitrary target
+/// point. Returns `(source_features, target_features)`.
+pub fn synthetic_descriptors(
+    rng: &mut Pcg64,
+    source: &[Point3f],
+    target_index: &impl partloc_core::knn::NearestNeighbors,
+    num_target: usize,
+    truth: &Isometry3,
+    partner_distance: f64,
+    outlier_ratio: f64,
+) -> (Vec<[f32; 33]>, Vec<[f32; 33]>) {
+    let random =
+        |rng: &mut Pcg64| -> [f32; 33] { std::array::from_fn(|_| rng.random_range(0.0..1.0)) };
+    let target: Vec<[f32; 33]> = (0..num_target).map(|_| random(rng)).collect();
+    let partners: Vec<Option<usize>> = source
+        .iter()
+        .map(|p| {
+            let q = (truth * p.cast::<f64>()).cast::<f32>();
+            target_index
+                .nearest(&q)
+                .filter(|n| (n.dist2 as f64) <= partner_distance * partner_distance)
+                .map(|n| n.index)
+        })
+        .collect();
+    let with_partner = partners.iter().flatten().count().max(1);
+    let p_true = ((1.0 - outlier_ratio) * source.len() as f64 / with_partner as f64).min(1.0);
+    let source = partners
+        .iter()
+        .map(|partner| match partner {
+            Some(j) if rng.random_range(0.0..1.0) < p_true => {
+                let n = partloc_core::knn::Neighbor {
+                    index: *j,
+                    dist2: 0.0,
+                };
+                let mut f = target[n.index];
+                for v in &mut f {
+                    *v += (0.03 * gaussian(rng)) as f32;
+                }
+                f
+            }
+            _ => random(rng),
+        })
+        .collect();
+    (source, target)
+}
