@@ -155,3 +155,125 @@ fn d415_scene_survives_every_pcd_encoding() {
         assert_eq!(parse_pcd(&bytes).unwrap(), c, "{enc:?}");
     }
 }
+
+#[test]
+fn every_ply_reads_with_documented_counts() {
+    let Some(data) = data_dir() else { return };
+    let clouds = data.join("clouds");
+    let mut plys = Vec::new();
+    files_with_extension(&clouds, "ply", &mut plys);
+    assert!(plys.len() >= 10, "only {} PLY files", plys.len());
+    for p in &plys {
+        let d = partloc_io::ply::read_ply(p).unwrap();
+        d.cloud.validate().unwrap();
+        assert!(all_finite(&d.cloud), "{} has NaN/Inf", p.display());
+        if let Some(m) = &d.mesh {
+            m.validate().unwrap();
+        }
+        let name = p.file_name().unwrap().to_str().unwrap();
+        let expected: Option<(usize, Option<usize>)> = match name {
+            "relay_cad_mesh_m.ply"
+            | "relay_cad_mesh_centered_m.ply"
+            | "relay_cad_mesh_freecad_mm.ply" => Some((555, Some(1150))),
+            "relay_cad_mesh_v1_m.ply" => Some((499, Some(994))),
+            "astra_partial_view_base_link.ply" | "astra_partial_view_template.ply" => {
+                Some((1375, None))
+            }
+            "template1.ply" => Some((6285, None)),
+            "template2.ply" => Some((7183, None)),
+            "template3.ply" => Some((6796, None)),
+            "template4.ply" => Some((6615, None)),
+            _ => None,
+        };
+        let (nv, nf) = expected.unwrap_or_else(|| panic!("unexpected file {}", p.display()));
+        assert_eq!(d.cloud.len(), nv, "{}", p.display());
+        assert_eq!(
+            d.mesh.as_ref().map(|m| m.triangles.len()),
+            nf,
+            "{}",
+            p.display()
+        );
+    }
+}
+
+/// Extent of a mesh in its own units.
+fn extent(m: &partloc_core::TriangleMesh) -> [f32; 3] {
+    let b = m.bounds().unwrap();
+    let e = b.extent();
+    [e.x, e.y, e.z]
+}
+
+#[test]
+fn cad_meshes_in_metres_and_millimetres_agree() {
+    let Some(data) = data_dir() else { return };
+    let models = data.join("clouds/models");
+    let m = partloc_io::read_mesh(models.join("relay_cad_mesh_m.ply")).unwrap();
+    let mm_path = models.join("relay_cad_mesh_freecad_mm.ply");
+    let header = std::fs::read(&mm_path).unwrap();
+    assert!(
+        header
+            .windows(27)
+            .any(|w| w == b"format binary_little_endian"),
+        "the FreeCAD mesh should be binary"
+    );
+    let mm = partloc_io::read_mesh(&mm_path).unwrap();
+    let (em, emm) = (extent(&m), extent(&mm));
+    // README: 18.0 x 92.1 x 64.1 mm (metres file), 18.0 x 92.06 x 64.1 mm (FreeCAD file).
+    let readme_mm = [18.0f32, 92.06, 64.1];
+    for k in 0..3 {
+        assert!((emm[k] - readme_mm[k]).abs() < 0.06, "mm extent {emm:?}");
+        assert!((em[k] * 1000.0 - emm[k]).abs() < 0.1, "{em:?} vs {emm:?}");
+    }
+    let b = m.bounds().unwrap();
+    // README: 0..0.018, 0..0.092, 0.0003..0.0644 m (rounded to 0.1 mm).
+    let (lo, hi) = ([0.0f32, 0.0, 0.0003], [0.018f32, 0.092, 0.0644]);
+    for k in 0..3 {
+        assert!((b.min[k] - lo[k]).abs() < 1e-4, "{b:?}");
+        assert!((b.max[k] - hi[k]).abs() < 1e-4, "{b:?}");
+    }
+    // Watertight: every undirected edge is shared by exactly two triangles.
+    for mesh in [&m, &mm] {
+        let mut edges: HashMap<(u32, u32), usize> = HashMap::new();
+        for t in &mesh.triangles {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                *edges.entry((a.min(b), a.max(b))).or_default() += 1;
+            }
+        }
+        assert!(edges.values().all(|&n| n == 2), "mesh not watertight");
+    }
+}
+
+#[test]
+fn cad_mesh_survives_ply_stl_and_obj_round_trips() {
+    let Some(data) = data_dir() else { return };
+    let m = partloc_io::read_mesh(data.join("clouds/models/relay_cad_mesh_m.ply")).unwrap();
+    use partloc_io::ply::{PlyEncoding, mesh_to_ply_bytes, parse_ply};
+    for enc in [
+        PlyEncoding::Ascii,
+        PlyEncoding::BinaryLittleEndian,
+        PlyEncoding::BinaryBigEndian,
+    ] {
+        let back = parse_ply(&mesh_to_ply_bytes(&m, enc).unwrap()).unwrap();
+        assert_eq!(back.mesh.unwrap(), m, "{enc:?}");
+    }
+    let obj = partloc_io::obj::parse_obj(&partloc_io::obj::to_obj_bytes(&m).unwrap()).unwrap();
+    assert_eq!(obj, m);
+    // STL re-indexes by first appearance; the CAD mesh has no duplicate vertex positions, so the
+    // vertex count survives.
+    let stl = partloc_io::stl::parse_stl(&partloc_io::stl::to_stl_bytes(&m).unwrap()).unwrap();
+    assert_eq!(stl.vertices.len(), m.vertices.len());
+    assert_eq!(stl.triangles.len(), m.triangles.len());
+    assert!((stl.area() - m.area()).abs() < 1e-9);
+}
+
+#[test]
+fn dispatcher_reads_every_cloud() {
+    let Some(data) = data_dir() else { return };
+    let mut files = Vec::new();
+    files_with_extension(&data.join("clouds/models"), "pcd", &mut files);
+    files_with_extension(&data.join("clouds/d415_templates"), "ply", &mut files);
+    for p in &files {
+        assert!(!partloc_io::read_cloud(p).unwrap().is_empty());
+    }
+}
