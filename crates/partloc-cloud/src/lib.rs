@@ -17,9 +17,13 @@
 mod eigen3;
 pub mod filter;
 pub mod kdtree;
+pub mod normals;
 pub mod plane;
 
 pub use kdtree::KdTree;
+pub use normals::{
+    NormalSearch, estimate_normals, estimate_normals_with_curvature, orient_normals_towards,
+};
 pub use plane::{Plane, PlaneFit, PlaneOptions, segment_plane, segment_plane_with};
 
 /// Errors of the cloud-processing functions.
