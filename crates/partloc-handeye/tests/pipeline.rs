@@ -1,0 +1,362 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+//! `calibrate_handeye` end to end on synthetic data: both set-ups, degenerate motion, outliers,
+//! missing detections, determinism.
+
+use nalgebra::{Point2, Point3, Vector3};
+use partloc_core::Isometry3;
+use partloc_handeye::geometry::pose_distance;
+use partloc_handeye::pnp::{PnpInit, PnpOptions, RansacOptions, solve_pnp};
+use partloc_handeye::synthetic::{Motion, SyntheticOptions, generate};
+use partloc_handeye::{
+    HandEyeError, HandEyeOptions, Method, Observation, Setup, calibrate_handeye,
+};
+
+fn observations(d: &partloc_handeye::synthetic::SyntheticData) -> Vec<Observation> {
+    d.corners
+        .iter()
+        .map(|c| Observation::Corners {
+            object_points: d.object_points.clone(),
+            image_points: c.clone(),
+        })
+        .collect()
+}
+
+fn noisy(setup: Setup, seed: u64, motion: Motion) -> partloc_handeye::synthetic::SyntheticData {
+    generate(
+        setup,
+        &SyntheticOptions {
+            seed,
+            n: 15,
+            pixel_noise: 0.2,
+            robot_noise: (0.01, 1e-4),
+            motion,
+            ..SyntheticOptions::default()
+        },
+    )
+}
+
+#[test]
+fn both_setups_with_noise() {
+    for setup in [Setup::EyeToHand, Setup::EyeInHand] {
+        let d = noisy(setup, 3, Motion::General);
+        let r = calibrate_handeye(
+            setup,
+            &d.base_from_tcp,
+            &observations(&d),
+            &d.camera,
+            &HandEyeOptions::default(),
+        )
+        .unwrap();
+        let (truth_cam, truth_tgt) = match setup {
+            Setup::EyeToHand => (d.z, d.x),
+            Setup::EyeInHand => (d.x, d.z),
+        };
+        let (rc, tc) = pose_distance(&r.camera_mount, &truth_cam);
+        let (rt, tt) = pose_distance(&r.target_mount, &truth_tgt);
+        eprintln!(
+            "{}: camera {:.4} deg {:.3} mm, target {:.4} deg {:.3} mm, rms {:.3} px",
+            setup.name(),
+            rc.to_degrees(),
+            tc * 1e3,
+            rt.to_degrees(),
+            tt * 1e3,
+            r.diagnostics.reprojection_rms_px.unwrap()
+        );
+        assert!(rc.to_degrees() < 0.1 && tc < 1e-3, "{setup:?}");
+        assert!(rt.to_degrees() < 0.1 && tt < 1e-3, "{setup:?}");
+        match setup {
+            Setup::EyeToHand => {
+                assert!(r.base_from_camera().is_some() && r.tcp_from_camera().is_none())
+            }
+            Setup::EyeInHand => {
+                assert!(r.tcp_from_camera().is_some() && r.base_from_target().is_some())
+            }
+        }
+        let std = r.camera_mount_std.unwrap();
+        assert!(std.translation_m.iter().all(|s| *s > 0.0 && *s < 1e-3));
+        assert_eq!(r.diagnostics.per_pose.len(), 15);
+        assert!(r.diagnostics.leave_one_out.as_ref().unwrap().max_change_mm < 2.0);
+        assert!(
+            r.diagnostics.warnings.is_empty(),
+            "{:?}",
+            r.diagnostics.warnings
+        );
+    }
+}
+
+#[test]
+fn pure_translation_is_refused_with_an_explanation() {
+    for setup in [Setup::EyeToHand, Setup::EyeInHand] {
+        let d = noisy(setup, 5, Motion::TranslationOnly);
+        let e = calibrate_handeye(
+            setup,
+            &d.base_from_tcp,
+            &observations(&d),
+            &d.camera,
+            &HandEyeOptions::default(),
+        )
+        .unwrap_err();
+        let msg = e.to_string();
+        eprintln!("{msg}");
+        assert!(matches!(e, HandEyeError::DegenerateMotion(_)));
+        assert!(
+            msg.contains("never rotates") && msg.contains("two different axes"),
+            "{msg}"
+        );
+        // Every closed-form method is refused the same way (the check runs first).
+        for method in Method::LINEAR {
+            let opts = HandEyeOptions {
+                method,
+                ..HandEyeOptions::default()
+            };
+            let e = calibrate_handeye(setup, &d.base_from_tcp, &observations(&d), &d.camera, &opts)
+                .unwrap_err();
+            assert!(matches!(e, HandEyeError::DegenerateMotion(_)));
+        }
+        // With the target mounting known (the thesis' constant-orientation experiment) the chain
+        // method still works.
+        let known = match setup {
+            Setup::EyeToHand => d.x,
+            Setup::EyeInHand => d.z,
+        };
+        let opts = HandEyeOptions {
+            method: Method::Chain,
+            known_target_mount: Some(known),
+            ..HandEyeOptions::default()
+        };
+        let r = calibrate_handeye(setup, &d.base_from_tcp, &observations(&d), &d.camera, &opts)
+            .unwrap();
+        let truth = if setup == Setup::EyeToHand { d.z } else { d.x };
+        let (rc, tc) = pose_distance(&r.camera_mount, &truth);
+        assert!(
+            rc.to_degrees() < 0.1 && tc < 1e-3,
+            "{} deg {} m",
+            rc.to_degrees(),
+            tc
+        );
+        assert!(r.target_mount_std.is_none());
+    }
+}
+
+#[test]
+fn rotation_about_one_axis_is_refused() {
+    let d = noisy(Setup::EyeToHand, 9, Motion::SingleAxis);
+    let e = calibrate_handeye(
+        Setup::EyeToHand,
+        &d.base_from_tcp,
+        &observations(&d),
+        &d.camera,
+        &HandEyeOptions::default(),
+    )
+    .unwrap_err();
+    let msg = e.to_string();
+    eprintln!("{msg}");
+    assert!(
+        msg.contains("about one axis") && msg.contains("perpendicular"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn skips_missing_and_failed_images_and_checks_lengths() {
+    let d = noisy(Setup::EyeToHand, 4, Motion::General);
+    let mut obs = observations(&d);
+    obs[2] = Observation::Missing;
+    obs[5] = Observation::Corners {
+        object_points: d.object_points[..3].to_vec(),
+        image_points: d.corners[5][..3].to_vec(),
+    };
+    let r = calibrate_handeye(
+        Setup::EyeToHand,
+        &d.base_from_tcp,
+        &obs,
+        &d.camera,
+        &HandEyeOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(r.diagnostics.used.len(), 13);
+    let skipped: Vec<usize> = r.diagnostics.skipped.iter().map(|s| s.0).collect();
+    assert_eq!(skipped, [2, 5]);
+    assert!(
+        r.diagnostics.skipped[1].1.contains("at least 4"),
+        "{:?}",
+        r.diagnostics.skipped
+    );
+    let e = calibrate_handeye(
+        Setup::EyeToHand,
+        &d.base_from_tcp[..4],
+        &obs,
+        &d.camera,
+        &HandEyeOptions::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(
+        e,
+        HandEyeError::LengthMismatch {
+            robot: 4,
+            observations: 15
+        }
+    ));
+    // A bad robot pose is flagged in the per-pose diagnostics.
+    let mut robot = d.base_from_tcp.clone();
+    robot[7] = robot[7] * Isometry3::translation(0.01, 0.0, 0.0);
+    let r = calibrate_handeye(
+        Setup::EyeToHand,
+        &robot,
+        &observations(&d),
+        &d.camera,
+        &HandEyeOptions::default(),
+    )
+    .unwrap();
+    let worst = r
+        .diagnostics
+        .per_pose
+        .iter()
+        .max_by(|a, b| a.translation_mm.total_cmp(&b.translation_mm))
+        .unwrap();
+    assert_eq!(worst.index, 7);
+    assert!(
+        r.diagnostics
+            .warnings
+            .iter()
+            .any(|w| w.starts_with("pose 7")),
+        "{:?}",
+        r.diagnostics.warnings
+    );
+}
+
+#[test]
+fn deterministic() {
+    let d = noisy(Setup::EyeInHand, 8, Motion::General);
+    let a = calibrate_handeye(
+        Setup::EyeInHand,
+        &d.base_from_tcp,
+        &observations(&d),
+        &d.camera,
+        &HandEyeOptions::default(),
+    )
+    .unwrap();
+    let b = calibrate_handeye(
+        Setup::EyeInHand,
+        &d.base_from_tcp,
+        &observations(&d),
+        &d.camera,
+        &HandEyeOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(a.camera_mount, b.camera_mount);
+    assert_eq!(a.target_mount, b.target_mount);
+}
+
+#[test]
+fn pnp_ransac_rejects_outliers() {
+    let d = noisy(Setup::EyeToHand, 12, Motion::General);
+    let mut img = d.corners[0].clone();
+    for k in [3usize, 17, 40, 41, 66] {
+        img[k].x += 35.0;
+        img[k].y -= 20.0;
+    }
+    let plain = solve_pnp(&d.object_points, &img, &d.camera, &PnpOptions::default()).unwrap();
+    let robust = solve_pnp(
+        &d.object_points,
+        &img,
+        &d.camera,
+        &PnpOptions {
+            ransac: Some(RansacOptions {
+                seed: 3,
+                ..RansacOptions::default()
+            }),
+        },
+    )
+    .unwrap();
+    let (rp, tp) = pose_distance(&plain.camera_from_target, &d.camera_from_target[0]);
+    let (rr, tr) = pose_distance(&robust.camera_from_target, &d.camera_from_target[0]);
+    eprintln!(
+        "plain {:.3} deg {:.2} mm; ransac {:.4} deg {:.3} mm",
+        rp.to_degrees(),
+        tp * 1e3,
+        rr.to_degrees(),
+        tr * 1e3
+    );
+    assert_eq!(robust.num_inliers(), 67);
+    for k in [3usize, 17, 40, 41, 66] {
+        assert!(!robust.inliers[k]);
+    }
+    assert!(rr < rp && tr < tp);
+    assert!(rr.to_degrees() < 0.2 && tr < 1e-3);
+    assert_eq!(robust.init, PnpInit::Homography);
+    assert!(robust.rms_px < 0.5);
+}
+
+#[test]
+fn pnp_covariance_matches_monte_carlo() {
+    // The PnP standard deviation predicts the scatter of repeated noisy solves.
+    let d = generate(
+        Setup::EyeToHand,
+        &SyntheticOptions {
+            n: 1,
+            seed: 21,
+            ..SyntheticOptions::default()
+        },
+    );
+    let truth = d.camera_from_target[0];
+    let mut rng = <rand_pcg::Pcg64 as rand::SeedableRng>::seed_from_u64(5);
+    let sigma = 0.5;
+    let mut errs = Vec::new();
+    let mut predicted = 0.0;
+    for _ in 0..200 {
+        let img: Vec<Point2<f64>> = d.corners[0]
+            .iter()
+            .map(|p| {
+                Point2::new(
+                    p.x + sigma * partloc_handeye::geometry::gaussian(&mut rng),
+                    p.y + sigma * partloc_handeye::geometry::gaussian(&mut rng),
+                )
+            })
+            .collect();
+        let r = solve_pnp(&d.object_points, &img, &d.camera, &PnpOptions::default()).unwrap();
+        errs.push(r.camera_from_target.translation.vector.z - truth.translation.vector.z);
+        predicted += r.std_dev().unwrap().translation_m[2] / 200.0;
+    }
+    let sd = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
+    eprintln!(
+        "depth sd: Monte Carlo {:.4} mm, predicted {:.4} mm",
+        sd * 1e3,
+        predicted * 1e3
+    );
+    assert!((sd / predicted - 1.0).abs() < 0.25);
+}
+
+#[test]
+fn epnp_for_non_planar_targets() {
+    let cam = SyntheticOptions::default().camera;
+    let pose = Isometry3::new(Vector3::new(0.05, -0.02, 0.7), Vector3::new(0.3, -0.5, 0.2));
+    let obj: Vec<Point3<f64>> = (0..20)
+        .map(|k| {
+            let k = k as f64;
+            Point3::new(
+                (k * 0.37).sin() * 0.1,
+                (k * 0.71).cos() * 0.08,
+                (k * 1.3).sin() * 0.06,
+            )
+        })
+        .collect();
+    let img: Vec<Point2<f64>> = obj
+        .iter()
+        .map(|p| cam.project(&(pose * p)).unwrap())
+        .collect();
+    let r = solve_pnp(&obj, &img, &cam, &PnpOptions::default()).unwrap();
+    assert_eq!(r.init, PnpInit::Epnp);
+    let (a, t) = pose_distance(&r.camera_from_target, &pose);
+    assert!(a < 1e-9 && t < 1e-9, "{a} {t}");
+    // The closed form alone (EPnP on normalized points) is already exact without noise.
+    let nrm: Vec<_> = img
+        .iter()
+        .map(|p| cam.pixel_to_normalized(*p).unwrap())
+        .collect();
+    let e = partloc_handeye::pnp::epnp(&obj, &nrm).unwrap();
+    let (a, t) = pose_distance(&e, &pose);
+    assert!(a < 1e-8 && t < 1e-8, "{a} {t}");
+    // Too few points is an error, not a panic.
+    assert!(solve_pnp(&obj[..5], &img[..5], &cam, &PnpOptions::default()).is_err());
+}
