@@ -666,13 +666,17 @@ fn parse_compressed(h: &PcdHeader, l: &Layout, data: &[u8]) -> Result<PointCloud
 }
 
 fn parse_ascii(h: &PcdHeader, l: &Layout, data: &[u8]) -> Result<PointCloud, FormatError> {
+    // point_size() succeeded and every value has at least one byte, so this sum cannot
+    // overflow; it can still be huge (a malicious COUNT), so it never sizes an allocation.
     let tokens_per_point: usize = h.fields.iter().map(|f| f.count).sum();
     // A point takes at least two bytes per token ("0 "): bound the allocation by the data.
-    let cap = h.points.min(data.len() / (2 * tokens_per_point.max(1)) + 1);
+    let cap = h
+        .points
+        .min(data.len() / tokens_per_point.saturating_mul(2).max(1) + 1);
     let mut b = Builder::new(l, cap);
     let mut pos = 0;
     let mut line_no = h.data_line - 1;
-    let mut toks: Vec<&str> = Vec::with_capacity(tokens_per_point);
+    let mut toks: Vec<&str> = Vec::new();
     while b.points.len() < h.points {
         let Some((raw, next)) = next_line(data, pos) else {
             return Err(err(format!(
