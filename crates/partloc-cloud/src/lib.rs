@@ -16,10 +16,12 @@
 
 mod eigen3;
 pub mod filter;
+pub mod fpfh;
 pub mod kdtree;
 pub mod normals;
 pub mod plane;
 
+pub use fpfh::{Fpfh, compute_fpfh, compute_fpfh_for};
 pub use kdtree::KdTree;
 pub use normals::{
     NormalSearch, estimate_normals, estimate_normals_with_curvature, orient_normals_towards,

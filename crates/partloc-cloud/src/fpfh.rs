@@ -1,0 +1,423 @@
+//! Fast Point Feature Histograms (R. B. Rusu, N. Blodow, M. Beetz, "Fast Point Feature
+//! Histograms (FPFH) for 3D registration", ICRA 2009), with Open3D's `compute_fpfh_feature`
+//! semantics.
+//!
+//! - Neighbourhood: Open3D's hybrid search (at most `max_nn` nearest within `radius`), the
+//!   point itself excluded.
+//! - Pair feature (Rusu 2009 eq. 1-3, source chosen as in PCL `computePairFeatures`): of the two
+//!   points, the *source* is the one whose normal makes the smaller angle with the line joining
+//!   them; with `u = n_s`, `v = (p_t - p_s) x u / |.|`, `w = u x v`:
+//!   `f1 = atan2(w . n_t, u . n_t)` (in `[-pi, pi]`), `f2 = v . n_t`, `f3 = u . (p_t - p_s) / d`
+//!   (both in `[-1, 1]`), `d = |p_t - p_s|`.
+//! - SPFH(p): each feature binned into 11 equal bins over its range, each neighbour adding
+//!   `100 / k`, so every 11-bin block sums to 100 (Open3D).
+//! - FPFH(p) = SPFH(p) + N(sum_k SPFH(p_k) / w_k), with `w_k` the *squared* distance (what both
+//!   the Open3D and PCL implementations use; the paper writes the distance) and N normalising
+//!   each 11-bin block of the weighted sum to 100. Every block of the result therefore sums to
+//!   200 (100 where a point has no neighbour with a non-empty SPFH, 0 without neighbours); this
+//!   is exactly Open3D's output. Neighbours at distance 0 (duplicates) are skipped in the
+//!   weighted sum, as in Open3D.
+//! - Layout: bins 0-10 `f1`, 11-21 `f2`, 22-32 `f3` (Open3D's row order).
+
+use nalgebra::Vector3;
+use partloc_core::knn::{NearestNeighbors, Neighbor};
+use partloc_core::{Point3f, Vector3f};
+use rayon::prelude::*;
+
+/// Bins per angular feature.
+pub const FPFH_FEATURE_BINS: usize = 11;
+/// Length of an FPFH descriptor.
+pub const FPFH_LEN: usize = 3 * FPFH_FEATURE_BINS;
+/// An FPFH descriptor.
+pub type Fpfh = [f32; FPFH_LEN];
+
+/// Centres per parallel work item.
+const FPFH_CHUNK: usize = 256;
+
+/// The pair feature `(f1, f2, f3, d)` of two oriented points (see the module doc), `None` when
+/// the points coincide or the line joining them is parallel to the source normal (Open3D and
+/// PCL then return all zeros, which is what [`spfh`] bins).
+pub fn pair_feature(p1: &Point3f, n1: &Vector3f, p2: &Point3f, n2: &Vector3f) -> Option<[f64; 4]> {
+    let mut dp = (p2 - p1).cast::<f64>();
+    let d = dp.norm();
+    if d == 0.0 {
+        return None;
+    }
+    let n1 = n1.cast::<f64>();
+    let n2 = n2.cast::<f64>();
+    let a1 = n1.dot(&dp) / d;
+    let a2 = n2.dot(&dp) / d;
+    // acos(|a1|) > acos(|a2|)  <=>  |a1| < |a2|: p2 is the better source.
+    let (u, nt, f3) = if a1.abs() < a2.abs() {
+        dp = -dp;
+        (n2, n1, -a2)
+    } else {
+        (n1, n2, a1)
+    };
+    let v = dp.cross(&u);
+    let vn = v.norm();
+    if vn == 0.0 {
+        return None;
+    }
+    let v = v / vn;
+    let w = u.cross(&v);
+    let f2 = v.dot(&nt);
+    let f1 = w.dot(&nt).atan2(u.dot(&nt));
+    Some([f1, f2, f3, d])
+}
+
+#[inline]
+fn bin(x: f64) -> usize {
+    // `as usize` saturates negative values to 0; clamp the top (x == range end).
+    ((x * FPFH_FEATURE_BINS as f64) as usize).min(FPFH_FEATURE_BINS - 1)
+}
+
+/// Flat neighbour lists of a set of centres (self excluded), in centre order.
+struct Lists {
+    offsets: Vec<usize>,
+    index: Vec<u32>,
+    dist2: Vec<f32>,
+}
+
+impl Lists {
+    fn get(&self, slot: usize) -> (&[u32], &[f32]) {
+        let r = self.offsets[slot]..self.offsets[slot + 1];
+        (&self.index[r.clone()], &self.dist2[r])
+    }
+}
+
+fn neighbour_lists(
+    points: &[Point3f],
+    index: &impl NearestNeighbors,
+    radius: f32,
+    max_nn: usize,
+    centres: &[usize],
+) -> Lists {
+    let parts: Vec<(Vec<u32>, Vec<f32>, Vec<u32>)> = centres
+        .par_chunks(FPFH_CHUNK)
+        .map(|chunk| {
+            let mut buf: Vec<Neighbor> = Vec::with_capacity(max_nn + 1);
+            let mut idx = Vec::with_capacity(chunk.len() * max_nn.min(64));
+            let mut d2 = Vec::with_capacity(chunk.len() * max_nn.min(64));
+            let mut counts = Vec::with_capacity(chunk.len());
+            for &c in chunk {
+                let p = &points[c];
+                let before = idx.len();
+                if p.x.is_finite() && p.y.is_finite() && p.z.is_finite() {
+                    // Open3D searches max_nn including the point itself.
+                    index.hybrid(p, radius, max_nn, &mut buf);
+                    for n in &buf {
+                        if n.index != c {
+                            idx.push(n.index as u32);
+                            d2.push(n.dist2);
+                        }
+                    }
+                }
+                counts.push((idx.len() - before) as u32);
+            }
+            (idx, d2, counts)
+        })
+        .collect();
+    let total: usize = parts.iter().map(|p| p.0.len()).sum();
+    let mut lists = Lists {
+        offsets: Vec::with_capacity(centres.len() + 1),
+        index: Vec::with_capacity(total),
+        dist2: Vec::with_capacity(total),
+    };
+    lists.offsets.push(0);
+    for (idx, d2, counts) in parts {
+        lists.index.extend_from_slice(&idx);
+        lists.dist2.extend_from_slice(&d2);
+        for c in counts {
+            let last = lists.offsets[lists.offsets.len() - 1];
+            lists.offsets.push(last + c as usize);
+        }
+    }
+    lists
+}
+
+/// Simplified point feature histogram of `centre` over its neighbours.
+fn spfh(points: &[Point3f], normals: &[Vector3f], centre: usize, neighbours: &[u32]) -> Fpfh {
+    let mut h = [0f32; FPFH_LEN];
+    if neighbours.is_empty() {
+        return h;
+    }
+    let incr = 100.0 / neighbours.len() as f32;
+    let (p, n) = (&points[centre], &normals[centre]);
+    for &k in neighbours {
+        let k = k as usize;
+        let [f1, f2, f3, _] = pair_feature(p, n, &points[k], &normals[k]).unwrap_or([0.0; 4]);
+        h[bin((f1 + std::f64::consts::PI) / (2.0 * std::f64::consts::PI))] += incr;
+        h[FPFH_FEATURE_BINS + bin((f2 + 1.0) * 0.5)] += incr;
+        h[2 * FPFH_FEATURE_BINS + bin((f3 + 1.0) * 0.5)] += incr;
+    }
+    h
+}
+
+/// FPFH descriptors of every point (see the module doc for the exact semantics).
+///
+/// `index` must be built from `points`; `normals` must have one (unit) normal per point.
+/// Non-finite points get all-zero descriptors. Deterministic, parallel. Each point's
+/// neighbourhood is searched once and shared by its SPFH and FPFH stages.
+pub fn compute_fpfh(
+    points: &[Point3f],
+    normals: &[Vector3f],
+    index: &impl NearestNeighbors,
+    radius: f32,
+    max_nn: usize,
+) -> Vec<Fpfh> {
+    let all: Vec<usize> = (0..points.len()).collect();
+    compute_fpfh_for(points, normals, index, radius, max_nn, &all)
+}
+
+/// FPFH descriptors of the points `queries` (in that order), with neighbourhoods taken from
+/// the full cloud `points` (so the result equals `compute_fpfh(..)[q]` for each `q`). Only the
+/// SPFHs of the queries and their neighbours are computed.
+///
+/// Indices out of range get all-zero descriptors, as do non-finite points; a length mismatch
+/// between `points` and `normals` gives all-zero descriptors for every query.
+pub fn compute_fpfh_for(
+    points: &[Point3f],
+    normals: &[Vector3f],
+    index: &impl NearestNeighbors,
+    radius: f32,
+    max_nn: usize,
+    queries: &[usize],
+) -> Vec<Fpfh> {
+    let n = points.len();
+    if normals.len() != n || index.len() != n {
+        return vec![[0.0; FPFH_LEN]; queries.len()];
+    }
+    // Slots: the distinct centres whose SPFH is needed (queries first, then their
+    // neighbours), in a deterministic order.
+    let mut slot_of = vec![u32::MAX; n];
+    let mut centres: Vec<usize> = Vec::with_capacity(queries.len());
+    for &q in queries {
+        if q < n && slot_of[q] == u32::MAX {
+            slot_of[q] = centres.len() as u32;
+            centres.push(q);
+        }
+    }
+    let query_lists = neighbour_lists(points, index, radius, max_nn, &centres);
+    let n_query_centres = centres.len();
+    for &k in &query_lists.index {
+        let k = k as usize;
+        if slot_of[k] == u32::MAX {
+            slot_of[k] = centres.len() as u32;
+            centres.push(k);
+        }
+    }
+    let extra_lists = neighbour_lists(points, index, radius, max_nn, &centres[n_query_centres..]);
+    let lists_of = |slot: usize| -> &[u32] {
+        if slot < n_query_centres {
+            query_lists.get(slot).0
+        } else {
+            extra_lists.get(slot - n_query_centres).0
+        }
+    };
+    let spfhs: Vec<Fpfh> = (0..centres.len())
+        .into_par_iter()
+        .with_min_len(FPFH_CHUNK)
+        .map(|s| spfh(points, normals, centres[s], lists_of(s)))
+        .collect();
+
+    queries
+        .par_iter()
+        .with_min_len(FPFH_CHUNK)
+        .map(|&q| {
+            if q >= n {
+                return [0.0; FPFH_LEN];
+            }
+            let slot = slot_of[q] as usize;
+            let (nbrs, d2) = query_lists.get(slot);
+            let mut acc = [0f64; FPFH_LEN];
+            for (&k, &d) in nbrs.iter().zip(d2) {
+                if d == 0.0 {
+                    continue;
+                }
+                let w = 1.0 / d as f64;
+                let h = &spfhs[slot_of[k as usize] as usize];
+                for j in 0..FPFH_LEN {
+                    acc[j] += h[j] as f64 * w;
+                }
+            }
+            let own = &spfhs[slot];
+            let mut out = [0f32; FPFH_LEN];
+            for b in 0..3 {
+                let block = b * FPFH_FEATURE_BINS..(b + 1) * FPFH_FEATURE_BINS;
+                let sum: f64 = acc[block.clone()].iter().sum();
+                let scale = if sum != 0.0 { 100.0 / sum } else { 0.0 };
+                for j in block {
+                    out[j] = (acc[j] * scale) as f32 + own[j];
+                }
+            }
+            out
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::KdTree;
+    use crate::normals::{NormalSearch, estimate_normals};
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+    use partloc_core::PointCloud;
+    use partloc_core::knn::BruteForce;
+
+    #[test]
+    fn pair_feature_hand_computed() {
+        // n1 = z, n2 tilted by 60 deg towards +x, p2 = p1 + x. |a1| = 0 < |a2| = sin 60, so
+        // p2 is the source: u = n2, dp = -x, v = dp x u = (0, cos 60, 0)/|.| = y,
+        // w = u x v = (-cos 60, 0, sin 60); f1 = atan2(w.n1, u.n1) = 60 deg, f2 = v.n1 = 0,
+        // f3 = -sin 60.
+        let a = 60f64.to_radians();
+        let p1 = Point3f::origin();
+        let p2 = Point3f::new(1.0, 0.0, 0.0);
+        let n1 = Vector3f::z();
+        let n2 = Vector3f::new(a.sin() as f32, 0.0, a.cos() as f32);
+        let [f1, f2, f3, d] = pair_feature(&p1, &n1, &p2, &n2).unwrap();
+        assert!((f1 - a).abs() < 1e-6, "{f1}");
+        assert!(f2.abs() < 1e-7);
+        assert!((f3 + a.sin()).abs() < 1e-7);
+        assert_eq!(d, 1.0);
+        // Symmetric: swapping the points gives the same feature.
+        let g = pair_feature(&p2, &n2, &p1, &n1).unwrap();
+        assert!((g[0] - f1).abs() < 1e-12 && (g[1] - f2).abs() < 1e-12);
+        assert!((g[2] - f3).abs() < 1e-12);
+        assert!(pair_feature(&p1, &n1, &p1, &n1).is_none());
+    }
+
+    #[test]
+    fn fpfh_hand_computed_three_points() {
+        // p0 at the origin (n = z), p1 = (1, 0, 0) with n tilted 60 deg (feature above: bins
+        // f1 -> floor(11 (pi/3 + pi) / 2pi) = 7, f2 -> 5, f3 -> floor(11 (1 - sin 60)/2) = 0),
+        // p2 = (0, 2, 0) with n = z: (p0, p2) coplanar normals -> f1 = 0 (bin 5), f2 = 0 (5),
+        // f3 = 0 (5). (p1, p2): computed by pair_feature.
+        let a = 60f64.to_radians();
+        let pts = vec![
+            Point3f::origin(),
+            Point3f::new(1.0, 0.0, 0.0),
+            Point3f::new(0.0, 2.0, 0.0),
+        ];
+        let ns = vec![
+            Vector3f::z(),
+            Vector3f::new(a.sin() as f32, 0.0, a.cos() as f32),
+            Vector3f::z(),
+        ];
+        let bf = BruteForce::new(&pts);
+        let f = compute_fpfh(&pts, &ns, &bf, 10.0, 10);
+        let b = |x: f64| bin(x);
+        let feat = |i: usize, j: usize| pair_feature(&pts[i], &ns[i], &pts[j], &ns[j]).unwrap();
+        let bins_of = |ft: [f64; 4]| {
+            [
+                b((ft[0] + std::f64::consts::PI) / (2.0 * std::f64::consts::PI)),
+                11 + b((ft[1] + 1.0) * 0.5),
+                22 + b((ft[2] + 1.0) * 0.5),
+            ]
+        };
+        assert_eq!(bins_of(feat(0, 1)), [7, 16, 22]);
+        assert_eq!(bins_of(feat(0, 2)), [5, 16, 27]);
+        // SPFH by hand: each point has 2 neighbours, +50 per pair and feature.
+        let mut spfh = [[0f32; 33]; 3];
+        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
+            for bi in bins_of(feat(i, j)) {
+                spfh[i][bi] += 50.0;
+                spfh[j][bi] += 50.0;
+            }
+        }
+        // FPFH(0) = SPFH(0) + normalise(SPFH(1)/1 + SPFH(2)/4) per block.
+        for i in 0..3 {
+            let others: Vec<usize> = (0..3).filter(|&j| j != i).collect();
+            let mut acc = [0f64; 33];
+            for &j in &others {
+                let w = 1.0 / (pts[i] - pts[j]).norm_squared() as f64;
+                for k in 0..33 {
+                    acc[k] += spfh[j][k] as f64 * w;
+                }
+            }
+            for blk in 0..3 {
+                let s: f64 = acc[blk * 11..blk * 11 + 11].iter().sum();
+                for k in blk * 11..blk * 11 + 11 {
+                    let expected = (acc[k] * 100.0 / s) as f32 + spfh[i][k];
+                    assert!((f[i][k] - expected).abs() < 1e-4, "point {i} bin {k}");
+                }
+                let total: f32 = f[i][blk * 11..blk * 11 + 11].iter().sum();
+                assert!((total - 200.0).abs() < 1e-3);
+            }
+        }
+        // Explicit values for point 0: its SPFH has f1 bins 7 and 5 at 50 each.
+        assert_eq!(spfh[0][7], 50.0);
+        assert_eq!(spfh[0][5], 50.0);
+    }
+
+    /// A curved, non-symmetric test surface with normals estimated by PCA.
+    fn surface() -> PointCloud {
+        let mut pts = vec![];
+        for i in 0..24 {
+            for j in 0..24 {
+                let x = i as f32 * 0.004 + 0.0007 * ((j * 7 % 5) as f32);
+                let y = j as f32 * 0.004;
+                let z = 0.02 * (x * 30.0).sin() * (y * 20.0).cos() + 0.3 * x * y;
+                pts.push(Point3f::new(x + 0.3, y - 0.1, z + 0.05));
+            }
+        }
+        PointCloud::from_points(pts)
+    }
+
+    #[test]
+    fn invariant_under_rigid_transform() {
+        let cloud = surface();
+        let tree = KdTree::new(&cloud.points).unwrap();
+        let search = NormalSearch::Knn(12);
+        let normals = estimate_normals(&cloud, &tree, search);
+        // The radius avoids lattice distances (20 mm = 5 spacings): a point exactly on the
+        // sphere would enter or leave a neighbourhood by rounding, which is not a bug.
+        let f = compute_fpfh(&cloud.points, &normals, &tree, 0.0185, 100);
+
+        let t = Isometry3::from_parts(
+            Translation3::new(0.2, -0.4, 0.7),
+            UnitQuaternion::from_euler_angles(0.7, -0.4, 2.1),
+        );
+        let moved = cloud.transformed(&t);
+        // Rotated normals (re-estimating them would add the solver's rounding, not test FPFH).
+        let moved_normals: Vec<Vector3f> = normals
+            .iter()
+            .map(|n| (t.rotation * n.cast::<f64>()).cast::<f32>())
+            .collect();
+        let tree2 = KdTree::new(&moved.points).unwrap();
+        let g = compute_fpfh(&moved.points, &moved_normals, &tree2, 0.0185, 100);
+        let mut worst = 0.0f32;
+        for (a, b) in f.iter().zip(&g) {
+            let diff: f32 = a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum();
+            let norm: f32 = a.iter().sum();
+            worst = worst.max(diff / norm);
+        }
+        assert!(worst < 1e-3, "worst relative L1 difference {worst}");
+    }
+
+    #[test]
+    fn deterministic_and_subset_equals_full() {
+        let cloud = surface();
+        let tree = KdTree::new(&cloud.points).unwrap();
+        let normals = estimate_normals(&cloud, &tree, NormalSearch::Knn(12));
+        let f = compute_fpfh(&cloud.points, &normals, &tree, 0.015, 40);
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let f1 = one.install(|| compute_fpfh(&cloud.points, &normals, &tree, 0.015, 40));
+        assert_eq!(f, f1);
+        let q = vec![100, 5, 300, 5, 575, 10_000];
+        let s = compute_fpfh_for(&cloud.points, &normals, &tree, 0.015, 40, &q);
+        assert_eq!(s[0], f[100]);
+        assert_eq!(s[1], f[5]);
+        assert_eq!(s[2], f[300]);
+        assert_eq!(s[3], f[5]);
+        assert_eq!(s[4], f[575]);
+        assert_eq!(s[5], [0.0; FPFH_LEN]);
+        // Distinctive: a corner and an interior point differ.
+        let d: f32 = f[0].iter().zip(&f[300]).map(|(a, b)| (a - b).abs()).sum();
+        assert!(d > 10.0);
+    }
+}
