@@ -199,7 +199,7 @@ fn skips_missing_and_failed_images_and_checks_lengths() {
     ));
     // A bad robot pose is flagged in the per-pose diagnostics.
     let mut robot = d.base_from_tcp.clone();
-    robot[7] = robot[7] * Isometry3::translation(0.01, 0.0, 0.0);
+    robot[7] *= Isometry3::translation(0.01, 0.0, 0.0);
     let r = calibrate_handeye(
         Setup::EyeToHand,
         &robot,
