@@ -19,7 +19,6 @@
 //!   weighted sum, as in Open3D.
 //! - Layout: bins 0-10 `f1`, 11-21 `f2`, 22-32 `f3` (Open3D's row order).
 
-use nalgebra::Vector3;
 use partloc_core::knn::{NearestNeighbors, Neighbor};
 use partloc_core::{Point3f, Vector3f};
 use rayon::prelude::*;
