@@ -10,7 +10,7 @@ fn main() {
     let frac: f64 = std::env::args()
         .nth(2)
         .map(|s| s.parse().unwrap())
-        .unwrap_or(0.4);
+        .unwrap_or(0.7);
     let gt: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(format!("{dir}/ground_truth.json")).unwrap())
             .unwrap();
