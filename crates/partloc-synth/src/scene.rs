@@ -251,8 +251,10 @@ impl MeshRef<'_> {
 struct ModelInfo<'a> {
     mesh: &'a TriangleMesh,
     stable: Vec<StablePose>,
-    /// Radius of the bounding sphere about the model origin.
-    radius: f64,
+    /// Centre of the model's bounding box (model frame).
+    centre: Vector3<f64>,
+    /// Half the bounding-box diagonal: the part's size scale.
+    half_size: f64,
     /// Closed with outward winding.
     closed: bool,
 }
@@ -546,10 +548,13 @@ fn compose<'a>(
             let part_pose = if tilted {
                 // A support block beside the part's centre; the part, randomly rotated, is
                 // dropped onto table and block so that it leans on the block.
-                let h = (m.radius * rng.random_range(0.4..0.9)).max(0.005);
-                let block = box_mesh([(1.2 * m.radius) as f32, (1.2 * m.radius) as f32, h as f32]);
+                let h = (m.half_size * rng.random_range(0.3..0.6)).max(0.005);
+                let side = (m.half_size * rng.random_range(0.6..1.0)) as f32;
+                let block = box_mesh([side, side, h as f32]);
                 let ang = rng.random_range(0.0..std::f64::consts::TAU);
-                let off = m.radius * rng.random_range(0.5..0.9);
+                // Block edge near the part's centre: the part lies across the edge, the block
+                // stays visible beside it.
+                let off = 0.5 * side as f64 + m.half_size * rng.random_range(0.0..0.3);
                 let bpose = Isometry3::from_parts(
                     Translation3::new(xy.0 + off * ang.cos(), xy.1 + off * ang.sin(), 0.5 * h),
                     yaw(rng.random_range(0.0..std::f64::consts::TAU)),
@@ -562,9 +567,7 @@ fn compose<'a>(
                     obj_id: None,
                     cull: true,
                 });
-                let pose =
-                    Isometry3::from_parts(Translation3::new(xy.0, xy.1, 0.5), random_rotation(rng));
-                field.drop(m.mesh, pose)
+                field.drop(m.mesh, centred_pose(random_rotation(rng), m.centre, xy))
             } else {
                 let n = params.stable_candidates.clamp(1, m.stable.len());
                 let total: f64 = m.stable[..n].iter().map(|p| p.probability).sum();
@@ -579,8 +582,7 @@ fn compose<'a>(
                 }
                 let rot = yaw(rng.random_range(0.0..std::f64::consts::TAU))
                     * m.stable[pick].rest_from_model;
-                let pose = Isometry3::from_parts(Translation3::new(xy.0, xy.1, 0.5), rot);
-                field.drop(m.mesh, pose)
+                field.drop(m.mesh, centred_pose(rot, m.centre, xy))
             };
             placed.push(Placed {
                 mesh: MeshRef::Model(m.mesh),
@@ -594,10 +596,10 @@ fn compose<'a>(
                 &mut field,
                 &mut placed,
                 xy,
-                1.2 * m.radius,
+                1.1 * m.half_size,
                 params.distractors,
             );
-            let c = part_pose.translation.vector;
+            let c = part_pose * Point3::from(m.centre);
             (placed, Point3::new(c.x, c.y, 0.02))
         }
         SynthMode::Absent => {
@@ -663,6 +665,13 @@ fn compose<'a>(
             (placed, Point3::new(0.0, 0.0, 0.03))
         }
     }
+}
+
+/// Pose with rotation `rot` that puts the model's bounding-box centre above `xy`, high above
+/// the table (to be dropped).
+fn centred_pose(rot: UnitQuaternion<f64>, centre: Vector3<f64>, xy: (f64, f64)) -> Isometry3 {
+    let c = rot * centre;
+    Isometry3::from_parts(Translation3::new(xy.0 - c.x, xy.1 - c.y, 0.5), rot)
 }
 
 /// `(min x, max x, min y, max y)` of the rotated mesh about its origin.
@@ -866,23 +875,28 @@ pub fn generate(
                 reason: "no triangles".into(),
             });
         }
-        let radius = m
-            .vertices
-            .iter()
-            .map(|v| v.coords.cast::<f64>().norm())
-            .fold(0.0, f64::max);
-        if !(radius.is_finite() && radius > 1e-4 && radius < 2.0) {
+        let Some(b) = m.bounds() else {
+            return Err(SynthError::InvalidModel {
+                index,
+                reason: "no vertices".into(),
+            });
+        };
+        let centre = (b.min.coords + b.max.coords).cast::<f64>() * 0.5;
+        let half_size = 0.5 * b.diagonal() as f64;
+        if !(half_size.is_finite() && half_size > 1e-4 && half_size < 2.0 && centre.norm() < 5.0) {
             return Err(SynthError::InvalidModel {
                 index,
                 reason: format!(
-                    "bounding radius {radius} m about the origin is outside 0.1 mm .. 2 m (a model in millimetres? convert to metres)"
+                    "bounding box half-diagonal {half_size} m (centre {:.3} m from the origin) is outside 0.1 mm .. 2 m (a model in millimetres? convert to metres)",
+                    centre.norm()
                 ),
             });
         }
         infos.push(ModelInfo {
             mesh: m,
             stable: stable_poses(m),
-            radius,
+            centre,
+            half_size,
             closed: is_closed_outward(m),
         });
     }
