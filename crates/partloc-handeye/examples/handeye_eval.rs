@@ -3,12 +3,12 @@
 //! method against `ground_truth.json`.
 //!
 //! ```text
-//! cargo run --release -p partloc-handeye --example handeye_eval -- DIR [--poses]
+//! cargo run --release -p partloc-handeye --example handeye_eval -- DIR [--poses] [--out FILE]
 //! ```
 //! DIR holds `robot_poses.csv`, `ground_truth.json` (camera, board, truth) and either
 //! `corners.json` (corner pixels; default) or, with `--poses`, `target_in_camera.csv`
 //! (`T_camera_target` per pose). Without `corners.json` the true corners of `ground_truth.json`
-//! are used.
+//! are used. `--out FILE` writes the result as FILE.json (partloc JSON) and FILE.yaml (ROS).
 
 use nalgebra::{Matrix4, Point2, Point3};
 use partloc_core::Isometry3;
@@ -30,6 +30,10 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let dir = std::path::PathBuf::from(args.get(1).expect("usage: handeye_eval DIR [--poses]"));
     let use_poses = args.iter().any(|a| a == "--poses");
+    let out = args
+        .iter()
+        .position(|a| a == "--out")
+        .map(|k| std::path::PathBuf::from(&args[k + 1]));
     let read = |f: &str| -> serde_json::Value {
         serde_json::from_str(&std::fs::read_to_string(dir.join(f)).unwrap()).unwrap()
     };
@@ -110,6 +114,13 @@ fn main() {
     )
     .unwrap();
     let ms = t0.elapsed().as_secs_f64() * 1e3;
+    if let Some(out) = &out {
+        let rec = r.to_record();
+        partloc_io::robot_poses::write_handeye_json(out.with_extension("json"), &rec).unwrap();
+        let frames = partloc_io::robot_poses::RosFrames::default();
+        partloc_io::robot_poses::write_handeye_ros_yaml(out.with_extension("yaml"), &rec, &frames)
+            .unwrap();
+    }
     for e in &r.estimates {
         let (a, t) = pose_distance(&e.camera_mount, &truth);
         println!(

@@ -259,6 +259,44 @@ pub struct HandEyeResult {
 }
 
 impl HandEyeResult {
+    /// `shah+reprojection`, `chain`, ...: the closed-form method and the refinement.
+    pub fn method_label(&self) -> String {
+        match &self.diagnostics.refinement {
+            Some(r) => format!("{}+{}", self.method.name(), r.kind),
+            None => self.method.name().to_string(),
+        }
+    }
+
+    /// Diagnostics and every closed-form estimate as JSON (for the result file).
+    pub fn diagnostics_json(&self) -> serde_json::Value {
+        let mut v = serde_json::to_value(&self.diagnostics).unwrap_or(serde_json::Value::Null);
+        if let Some(o) = v.as_object_mut() {
+            o.insert(
+                "estimates".into(),
+                serde_json::to_value(&self.estimates).unwrap_or(serde_json::Value::Null),
+            );
+        }
+        v
+    }
+
+    /// The record that `partloc_io::robot_poses::write_handeye_json` /
+    /// `write_handeye_ros_yaml` write.
+    pub fn to_record(&self) -> partloc_io::robot_poses::HandEyeRecord {
+        let std = |s: &PoseStd| partloc_io::robot_poses::PoseStdRecord {
+            rotation_rad: s.rotation_rad,
+            translation_m: s.translation_m,
+        };
+        partloc_io::robot_poses::HandEyeRecord {
+            setup: self.setup.name().to_string(),
+            camera_mount: self.camera_mount,
+            target_mount: self.target_mount,
+            camera_mount_std: self.camera_mount_std.as_ref().map(std),
+            target_mount_std: self.target_mount_std.as_ref().map(std),
+            method: self.method_label(),
+            diagnostics: self.diagnostics_json(),
+        }
+    }
+
     /// `base_from_camera` (eye-to-hand only).
     pub fn base_from_camera(&self) -> Option<Isometry3> {
         (self.setup == Setup::EyeToHand).then_some(self.camera_mount)

@@ -242,3 +242,63 @@ fn thesis_chain_with_known_mounting() {
     assert_eq!(rep.count, 20);
     assert!(rep.position_sd_m.iter().all(|s| *s > 0.0 && *s < 0.005));
 }
+
+/// The images themselves: corners from partloc-calib's detector, then the whole pipeline.
+#[test]
+fn from_images_with_the_partloc_detector() {
+    use partloc_calib::board::BoardSpec;
+    use partloc_calib::detect::{DetectOptions, detect_board};
+    let Some(b) = load() else { return };
+    let dir = bench_dir().unwrap().join("handeye_synth_v1");
+    let board = BoardSpec::new(8, 9, 0.02);
+    let mut obs = Vec::new();
+    let mut corner_err = Vec::new();
+    for i in 0..b.robot.len() {
+        let img =
+            partloc_io::image::read_gray(dir.join(format!("images/pose_{i:03}.png"))).unwrap();
+        match detect_board(&img, &board, &DetectOptions::default()) {
+            Ok(d) => {
+                for (p, t) in d.corners.iter().zip(&b.corners_true[i]) {
+                    corner_err.push((p - t).norm());
+                }
+                obs.push(Observation::Corners {
+                    object_points: board.object_points(),
+                    image_points: d.corners,
+                });
+            }
+            Err(e) => {
+                eprintln!("image {i}: {e}");
+                obs.push(Observation::Missing);
+            }
+        }
+    }
+    corner_err.sort_by(f64::total_cmp);
+    let detected = obs
+        .iter()
+        .filter(|o| !matches!(o, Observation::Missing))
+        .count();
+    eprintln!(
+        "detected {detected}/20; corner error median {:.3} px, max {:.3} px",
+        corner_err[corner_err.len() / 2],
+        corner_err[corner_err.len() - 1]
+    );
+    assert!(detected >= 18);
+    let res = calibrate_handeye(
+        Setup::EyeToHand,
+        &b.robot,
+        &obs,
+        &b.camera,
+        &HandEyeOptions::default(),
+    )
+    .unwrap();
+    let (r, t) = err(&res.camera_mount, &b.base_from_camera);
+    eprintln!(
+        "from images: T_base_camera {r:.4} deg {t:.3} mm, reprojection RMS {:.3} px",
+        res.diagnostics.reprojection_rms_px.unwrap()
+    );
+    for e in &res.estimates {
+        let (r, t) = err(&e.camera_mount, &b.base_from_camera);
+        eprintln!("  {:<12} {r:.4} deg {t:.3} mm", e.method.name());
+    }
+    assert!(r < 0.05 && t < 0.5, "{r} deg {t} mm");
+}

@@ -360,3 +360,35 @@ fn epnp_for_non_planar_targets() {
     // Too few points is an error, not a panic.
     assert!(solve_pnp(&obj[..5], &img[..5], &cam, &PnpOptions::default()).is_err());
 }
+
+#[test]
+fn result_files_round_trip() {
+    let d = noisy(Setup::EyeToHand, 6, Motion::General);
+    let r = calibrate_handeye(
+        Setup::EyeToHand,
+        &d.base_from_tcp,
+        &observations(&d),
+        &d.camera,
+        &HandEyeOptions::default(),
+    )
+    .unwrap();
+    let rec = r.to_record();
+    assert_eq!(rec.method, "shah+reprojection");
+    let text = partloc_io::robot_poses::handeye_json(&rec);
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["diagnostics"]["per_pose"].as_array().unwrap().len(), 15);
+    assert_eq!(v["diagnostics"]["estimates"].as_array().unwrap().len(), 5);
+    assert!(
+        v["diagnostics"]["leave_one_out"]["max_change_mm"]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
+    assert!(v["std"]["T_tcp_target"]["rotation_deg"].is_array());
+    let dir = std::env::temp_dir().join(format!("partloc_handeye_rt_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    partloc_io::robot_poses::write_handeye_json(dir.join("he.json"), &rec).unwrap();
+    let back = partloc_io::robot_poses::read_camera_pose(dir.join("he.json")).unwrap();
+    let (a, t) = pose_distance(&back, &r.camera_mount);
+    assert!(a < 1e-14 && t < 1e-15);
+}
