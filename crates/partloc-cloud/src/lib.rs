@@ -20,6 +20,7 @@ pub mod fpfh;
 pub mod kdtree;
 pub mod normals;
 pub mod plane;
+pub mod sample;
 
 pub use fpfh::{Fpfh, compute_fpfh, compute_fpfh_for};
 pub use kdtree::KdTree;
@@ -27,6 +28,7 @@ pub use normals::{
     NormalSearch, estimate_normals, estimate_normals_with_curvature, orient_normals_towards,
 };
 pub use plane::{Plane, PlaneFit, PlaneOptions, segment_plane, segment_plane_with};
+pub use sample::{sample_mesh_poisson_disk, sample_mesh_uniform, sample_mesh_with_spacing};
 
 /// Errors of the cloud-processing functions.
 #[derive(Debug, thiserror::Error)]
