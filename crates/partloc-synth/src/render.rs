@@ -499,6 +499,38 @@ mod tests {
         }
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(32))]
+        #[test]
+        fn any_plane_renders_its_analytic_depth(
+            rx in -1.0f64..1.0, ry in -1.0f64..1.0, rz in -3.0f64..3.0,
+            tx in -0.1f64..0.1, ty in -0.1f64..0.1, tz in 0.3f64..2.0,
+        ) {
+            let c = cam();
+            let plane = quad(0.0, 5.0);
+            let pose = Isometry3::from_parts(
+                nalgebra::Translation3::new(tx, ty, tz),
+                nalgebra::UnitQuaternion::from_euler_angles(rx, ry, rz),
+            );
+            let out = render(&[RenderObject::new(&plane, pose, 1)], &c, &Isometry3::identity());
+            let n = pose.rotation * Vector3::z();
+            let p0 = pose.translation.vector;
+            for y in 0..c.height as usize {
+                for x in 0..c.width as usize {
+                    let r = Vector3::new((x as f64 - c.cx) / c.fx, (y as f64 - c.cy) / c.fy, 1.0);
+                    let z = n.dot(&p0) / n.dot(&r);
+                    let got = out.depth_m.get(x, y) as f64;
+                    let q = pose.inverse() * Point3::from(r * z);
+                    if z > NEAR_PLANE_M && q.x.abs() < 4.99 && q.y.abs() < 4.99 {
+                        proptest::prop_assert!((got - z).abs() < 1e-5 * z.max(1.0), "{} vs {}", got, z);
+                    } else if !(q.x.abs() < 5.01 && q.y.abs() < 5.01 && z > 0.0) {
+                        proptest::prop_assert_eq!(got, 0.0);
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn nearer_object_wins_and_ids_are_written() {
         let far = quad(1.0, 1.0);

@@ -327,6 +327,51 @@ mod tests {
         assert!(poses.iter().all(|p| p.facet_normal_model.x < 0.99));
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        #[test]
+        fn hull_encloses_all_points_and_is_a_closed_sphere(
+            pts in proptest::collection::vec((-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0), 4..150)
+        ) {
+            let pts: Vec<Point3<f64>> = pts.iter().map(|&(x, y, z)| Point3::new(x, y, z)).collect();
+            let Some(h) = convex_hull(&pts) else { return Ok(()); };
+            for t in &h.triangles {
+                let f = make_face(&pts, *t);
+                for p in &pts {
+                    proptest::prop_assert!(f.n.dot(&p.coords) - f.d < 1e-7);
+                }
+            }
+            let mesh = TriangleMesh {
+                vertices: pts.iter().map(|p| p.cast()).collect(),
+                triangles: h.triangles.iter().map(|t| [t[0] as u32, t[1] as u32, t[2] as u32]).collect(),
+            };
+            let (vol, closed) = crate::primitives::tests::volume_and_closed(&mesh);
+            proptest::prop_assert!(closed);
+            proptest::prop_assert!(vol > 0.0);
+            // Euler: V - E + F = 2 for the hull's used vertices.
+            let mut used: Vec<usize> = h.triangles.iter().flatten().copied().collect();
+            used.sort_unstable();
+            used.dedup();
+            let f = h.triangles.len() as i64;
+            proptest::prop_assert_eq!(used.len() as i64 - 3 * f / 2 + f, 2);
+        }
+
+        #[test]
+        fn stable_probabilities_sum_to_one(x in 0.01f32..0.2, y in 0.01f32..0.2, z in 0.01f32..0.2) {
+            let poses = stable_poses(&box_mesh([x, y, z]));
+            proptest::prop_assert_eq!(poses.len(), 6);
+            let total: f64 = poses.iter().map(|p| p.probability).sum();
+            proptest::prop_assert!((total - 1.0).abs() < 1e-9);
+            // Bigger faces are more probable.
+            let area = |n: &Vector3<f64>| {
+                if n.x.abs() > 0.5 { (y * z) as f64 } else if n.y.abs() > 0.5 { (x * z) as f64 } else { (x * y) as f64 }
+            };
+            for w in poses.windows(2) {
+                proptest::prop_assert!(area(&w[0].facet_normal_model) >= area(&w[1].facet_normal_model) - 1e-12);
+            }
+        }
+    }
+
     #[test]
     fn cylinder_prefers_its_side_when_long() {
         let poses = stable_poses(&cylinder_mesh(0.01, 0.2, 24));
