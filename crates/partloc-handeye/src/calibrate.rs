@@ -188,6 +188,12 @@ pub struct LeaveOneOut {
     pub held_out_rotation_rms_deg: f64,
     /// See `held_out_rotation_rms_deg`.
     pub held_out_translation_rms_mm: f64,
+    /// Jackknife standard deviation of the camera mounting (Efron & Stein 1981:
+    /// `var = (n-1)/n sum (theta_-i - mean)^2`): rotation about the parent axes, degrees. Unlike
+    /// the covariance of the refinement it includes the robot pose noise.
+    pub jackknife_rotation_sd_deg: [f64; 3],
+    /// Jackknife standard deviation of the camera position, parent frame, millimetres.
+    pub jackknife_translation_sd_mm: [f64; 3],
 }
 
 /// Everything [`calibrate_handeye`] found out besides the result.
@@ -642,6 +648,7 @@ pub fn calibrate_handeye(
 
     let leave_one_out = if options.leave_one_out && a.len() >= 4 {
         let mut changes = Vec::new();
+        let mut deltas: Vec<[f64; 6]> = Vec::new();
         let mut held_rot = Vec::new();
         let mut held_trans = Vec::new();
         let mut held_px = Vec::new();
@@ -668,10 +675,17 @@ pub fn calibrate_handeye(
                 continue;
             };
             let (cm, _) = mounts(setup, &s.x, &s.z);
-            changes.push((
-                cm.rotation.angle_to(&camera_mount.rotation).to_degrees(),
-                (cm.translation.vector - camera_mount.translation.vector).norm() * 1e3,
-            ));
+            let dw = (cm.rotation * camera_mount.rotation.inverse()).scaled_axis();
+            let dt = cm.translation.vector - camera_mount.translation.vector;
+            changes.push((dw.norm().to_degrees(), dt.norm() * 1e3));
+            deltas.push([
+                dw.x.to_degrees(),
+                dw.y.to_degrees(),
+                dw.z.to_degrees(),
+                dt.x * 1e3,
+                dt.y * 1e3,
+                dt.z * 1e3,
+            ]);
             let e = b[k].inverse() * s.z.inverse() * a[k] * s.x;
             held_rot.push(e.rotation.angle().to_degrees());
             held_trans.push(e.translation.vector.norm() * 1e3);
@@ -683,7 +697,18 @@ pub fn calibrate_handeye(
                 ));
             }
         }
+        let nj = deltas.len() as f64;
+        let mut jack = [0.0; 6];
+        if nj > 1.0 {
+            for (k, j) in jack.iter_mut().enumerate() {
+                let mean = deltas.iter().map(|d| d[k]).sum::<f64>() / nj;
+                let ss = deltas.iter().map(|d| (d[k] - mean).powi(2)).sum::<f64>();
+                *j = ((nj - 1.0) / nj * ss).sqrt();
+            }
+        }
         Some(LeaveOneOut {
+            jackknife_rotation_sd_deg: [jack[0], jack[1], jack[2]],
+            jackknife_translation_sd_mm: [jack[3], jack[4], jack[5]],
             max_change_deg: changes.iter().map(|c| c.0).fold(0.0, f64::max),
             max_change_mm: changes.iter().map(|c| c.1).fold(0.0, f64::max),
             rms_change_deg: rms(changes.iter().map(|c| c.0)),

@@ -175,6 +175,23 @@ fn eye_to_hand_meets_the_accuracy_target() {
     // The reported standard deviations are consistent with the actual error (within 4 sigma).
     let sig_t = (s.translation_m.iter().map(|v| v * v).sum::<f64>()).sqrt() * 1e3;
     assert!(t < 4.0 * sig_t + 0.05, "error {t} mm vs std {sig_t} mm");
+    // The jackknife figure includes the robot noise; the error is within 3 of its sigmas.
+    let loo = res.diagnostics.leave_one_out.as_ref().unwrap();
+    let jack_t = loo
+        .jackknife_translation_sd_mm
+        .iter()
+        .map(|v| v * v)
+        .sum::<f64>()
+        .sqrt();
+    let jack_r = loo
+        .jackknife_rotation_sd_deg
+        .iter()
+        .map(|v| v * v)
+        .sum::<f64>()
+        .sqrt();
+    eprintln!("  jackknife sd: {jack_r:.4} deg, {jack_t:.3} mm");
+    assert!(t < 3.0 * jack_t && r < 3.0 * jack_r);
+    assert!(jack_t > sig_t);
     // The corner noise is 0.2 px per coordinate, i.e. 0.28 px RMS per point; robot noise adds a
     // little.
     let rms = res.diagnostics.reprojection_rms_px.unwrap();
