@@ -105,14 +105,19 @@ fn main() {
     let truth = matrix(&gt["T_base_camera"]);
     let truth_tt = matrix(&gt["T_tcp_target"]);
     let t0 = std::time::Instant::now();
-    let r = calibrate_handeye(
+    let r = match calibrate_handeye(
         Setup::EyeToHand,
         &robot,
         &obs,
         &camera,
         &HandEyeOptions::default(),
-    )
-    .unwrap();
+    ) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("calibration refused: {e}");
+            std::process::exit(1);
+        }
+    };
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     if let Some(out) = &out {
         let rec = r.to_record();
