@@ -93,6 +93,14 @@ fn dataset_round_trip() {
     assert!((m1.size_mm[2] - 120.0).abs() < 1e-3 && m1.min_mm[0].abs() < 1e-9);
     assert!(ds.model_path(2).ends_with("models/obj_000002.ply"));
     assert!(ds.model_path(2).is_file());
+    // Models are stored in millimetres and read back in metres.
+    let back = ds.read_model_m(1).unwrap();
+    assert_eq!(back.triangles, models[0].triangles);
+    for (a, b) in back.vertices.iter().zip(&models[0].vertices) {
+        assert!((a - b).norm() < 1e-7);
+    }
+    let mm = partloc_io::read_mesh(ds.model_path(1)).unwrap();
+    assert!((mm.bounds().unwrap().max.z - 120.0).abs() < 1e-4);
     assert_eq!(ds.scenes.len(), 2);
     assert_eq!(ds.scenes[0].scene_id, 0);
     assert_eq!(ds.scenes[1].scene_id, 2);
@@ -163,4 +171,48 @@ fn errors_name_the_file_and_the_key() {
     std::fs::remove_dir_all(&root).unwrap();
     let e = BopDataset::open(&root, "test").unwrap_err().to_string();
     assert!(e.contains("partloc_bop_err"), "{e}");
+}
+
+#[test]
+fn models_info_with_symmetries_round_trips() {
+    use nalgebra::Vector3;
+    use partloc_io::bop::{ContinuousSymmetry, ModelInfo, read_models_info, write_models_info};
+    let root = temp_dir("sym");
+    let infos = vec![
+        ModelInfo {
+            obj_id: 3,
+            diameter_mm: 67.268,
+            min_mm: [-33.5, -30.0, -20.0],
+            size_mm: [67.0, 60.0, 40.0],
+            symmetries_discrete: vec![],
+            symmetries_continuous: vec![ContinuousSymmetry {
+                axis: Vector3::z(),
+                offset_mm: Vector3::new(0.0, 0.0, 1.5),
+            }],
+        },
+        ModelInfo {
+            obj_id: 12,
+            diameter_mm: 10.0,
+            min_mm: [0.0; 3],
+            size_mm: [1.0, 2.0, 3.0],
+            symmetries_discrete: vec![Isometry3::from_parts(
+                Translation3::new(0.0, 0.002, 0.0),
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+            )],
+            symmetries_continuous: vec![],
+        },
+    ];
+    write_models_info(&root, &infos).unwrap();
+    let back = read_models_info(root.join("models/models_info.json")).unwrap();
+    assert_eq!(back.len(), 2);
+    assert_eq!(back[0].obj_id, 3);
+    assert_eq!(back[1].obj_id, 12, "ids sort numerically");
+    assert_eq!(
+        back[0].symmetries_continuous,
+        infos[0].symmetries_continuous
+    );
+    let d = back[1].symmetries_discrete[0].inverse() * infos[1].symmetries_discrete[0];
+    assert!(d.translation.vector.norm() < 1e-12 && d.rotation.angle() < 1e-9);
+    assert_eq!(back[0].size_mm, infos[0].size_mm);
+    std::fs::remove_dir_all(&root).unwrap();
 }

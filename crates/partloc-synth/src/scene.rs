@@ -62,7 +62,8 @@ pub struct SynthParams {
     pub mode: SynthMode,
     /// Images per scene (single mode: one scene per model; other modes: one scene).
     pub images: usize,
-    /// Camera intrinsics (distortion is ignored by the renderer).
+    /// Camera intrinsics. The renderer is an ideal pinhole: distortion coefficients are dropped
+    /// and the output images' [`SynthImage::camera`] has none (like a rectified depth stream).
     pub camera: CameraModel,
     /// Millimetres per unit of the 16-bit depth image.
     pub depth_scale_mm: f64,
@@ -89,6 +90,11 @@ pub struct SynthParams {
     pub bin_camera_distance_m: (f64, f64),
     /// Camera elevation range, bin mode.
     pub bin_camera_elevation_deg: (f64, f64),
+}
+
+/// The camera without its distortion (what the renderer images).
+fn pinhole(c: &CameraModel) -> CameraModel {
+    CameraModel::pinhole(c.width, c.height, c.fx, c.fy, c.cx, c.cy)
 }
 
 /// Intrinsics of the bench sets' RealSense D415 colour-aligned depth stream (640 x 480).
@@ -776,7 +782,7 @@ fn synth_one(
             cull_back_faces: p.cull,
         })
         .collect();
-    let cam = &params.camera;
+    let cam = &pinhole(&params.camera);
     let out = render(&objects, cam, &camera_from_world);
     let shadow = (params.noise.baseline_m > 0.0).then(|| {
         stereo_shadow(

@@ -2,10 +2,11 @@
 //!
 //! A part dropped on a table comes to rest on a facet of its convex hull; the facet is stable
 //! when the centre of mass projects inside it. The probability of each resting facet is taken
-//! as the solid angle it subtends from the centre of mass (the quasi-static model of
-//! Wiegley et al., "A complete algorithm for designing passive fences to orient parts",
-//! 1996; Moll & Erdmann 2002): a part released in a uniformly random orientation falls onto
-//! the facet its gravity vector points through.
+//! as the solid angle it subtends from the centre of mass: the quasi-static estimator (a part
+//! released in a uniformly random orientation, moving slowly, ends on the facet its gravity
+//! vector points through; see Goldberg et al., "Part pose statistics: estimators and
+//! experiments", IEEE Trans. Robotics and Automation 15(5), 1999). Probability that would go to
+//! an unstable facet (the part tips off it) is dropped and the rest renormalised.
 
 use nalgebra::{Point3, UnitQuaternion, Vector3};
 use partloc_core::TriangleMesh;
@@ -39,8 +40,8 @@ fn make_face(p: &[Point3<f64>], v: [usize; 3]) -> Face {
     }
 }
 
-/// Incremental convex hull (Clarkson–Shor style insertion, visible faces replaced by a cone to
-/// the horizon). `O(n F)`; fine for part models of up to some 10^5 vertices. Returns `None` for
+/// Incremental convex hull (beneath-beyond insertion: the faces a new point sees are replaced by
+/// a cone from the point to their horizon). `O(n F)`; fine for part models of up to some 10^5 vertices. Returns `None` for
 /// fewer than 4 points or when all points are (nearly) coplanar.
 pub fn convex_hull(points: &[Point3<f64>]) -> Option<ConvexHull> {
     let n = points.len();
