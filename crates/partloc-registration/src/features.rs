@@ -98,13 +98,13 @@ pub fn nearest_descriptors<const D: usize>(
 /// Below this many data descriptors, the scan beats building a tree.
 pub const KD_TREE_MIN_DATA: usize = 256;
 
-/// Relative slack between kiddo's squared distance and [`dist2`] (different summation order:
+/// Relative slack between kiddo's squared distance and `dist2` (different summation order:
 /// a few ulps apart), used to fetch every candidate that could tie with the k-th neighbour.
 const DIST_SLACK: f32 = 1e-4;
 
 /// [`nearest_descriptors`] through kiddo's immutable kd-tree. kiddo orders by its own distance
 /// and leaves ties in tree order, so for each query we ask kiddo for k + 1 neighbours; when the
-/// (k+1)-th is not within a slack of the k-th, the first k are recomputed with [`dist2`] and
+/// (k+1)-th is not within a slack of the k-th, the first k are recomputed with `dist2` and
 /// ordered by (distance, index); otherwise everything within the k-th distance (plus slack) is
 /// collected and ordered the same way. The result is exactly the brute-force one. `None` when
 /// the tree cannot be built or `k = 0`.

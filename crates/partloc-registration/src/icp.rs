@@ -16,7 +16,7 @@ use crate::error::{RegistrationError, check_len, check_non_negative, check_posit
 use crate::reduce::chunked_reduce;
 use crate::score::{RegistrationScore, ScoreSums, inlier_neighbor, transform_point};
 use crate::se3::{exp_se3, skew};
-use nalgebra::{Matrix6, SMatrix, SVector, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, UnitQuaternion, Vector3, Vector6};
 use partloc_core::knn::NearestNeighbors;
 use partloc_core::{Isometry3, Point3f, Vector3f};
 
@@ -29,6 +29,11 @@ pub enum IcpMethod {
     /// `r = n_t . (T s - t)` (1 row; Chen & Medioni 1992, linearised as in Low 2004). Needs
     /// target normals; converges in few iterations on surfaces.
     PointToPlane,
+    /// Plane-to-plane Generalized ICP (Segal, Haehnel & Thrun 2009, §III-B): `r = T s - t`
+    /// weighted by `(C_t + R C_s R^T)^-1`, where each point's covariance is a flat disc across
+    /// its normal (`eps` along it, 1 across). Needs source AND target normals; the most
+    /// accurate when both clouds are noisy samples of a surface.
+    GeneralizedIcp,
 }
 
 /// Robust kernel, applied as iteratively reweighted least squares: each correspondence gets the
@@ -185,10 +190,14 @@ pub struct Pair {
     pub transformed_source: Vector3<f64>,
     /// The target point.
     pub target: Vector3<f64>,
+    /// Rotation of the current pose (to carry source-frame quantities such as normals).
+    pub rotation: UnitQuaternion<f64>,
 }
 
 /// A residual with `R` rows per correspondence and its Jacobian with respect to the left
-/// perturbation `xi = [omega; v]` of the pose (rows x 6).
+/// perturbation `xi = [omega; v]` of the pose (rows x 6). A term with a weight matrix `M`
+/// returns the whitened pair `(L r, L J)` with `M = L^T L`, so that the optimizer only ever
+/// forms `J^T J` and `J^T r`, and the robust kernel sees the Mahalanobis norm.
 pub trait ResidualTerm<const R: usize>: Sync {
     /// Residual and Jacobian at `xi = 0`, or `None` to skip the pair (e.g. an invalid normal).
     fn linearize(&self, pair: &Pair) -> Option<(SVector<f64, R>, SMatrix<f64, R, 6>)>;
@@ -233,6 +242,49 @@ impl ResidualTerm<1> for PointToPlaneTerm<'_> {
         let c = q.cross(&n);
         let j = SMatrix::<f64, 1, 6>::from_row_slice(&[c.x, c.y, c.z, n.x, n.y, n.z]);
         Some((SVector::<f64, 1>::new(n.dot(&(q - pair.target))), j))
+    }
+}
+
+/// Plane-to-plane GICP (Segal et al. 2009, eq. 2 with the covariances of §III-B).
+///
+/// Each point's covariance is `C(n) = eps n n^T + (I - n n^T)` (a disc across the normal). The
+/// weight `M = 2 eps (C_t + R C_s R^T)^-1` is frozen at the current pose (as in the paper's
+/// implementation and small_gicp); the factor `2 eps` makes `M ~ n n^T` for aligned normals, so
+/// the Mahalanobis norm `|L r|` is in metres, close to the point-to-plane distance, and robust
+/// kernel scales mean the same as for the other terms.
+#[derive(Debug, Clone, Copy)]
+pub struct PlaneToPlaneTerm<'a> {
+    /// Unit normals of the source points (source frame).
+    pub source_normals: &'a [Vector3f],
+    /// Unit normals of the target points.
+    pub target_normals: &'a [Vector3f],
+    /// Covariance along the normal relative to across it. Segal et al. use 1e-3.
+    pub epsilon: f64,
+}
+
+impl PlaneToPlaneTerm<'_> {
+    fn disc(&self, n: &Vector3<f64>) -> Matrix3<f64> {
+        Matrix3::identity() - n * n.transpose() * (1.0 - self.epsilon)
+    }
+}
+
+fn unit(n: &Vector3f) -> Option<Vector3<f64>> {
+    let n = n.cast::<f64>();
+    let len2 = n.norm_squared();
+    (len2.is_finite() && len2 > 1e-12).then(|| n / len2.sqrt())
+}
+
+impl ResidualTerm<3> for PlaneToPlaneTerm<'_> {
+    #[inline]
+    fn linearize(&self, pair: &Pair) -> Option<(SVector<f64, 3>, SMatrix<f64, 3, 6>)> {
+        let ns = pair.rotation * unit(&self.source_normals[pair.source_index])?;
+        let nt = unit(&self.target_normals[pair.target_index])?;
+        let c = self.disc(&nt) + self.disc(&ns);
+        let m = c.try_inverse()? * (2.0 * self.epsilon);
+        // M = L^T L with L = (Cholesky factor)^T.
+        let l = m.cholesky()?.l().transpose();
+        let (r, j) = PointToPointTerm.linearize(pair)?;
+        Some((l * r, l * j))
     }
 }
 
@@ -302,6 +354,7 @@ impl<N: NearestNeighbors> Problem<'_, N> {
                         target_index: nb.index,
                         transformed_source: q.coords,
                         target: self.target_points[nb.index].coords.cast::<f64>(),
+                        rotation: t.rotation,
                     };
                     let Some((r, j)) = term.linearize(&pair) else {
                         continue;
@@ -375,10 +428,13 @@ fn solve_step(lin: &Linearization) -> Option<Vector6<f64>> {
     xi.iter().all(|v| v.is_finite()).then_some(xi)
 }
 
+/// Covariance ratio of the GICP discs (Segal et al. 2009).
+const GICP_EPSILON: f64 = 1e-3;
+
 /// Refines `initial_target_from_source` by ICP (see the module doc).
 ///
-/// `target_index` must be built over `target_points`. `source_normals` are not used by the
-/// current methods but are checked for length when given (GICP-style terms will use them).
+/// `target_index` must be built over `target_points`. Normals: point-to-plane needs
+/// `target_normals`, generalized ICP both; given normals are checked for length in any case.
 /// Errors on inconsistent input only; a run that does not converge returns its last pose with
 /// `converged = false`.
 pub fn icp<N: NearestNeighbors>(
@@ -427,6 +483,18 @@ pub fn icp<N: NearestNeighbors>(
                 initial_target_from_source,
             )
         }
+        IcpMethod::GeneralizedIcp => {
+            let missing = |what| RegistrationError::MissingNormals {
+                method: "generalized ICP",
+                what,
+            };
+            let term = PlaneToPlaneTerm {
+                source_normals: source_normals.ok_or(missing("source_normals"))?,
+                target_normals: target_normals.ok_or(missing("target_normals"))?,
+                epsilon: GICP_EPSILON,
+            };
+            problem.run(&term, initial_target_from_source)
+        }
     })
 }
 
@@ -455,11 +523,33 @@ mod tests {
             target_index: 0,
             transformed_source: q,
             target,
+            rotation: UnitQuaternion::identity(),
         };
         let plane = PointToPlaneTerm {
             target_normals: &normals,
         };
         let (_, j_pt) = PointToPointTerm.linearize(&pair(q)).unwrap();
+        // GICP's weight is frozen per iteration, so its Jacobian is L J for a fixed L: check
+        // that the whitened residual is L r and M = L^T L has the stated form.
+        let src_normals = [Vector3f::new(-0.2, 0.1, 0.9).normalize()];
+        let gicp = PlaneToPlaneTerm {
+            source_normals: &src_normals,
+            target_normals: &normals,
+            epsilon: 1e-3,
+        };
+        let (wr, wj) = gicp.linearize(&pair(q)).unwrap();
+        let (r, _) = PointToPointTerm.linearize(&pair(q)).unwrap();
+        let ns = src_normals[0].cast::<f64>().normalize();
+        let nt = normals[0].cast::<f64>().normalize();
+        let disc = |n: Vector3<f64>| Matrix3::identity() - n * n.transpose() * (1.0 - 1e-3);
+        let m = (disc(ns) + disc(nt)).try_inverse().unwrap() * 2e-3;
+        let want = (r.transpose() * m * r)[0];
+        assert!(
+            (wr.norm_squared() - want).abs() < 1e-12,
+            "{} vs {want}",
+            wr.norm_squared()
+        );
+        assert!((wj.transpose() * wj - j_pt.transpose() * m * j_pt).norm() < 1e-9);
         let (_, j_pl) = plane.linearize(&pair(q)).unwrap();
         let h = 1e-7;
         for k in 0..6 {

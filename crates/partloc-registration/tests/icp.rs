@@ -117,6 +117,40 @@ fn point_to_plane_recovers_15_degrees_2_cm() {
 }
 
 #[test]
+fn generalized_icp_recovers_15_degrees_2_cm() {
+    for seed in 0..2 {
+        let c = case(80 + seed, 120.0, 0.1);
+        let init = perturbed(&c, 800 + seed, 15.0, 0.02);
+        let r = coarse_to_fine(&c, &init, IcpMethod::GeneralizedIcp);
+        let (ang, dist) = pose_error(&r.target_from_source, &c.truth);
+        assert!(r.converged, "seed {seed}: {r:?}");
+        assert!(
+            ang < TOL_R && dist < TOL_T,
+            "seed {seed}: {ang} rad, {dist} m"
+        );
+    }
+    // GICP needs both normal sets.
+    let c = case(82, 0.0, 0.0);
+    let cfg = coarse(IcpMethod::GeneralizedIcp);
+    let r = icp(
+        &c.source.points,
+        None,
+        &c.target.points,
+        Some(&c.target.normals),
+        &c.target_index,
+        &Isometry3::identity(),
+        &cfg,
+    );
+    assert!(matches!(
+        r,
+        Err(RegistrationError::MissingNormals {
+            what: "source_normals",
+            ..
+        })
+    ));
+}
+
+#[test]
 fn point_to_point_recovers_10_degrees_1_cm() {
     // Point-to-point stops where the nearest-neighbour pairs stop changing, which happens within
     // a fraction of the target spacing of the truth (the sampling "locks" it). A denser target
