@@ -7,6 +7,7 @@ pub mod board;
 mod bundle;
 pub mod calibrate;
 pub mod detect;
+pub mod pictures;
 pub mod synthetic;
 pub mod zhang;
 
@@ -16,3 +17,4 @@ pub use calibrate::{
     calibrate_images, detect_all,
 };
 pub use detect::{BoardDetection, DetectOptions, Rejection, detect_board};
+pub use pictures::{calibration_coverage, coverage_picture, draw_detection};
