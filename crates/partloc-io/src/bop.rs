@@ -158,7 +158,8 @@ pub struct BopDataset {
     pub models: Vec<ModelInfo>,
     /// Scenes in increasing `scene_id`.
     pub scenes: Vec<BopScene>,
-    /// Targets, when `SPLIT_targets_bop19.json` exists.
+    /// Targets, when `SPLIT_targets_bop19.json` exists (`test_targets_bop19.json` for split
+    /// variants named `test*`).
     pub targets: Option<Vec<BopTarget>>,
 }
 
@@ -541,7 +542,12 @@ impl BopDataset {
         for (scene_id, dir) in scene_dirs {
             scenes.push(Self::open_scene(scene_id, &dir, &mut size)?);
         }
-        let targets_path = root.join(format!("{split}_targets_bop19.json"));
+        // BOP names the file after the split; split variants (test_primesense, ...) share
+        // test_targets_bop19.json.
+        let mut targets_path = root.join(format!("{split}_targets_bop19.json"));
+        if !targets_path.is_file() && split.starts_with("test") {
+            targets_path = root.join("test_targets_bop19.json");
+        }
         let targets = if targets_path.is_file() {
             Some(parse_targets(&read_json(&targets_path)?, &targets_path)?)
         } else {
@@ -639,6 +645,13 @@ impl BopDataset {
     /// Path of the model mesh of `obj_id` (`models/obj_XXXXXX.ply`, millimetres).
     pub fn model_path(&self, obj_id: u32) -> PathBuf {
         model_path(&self.root, obj_id)
+    }
+
+    /// Reads the model mesh of `obj_id`, converted from BOP's millimetres to metres.
+    pub fn read_model_m(&self, obj_id: u32) -> Result<TriangleMesh> {
+        let mut m = crate::read_mesh(self.model_path(obj_id))?;
+        m.scale(1e-3);
+        Ok(m)
     }
 
     /// The `models_info.json` entry of `obj_id`.
@@ -864,28 +877,6 @@ pub fn model_info_of(obj_id: u32, mesh_m: &TriangleMesh) -> ModelInfo {
     }
 }
 
-/// Binary little-endian PLY (float x y z, uchar/int faces) of a mesh scaled by `scale`.
-fn encode_ply_mesh(mesh: &TriangleMesh, scale: f32) -> Vec<u8> {
-    let mut out = format!(
-        "ply\nformat binary_little_endian 1.0\ncomment partloc BOP model (millimetres)\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
-        mesh.vertices.len(),
-        mesh.triangles.len()
-    )
-    .into_bytes();
-    for v in &mesh.vertices {
-        for c in [v.x, v.y, v.z] {
-            out.extend_from_slice(&(c * scale).to_le_bytes());
-        }
-    }
-    for t in &mesh.triangles {
-        out.push(3);
-        for &i in t {
-            out.extend_from_slice(&(i as i32).to_le_bytes());
-        }
-    }
-    out
-}
-
 fn models_info_json(infos: &[ModelInfo]) -> BTreeMap<u32, Value> {
     infos
         .iter()
@@ -944,7 +935,14 @@ pub fn write_models(root: &Path, meshes_m: &[TriangleMesh]) -> Result<Vec<ModelI
     let mut infos = Vec::new();
     for (i, m) in meshes_m.iter().enumerate() {
         let obj_id = i as u32 + 1;
-        write_file(&model_path(root, obj_id), &encode_ply_mesh(m, 1000.0))?;
+        let mut mm = m.clone();
+        mm.scale(1000.0);
+        let path = model_path(root, obj_id);
+        let bytes = in_file(
+            &path,
+            crate::ply::mesh_to_ply_bytes(&mm, crate::ply::PlyEncoding::BinaryLittleEndian),
+        )?;
+        write_file(&path, &bytes)?;
         infos.push(model_info_of(obj_id, m));
     }
     write_models_info(root, &infos)?;

@@ -31,6 +31,38 @@
 //! - Determinism: each image draws from its own `Pcg64` seeded from `(seed, scene_id, im_id)`;
 //!   parallel work is split in fixed units, so the output is bit-identical on any thread count.
 
+//! ## Writing a BOP dataset (what `partloc synth` does)
+//! ```no_run
+//! use partloc_io::bop::{BopFrame, BopGt, BopGtInfo, write_dataset};
+//! use partloc_synth::{SynthMode, SynthParams, synthesize};
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let mut model = partloc_io::read_mesh("relay_mm.ply")?;
+//! model.scale(1e-3); // metres inside
+//! let params = SynthParams { mode: SynthMode::Bin, images: 10, ..SynthParams::default() };
+//! let images = synthesize(&params, std::slice::from_ref(&model), 7)?;
+//! let frames: Vec<BopFrame> = images
+//!     .iter()
+//!     .map(|s| BopFrame {
+//!         scene_id: s.scene_id,
+//!         im_id: s.im_id,
+//!         camera: s.camera.clone(),
+//!         depth_scale_mm: s.depth_scale_mm,
+//!         camera_from_world: Some(s.camera_from_world),
+//!         depth: s.depth.clone(),
+//!         rgb: Some(s.rgb.clone()),
+//!         gt: s.gt.iter().map(|g| BopGt { obj_id: g.obj_id, camera_from_model: g.camera_from_model }).collect(),
+//!         gt_info: s.gt_info.iter().map(|i| BopGtInfo {
+//!             bbox_obj: i.bbox_obj, bbox_visib: i.bbox_visib, px_count_all: i.px_count_all,
+//!             px_count_valid: i.px_count_valid, px_count_visib: i.px_count_visib,
+//!             visib_fract: i.visib_fract,
+//!         }).collect(),
+//!         masks_visib: s.masks.clone(),
+//!     })
+//!     .collect();
+//! write_dataset(std::path::Path::new("out/synth_bin"), "test", std::slice::from_ref(&model), &frames)?;
+//! # Ok(()) }
+//! ```
+
 pub mod noise;
 pub mod primitives;
 pub mod render;
