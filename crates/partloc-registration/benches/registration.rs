@@ -68,6 +68,28 @@ fn icp_point_to_plane_5k_15k(bencher: divan::Bencher) {
     });
 }
 
+#[divan::bench(sample_count = 20)]
+fn icp_generalized_5k_15k(bencher: divan::Bencher) {
+    let c = icp_case();
+    let cfg = IcpConfig {
+        method: partloc_registration::IcpMethod::GeneralizedIcp,
+        max_correspondence_distance: 0.02,
+        ..IcpConfig::default()
+    };
+    bencher.bench(|| {
+        icp(
+            &c.source.points,
+            Some(&c.source.normals),
+            &c.target.points,
+            Some(&c.target.normals),
+            &c.index,
+            &c.init,
+            &cfg,
+        )
+        .unwrap()
+    });
+}
+
 /// 30 iterations exactly (convergence tests off): the cost per Gauss–Newton iteration.
 #[divan::bench(sample_count = 10)]
 fn icp_point_to_plane_30_iterations(bencher: divan::Bencher) {

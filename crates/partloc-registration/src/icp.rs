@@ -97,9 +97,10 @@ impl RobustKernel {
 pub struct IcpConfig {
     /// Residual to minimise. Default: point-to-plane (needs target normals).
     pub method: IcpMethod,
-    /// Pairs farther apart than this are not correspondences (metres). Default 0.01 m: a few
-    /// times the sampling distance, smaller than the expected initial error is NOT required but
-    /// larger than it is.
+    /// Pairs farther apart than this are not correspondences (metres). It must exceed the
+    /// initial misalignment, and the smaller it is the fewer false pairs (clutter, unseen parts)
+    /// pull on the pose; for large initial errors run twice, wide then tight. Default 0.01 m:
+    /// a few sampling distances of a millimetre-resolution scan, above a RANSAC pose's error.
     pub max_correspondence_distance: f64,
     /// Hard cap on Gauss–Newton iterations. Default 30 (Open3D).
     pub max_iterations: usize,
@@ -107,12 +108,13 @@ pub struct IcpConfig {
     pub robust_kernel: RobustKernel,
     /// Stop when the fitness changed by less than this between two iterations AND the inlier RMSE
     /// by less than `relative_rmse` (Open3D's `ICPConvergenceCriteria`, absolute differences
-    /// despite the name). Default 1e-6.
+    /// despite the name). Default 1e-6; 0 switches this test off (point-to-point, which creeps
+    /// along surfaces, may otherwise stop early).
     pub relative_fitness: f64,
     /// See `relative_fitness`. Default 1e-6 (metres).
     pub relative_rmse: f64,
     /// Stop when a step translates by less than this (metres) AND rotates by less than
-    /// `rotation_epsilon` (KISS-ICP's criterion). Default 1e-6 m.
+    /// `rotation_epsilon` (KISS-ICP's criterion; 0 switches it off). Default 1e-6 m.
     pub translation_epsilon: f64,
     /// See `translation_epsilon`. Default 1e-6 rad.
     pub rotation_epsilon: f64,

@@ -454,3 +454,41 @@ fn input_errors() {
     assert!(!r.converged && r.fitness == 0.0 && r.iterations == 0);
     assert_eq!(c.target_index.len(), c.target.points.len());
 }
+
+#[test]
+fn flat_target_leaves_unobserved_directions_alone() {
+    // A plane constrains only 3 of 6 degrees of freedom (normal offset and two tilts): the
+    // point-to-plane system is singular and the minimum-norm step must fix the offset without
+    // inventing in-plane motion. NaN points (holes of an organized cloud) are ignored.
+    use rand::RngExt;
+    let mut rng = common::rng(90);
+    let plane = |rng: &mut rand_pcg::Pcg64, n: usize| -> Vec<partloc_core::Point3f> {
+        (0..n)
+            .map(|_| {
+                partloc_core::Point3f::new(
+                    rng.random_range(-0.1..0.1),
+                    rng.random_range(-0.1..0.1),
+                    0.0,
+                )
+            })
+            .collect()
+    };
+    let mut source = plane(&mut rng, 2000);
+    source[7] = partloc_core::Point3f::new(f32::NAN, 0.0, 0.0);
+    let target = plane(&mut rng, 4000);
+    let normals = vec![partloc_core::Vector3f::z(); target.len()];
+    let index = GridIndex::new(&target, 0.01);
+    let init = Isometry3::translation(0.0, 0.0, 0.004);
+    let cfg = IcpConfig {
+        max_correspondence_distance: 0.02,
+        ..IcpConfig::default()
+    };
+    let r = icp(&source, None, &target, Some(&normals), &index, &init, &cfg).unwrap();
+    let t = r.target_from_source.translation.vector;
+    assert!(t.z.abs() < 1e-6, "{r:?}");
+    assert!(t.x.abs() < 1e-9 && t.y.abs() < 1e-9, "{r:?}");
+    assert!(r.target_from_source.rotation.angle() < 1e-6, "{r:?}");
+    // Fitness counts finite source points only.
+    assert_eq!(r.num_correspondences, 1999);
+    assert_eq!(r.fitness, 1.0);
+}
