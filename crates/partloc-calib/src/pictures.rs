@@ -179,13 +179,16 @@ pub fn draw_detection(
     img
 }
 
+/// The measured corners of one view and their residuals (projected - measured), pixels.
+pub type ViewResiduals = (Vec<Point2<f64>>, Vec<Vector2<f64>>);
+
 /// Where the corners of all views fell on the sensor, one hue per view, with each corner's
 /// residual (projected - measured) drawn as a white line scaled by `residual_scale` (e.g. 50:
 /// a 0.1 px error draws 5 px long). A frame marks the image border.
 pub fn coverage_picture(
     width: usize,
     height: usize,
-    views: &[(Vec<Point2<f64>>, Vec<Vector2<f64>>)],
+    views: &[ViewResiduals],
     residual_scale: f64,
 ) -> RgbImage {
     let mut img = RgbImage {
@@ -219,7 +222,7 @@ pub fn coverage_picture(
 /// [`coverage_picture`] of a calibration: the used corners of every used view and their final
 /// residuals. `views` are the views passed to [`crate::calibrate()`] (same order).
 pub fn calibration_coverage(cal: &Calibration, views: &[View], residual_scale: f64) -> RgbImage {
-    let data: Vec<(Vec<Point2<f64>>, Vec<Vector2<f64>>)> = views
+    let data: Vec<ViewResiduals> = views
         .iter()
         .zip(cal.used_corners.iter().zip(&cal.residuals))
         .filter(|(_, (used, _))| !used.is_empty())
