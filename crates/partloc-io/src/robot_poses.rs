@@ -2,23 +2,30 @@
 //!
 //! ## Robot poses
 //! Every pose is `base_from_tcp` (the TCP pose the controller reports; OpenCV's
-//! `gripper2base`). The value convention is one of [`PoseFormat`]:
-//! `t_m,q_wxyz | t_mm,q_wxyz | t_m,q_xyzw | t_mm,q_xyzw | matrix` (row-major 4x4, metres). It is
-//! taken, in this order, from the `format` argument, from the file (a `# format: t_mm,q_wxyz`
-//! comment line or column names in CSV, a `"format"` key or self-describing keys in JSON / YAML).
-//! ABB RAPID robtargets (`[[x, y, z] mm, [q1, q2, q3, q4] = w x y z]`) are `t_mm,q_wxyz`.
+//! `gripper2base`). The value convention is a [`PoseFormat`]: a translation unit (`t_m` or
+//! `t_mm`) and a rotation (`q_wxyz`, `q_xyzw`, `rotvec` = rotation vector in radians, `zyx_deg` =
+//! intrinsic Z-Y'-X'' Euler angles in degrees), or `matrix` (row-major 4x4, metres), written
+//! e.g. `t_mm,q_wxyz`. ABB RAPID robtargets (`[[x, y, z] mm, [q1, q2, q3, q4] = w x y z]`) are
+//! `t_mm,q_wxyz` (alias `abb`); Universal Robots' `[x, y, z, rx, ry, rz]` is `t_m,rotvec`
+//! (alias `ur`); KUKA's `X Y Z A B C` is `t_mm,zyx_deg` (alias `kuka`); ROS is `t_m,q_xyzw`.
+//! The convention is taken, in this order, from the `format` argument, from the file (a
+//! `# format: t_mm,q_wxyz` comment line or column names in CSV, a `"format"` key or
+//! self-describing keys in JSON / YAML).
 //!
 //! * CSV: a header row names the columns. Recognised names: `index`; `image` (or `file`);
 //!   translations `tx_m ty_m tz_m`, `tx_mm ...`, `x_m ...`, `x_mm ...`, or unit-less `tx ty tz` /
-//!   `x y z` (then the format argument or comment gives the unit); quaternions `qw qx qy qz` in
-//!   any column order; or 16 matrix entries `m00 .. m33`. Without a header, rows hold 7 numbers
-//!   (`t, q` in the stated format), 16 (matrix), or one more with a leading index.
-//! * JSON / YAML: a list of poses, or an object with a `poses` list (and optionally `format`).
-//!   A pose has a matrix (`T_base_tcp`, `base_from_tcp`, `matrix`: 4x4 nested or 16 flat), or a
-//!   translation (`t_m`, `t_mm`, `translation_m`, `translation_mm`, `t`, `translation`,
-//!   `position`) and a rotation (`q_wxyz`, `q_xyzw`, `q`, `quaternion`, `orientation`); ROS
-//!   style `{x, y, z}` / `{x, y, z, w}` objects are accepted for position / orientation. The
-//!   `handeye_synth.py` files (`robot_poses.json`) read as they are.
+//!   `x y z` (then the format argument or comment gives the unit); rotations `qw qx qy qz` (any
+//!   column order), `rx ry rz` (rotation vector, radians), `a_deg b_deg c_deg` (ZYX Euler); or 16
+//!   matrix entries `m00 .. m33`. Without a header, rows hold the numbers of the stated format
+//!   (7 for quaternions, 6 for rotation vectors and Euler angles, 16 for a matrix), or one more
+//!   with a leading index. Separators: comma, semicolon, tab or spaces.
+//! * JSON / YAML: a list of poses, or an object with a `poses` list (and optionally `format`,
+//!   `units`). A pose has a matrix (`T_base_tcp`, `base_from_tcp`, `matrix`: 4x4 nested or 16
+//!   flat), or a translation (`t_m`, `t_mm`, `translation_m`, `translation_mm`, `t`,
+//!   `translation`, `position`) and a rotation (`q_wxyz`, `q_xyzw`, `rotvec`, `zyx_deg`, or
+//!   unlabelled `q`, `quaternion`, `orientation`, `rotation`); ROS style `{x, y, z}` /
+//!   `{x, y, z, w}` objects are accepted for position / orientation. The `handeye_synth.py` files
+//!   (`robot_poses.json`) read as they are.
 //!
 //! Translations in millimetres are converted to metres (partloc's internal unit) and the source
 //! unit is returned in [`RobotPoses::unit`] so that the caller can report it.
@@ -32,7 +39,7 @@
 //! and from `handeye_synth.py`'s `ground_truth.json`.
 
 use crate::error::{FormatError, Result, in_file, read_file, write_file};
-use nalgebra::{Matrix4, Translation3, UnitQuaternion};
+use nalgebra::{Matrix4, Translation3, UnitQuaternion, Vector3};
 use partloc_core::transform::{
     isometry_from_matrix, quaternion_from_wxyz, quaternion_from_xyzw, row_major, rows, wxyz, xyzw,
 };
@@ -40,58 +47,172 @@ use partloc_core::{Isometry3, LengthUnit};
 use serde_json::{Map, Value, json};
 use std::path::Path;
 
-/// How the numbers of a pose are to be read.
+/// How the rotation of a pose is written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RotationKind {
+    /// Unit quaternion `w x y z` (Eigen, ABB).
+    QuatWxyz,
+    /// Unit quaternion `x y z w` (ROS, SciPy).
+    QuatXyzw,
+    /// Rotation vector (axis times angle), radians (Universal Robots).
+    RotationVector,
+    /// Intrinsic Z-Y'-X'' Euler angles `a b c` in degrees, `R = Rz(a) Ry(b) Rx(c)` (KUKA ABC).
+    EulerZyxDeg,
+}
+
+impl RotationKind {
+    /// How many numbers the rotation takes.
+    pub fn count(self) -> usize {
+        match self {
+            RotationKind::QuatWxyz | RotationKind::QuatXyzw => 4,
+            RotationKind::RotationVector | RotationKind::EulerZyxDeg => 3,
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            RotationKind::QuatWxyz => "q_wxyz",
+            RotationKind::QuatXyzw => "q_xyzw",
+            RotationKind::RotationVector => "rotvec",
+            RotationKind::EulerZyxDeg => "zyx_deg",
+        }
+    }
+
+    /// The rotation of `count()` numbers.
+    pub fn rotation(self, v: &[f64]) -> std::result::Result<UnitQuaternion<f64>, String> {
+        if v.len() != self.count() {
+            return Err(format!(
+                "{} needs {} values, got {}",
+                self.name(),
+                self.count(),
+                v.len()
+            ));
+        }
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(format!("rotation {v:?} is not finite"));
+        }
+        match self {
+            RotationKind::QuatWxyz => quaternion_from_wxyz([v[0], v[1], v[2], v[3]]),
+            RotationKind::QuatXyzw => quaternion_from_xyzw([v[0], v[1], v[2], v[3]]),
+            RotationKind::RotationVector => Ok(UnitQuaternion::from_scaled_axis(Vector3::new(
+                v[0], v[1], v[2],
+            ))),
+            RotationKind::EulerZyxDeg => {
+                let [a, b, c] = [v[0], v[1], v[2]].map(f64::to_radians);
+                Ok(UnitQuaternion::from_axis_angle(&Vector3::z_axis(), a)
+                    * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), b)
+                    * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), c))
+            }
+        }
+    }
+
+    /// The numbers of a rotation (quaternions with `w >= 0`; Euler middle angle in
+    /// `[-90, 90]` degrees).
+    pub fn values(self, q: &UnitQuaternion<f64>) -> Vec<f64> {
+        match self {
+            RotationKind::QuatWxyz => wxyz(q).to_vec(),
+            RotationKind::QuatXyzw => xyzw(q).to_vec(),
+            RotationKind::RotationVector => q.scaled_axis().as_slice().to_vec(),
+            RotationKind::EulerZyxDeg => {
+                // R = Rz(a) Ry(b) Rx(c) is nalgebra's (roll = c, pitch = b, yaw = a).
+                let (c, b, a) = q.euler_angles();
+                vec![a.to_degrees(), b.to_degrees(), c.to_degrees()]
+            }
+        }
+    }
+
+    fn columns(self) -> [&'static str; 4] {
+        match self {
+            RotationKind::QuatWxyz => ["qw", "qx", "qy", "qz"],
+            RotationKind::QuatXyzw => ["qx", "qy", "qz", "qw"],
+            RotationKind::RotationVector => ["rx", "ry", "rz", ""],
+            RotationKind::EulerZyxDeg => ["a_deg", "b_deg", "c_deg", ""],
+        }
+    }
+}
+
+/// How the numbers of a pose are to be read: a translation unit and a rotation kind, or a
+/// matrix.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PoseFormat {
-    /// Translation in metres, quaternion `w x y z`.
-    TmQwxyz,
-    /// Translation in millimetres, quaternion `w x y z` (ABB RAPID).
-    TmmQwxyz,
-    /// Translation in metres, quaternion `x y z w` (ROS).
-    TmQxyzw,
-    /// Translation in millimetres, quaternion `x y z w`.
-    TmmQxyzw,
+    /// Translation (in the unit) and rotation.
+    TranslationRotation(LengthUnit, RotationKind),
     /// 4x4 homogeneous matrix, row-major, metres.
     Matrix,
 }
 
 impl PoseFormat {
+    /// Translation in metres, quaternion `w x y z`.
+    pub const T_M_Q_WXYZ: PoseFormat =
+        PoseFormat::TranslationRotation(LengthUnit::M, RotationKind::QuatWxyz);
+    /// Translation in millimetres, quaternion `w x y z` (ABB RAPID).
+    pub const T_MM_Q_WXYZ: PoseFormat =
+        PoseFormat::TranslationRotation(LengthUnit::Mm, RotationKind::QuatWxyz);
+    /// Translation in metres, quaternion `x y z w` (ROS).
+    pub const T_M_Q_XYZW: PoseFormat =
+        PoseFormat::TranslationRotation(LengthUnit::M, RotationKind::QuatXyzw);
+    /// Translation in millimetres, quaternion `x y z w`.
+    pub const T_MM_Q_XYZW: PoseFormat =
+        PoseFormat::TranslationRotation(LengthUnit::Mm, RotationKind::QuatXyzw);
+    /// Translation in metres, rotation vector in radians (Universal Robots).
+    pub const T_M_ROTVEC: PoseFormat =
+        PoseFormat::TranslationRotation(LengthUnit::M, RotationKind::RotationVector);
+    /// Translation in millimetres, ZYX Euler angles in degrees (KUKA `X Y Z A B C`).
+    pub const T_MM_ZYX_DEG: PoseFormat =
+        PoseFormat::TranslationRotation(LengthUnit::Mm, RotationKind::EulerZyxDeg);
+
+    /// Every format (for help texts and tests).
+    pub fn all() -> Vec<PoseFormat> {
+        let mut v = Vec::new();
+        for unit in [LengthUnit::M, LengthUnit::Mm] {
+            for kind in [
+                RotationKind::QuatWxyz,
+                RotationKind::QuatXyzw,
+                RotationKind::RotationVector,
+                RotationKind::EulerZyxDeg,
+            ] {
+                v.push(PoseFormat::TranslationRotation(unit, kind));
+            }
+        }
+        v.push(PoseFormat::Matrix);
+        v
+    }
+
     /// The name used in files and on the command line, e.g. `t_mm,q_wxyz`.
-    pub fn name(self) -> &'static str {
+    pub fn name(self) -> String {
         match self {
-            PoseFormat::TmQwxyz => "t_m,q_wxyz",
-            PoseFormat::TmmQwxyz => "t_mm,q_wxyz",
-            PoseFormat::TmQxyzw => "t_m,q_xyzw",
-            PoseFormat::TmmQxyzw => "t_mm,q_xyzw",
-            PoseFormat::Matrix => "matrix",
+            PoseFormat::TranslationRotation(u, k) => format!("t_{u},{}", k.name()),
+            PoseFormat::Matrix => "matrix".into(),
         }
     }
 
     /// Unit of the translation.
     pub fn unit(self) -> LengthUnit {
         match self {
-            PoseFormat::TmmQwxyz | PoseFormat::TmmQxyzw => LengthUnit::Mm,
-            _ => LengthUnit::M,
+            PoseFormat::TranslationRotation(u, _) => u,
+            PoseFormat::Matrix => LengthUnit::M,
         }
     }
 
-    fn scalar_first(self) -> bool {
-        matches!(self, PoseFormat::TmQwxyz | PoseFormat::TmmQwxyz)
+    /// Rotation kind (`None` for a matrix).
+    pub fn rotation_kind(self) -> Option<RotationKind> {
+        match self {
+            PoseFormat::TranslationRotation(_, k) => Some(k),
+            PoseFormat::Matrix => None,
+        }
     }
 
-    fn with(unit: LengthUnit, scalar_first: bool) -> PoseFormat {
-        match (unit, scalar_first) {
-            (LengthUnit::M, true) => PoseFormat::TmQwxyz,
-            (LengthUnit::Mm, true) => PoseFormat::TmmQwxyz,
-            (LengthUnit::M, false) => PoseFormat::TmQxyzw,
-            (LengthUnit::Mm, false) => PoseFormat::TmmQxyzw,
+    fn values(self) -> usize {
+        match self {
+            PoseFormat::TranslationRotation(_, k) => 3 + k.count(),
+            PoseFormat::Matrix => 16,
         }
     }
 }
 
 impl std::fmt::Display for PoseFormat {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+        f.write_str(&self.name())
     }
 }
 
@@ -102,25 +223,36 @@ impl std::str::FromStr for PoseFormat {
             .to_ascii_lowercase()
             .chars()
             .filter(|c| !c.is_whitespace())
-            .map(|c| {
-                if c == ';' || c == '+' || c == '/' {
-                    ','
-                } else {
-                    c
-                }
-            })
+            .map(|c| if matches!(c, ';' | '+' | '/') { ',' } else { c })
             .collect();
         match k.as_str() {
-            "t_m,q_wxyz" | "m,wxyz" => Ok(PoseFormat::TmQwxyz),
-            "t_mm,q_wxyz" | "mm,wxyz" | "abb" => Ok(PoseFormat::TmmQwxyz),
-            "t_m,q_xyzw" | "m,xyzw" | "ros" => Ok(PoseFormat::TmQxyzw),
-            "t_mm,q_xyzw" | "mm,xyzw" => Ok(PoseFormat::TmmQxyzw),
-            "matrix" | "matrix_m" | "4x4" => Ok(PoseFormat::Matrix),
-            _ => Err(format!(
-                "unknown pose format '{s}' (expected one of t_m,q_wxyz | t_mm,q_wxyz | \
-                 t_m,q_xyzw | t_mm,q_xyzw | matrix)"
-            )),
+            "abb" => return Ok(PoseFormat::T_MM_Q_WXYZ),
+            "ros" => return Ok(PoseFormat::T_M_Q_XYZW),
+            "ur" => return Ok(PoseFormat::T_M_ROTVEC),
+            "kuka" => return Ok(PoseFormat::T_MM_ZYX_DEG),
+            "matrix" | "matrix_m" | "4x4" => return Ok(PoseFormat::Matrix),
+            _ => {}
         }
+        let err = || {
+            format!(
+                "unknown pose format '{s}' (expected t_m or t_mm, a comma, and q_wxyz, q_xyzw, \
+                 rotvec or zyx_deg, e.g. t_mm,q_wxyz; or matrix; or abb, ros, ur, kuka)"
+            )
+        };
+        let (t, r) = k.split_once(',').ok_or_else(err)?;
+        let unit = match t.trim_start_matches("t_") {
+            "m" => LengthUnit::M,
+            "mm" => LengthUnit::Mm,
+            _ => return Err(err()),
+        };
+        let kind = match r.trim_start_matches("q_") {
+            "wxyz" => RotationKind::QuatWxyz,
+            "xyzw" => RotationKind::QuatXyzw,
+            "rotvec" | "rxryrz" | "rotation_vector" => RotationKind::RotationVector,
+            "zyx_deg" | "abc_deg" | "euler_zyx_deg" => RotationKind::EulerZyxDeg,
+            _ => return Err(err()),
+        };
+        Ok(PoseFormat::TranslationRotation(unit, kind))
     }
 }
 
@@ -157,24 +289,27 @@ const CSV: &str = "robot poses CSV";
 const JSON: &str = "robot poses JSON";
 const YAML: &str = "robot poses YAML";
 
-fn pose_from_tq(
+fn metres_per(unit: LengthUnit) -> f64 {
+    match unit {
+        LengthUnit::Mm => 1e-3,
+        LengthUnit::M => 1.0,
+    }
+}
+
+fn pose_from_t_rot(
     t: [f64; 3],
-    q: [f64; 4],
+    rot: &[f64],
     unit: LengthUnit,
-    scalar_first: bool,
+    kind: RotationKind,
 ) -> std::result::Result<Isometry3, String> {
-    let s = if unit == LengthUnit::Mm { 1e-3 } else { 1.0 };
     if t.iter().any(|v| !v.is_finite()) {
         return Err(format!("translation {t:?} is not finite"));
     }
-    let rot = if scalar_first {
-        quaternion_from_wxyz(q)?
-    } else {
-        quaternion_from_xyzw(q)?
-    };
+    let s = metres_per(unit);
+    let r = kind.rotation(rot)?;
     Ok(Isometry3::from_parts(
         Translation3::new(t[0] * s, t[1] * s, t[2] * s),
-        rot,
+        r,
     ))
 }
 
@@ -183,10 +318,9 @@ fn pose_from_matrix_values(v: &[f64], unit: LengthUnit) -> std::result::Result<I
         return Err(format!("a matrix needs 16 values, got {}", v.len()));
     }
     let mut m = Matrix4::from_row_slice(v);
-    if unit == LengthUnit::Mm {
-        for r in 0..3 {
-            m[(r, 3)] *= 1e-3;
-        }
+    let s = metres_per(unit);
+    for r in 0..3 {
+        m[(r, 3)] *= s;
     }
     let coarse = isometry_from_matrix(&m)?;
     // partloc-core's conversion stops at 1e-12 rad; polish to machine precision from its answer.
@@ -205,7 +339,8 @@ struct CsvColumns {
     image: Option<usize>,
     t: Option<[usize; 3]>,
     t_unit: Option<LengthUnit>,
-    q_wxyz: Option<[usize; 4]>,
+    /// Rotation kind and its columns, in the kind's value order.
+    rot: Option<(RotationKind, Vec<usize>)>,
     matrix: Option<[usize; 16]>,
 }
 
@@ -231,32 +366,43 @@ fn header_columns(names: &[String]) -> std::result::Result<CsvColumns, String> {
             .iter()
             .position(|n| cands.iter().any(|c| n.eq_ignore_ascii_case(c)))
     };
+    let find_all =
+        |cols: &[&str]| -> Option<Vec<usize>> { cols.iter().map(|s| find(&[s])).collect() };
     let mut c = CsvColumns {
         index: find(&["index", "idx", "pose", "id", "sample"]),
         image: find(&["image", "file", "filename", "image_file"]),
         ..CsvColumns::default()
     };
-    for (unit, suffix) in [
+    'units: for (unit, suffix) in [
         (Some(LengthUnit::M), "_m"),
         (Some(LengthUnit::Mm), "_mm"),
         (None, ""),
     ] {
         for stem in [["tx", "ty", "tz"], ["x", "y", "z"]] {
-            let cols: Option<Vec<usize>> = stem
-                .iter()
-                .map(|s| find(&[&format!("{s}{suffix}")]))
-                .collect();
-            if let (Some(cols), None) = (cols, c.t) {
+            let names: Vec<String> = stem.iter().map(|s| format!("{s}{suffix}")).collect();
+            let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+            if let Some(cols) = find_all(&refs) {
                 c.t = Some([cols[0], cols[1], cols[2]]);
                 c.t_unit = unit;
+                break 'units;
             }
         }
     }
-    let q: Option<Vec<usize>> = ["qw", "qx", "qy", "qz"]
-        .iter()
-        .map(|s| find(&[s]))
-        .collect();
-    c.q_wxyz = q.map(|v| [v[0], v[1], v[2], v[3]]);
+    for (kind, cols) in [
+        (RotationKind::QuatWxyz, &["qw", "qx", "qy", "qz"][..]),
+        (RotationKind::RotationVector, &["rx", "ry", "rz"][..]),
+        (RotationKind::EulerZyxDeg, &["a_deg", "b_deg", "c_deg"][..]),
+    ] {
+        if let Some(v) = find_all(cols) {
+            // Quaternion columns are read by name; report the order the file uses.
+            c.rot = Some(if kind == RotationKind::QuatWxyz && v[0] > v[3] {
+                (RotationKind::QuatXyzw, vec![v[1], v[2], v[3], v[0]])
+            } else {
+                (kind, v)
+            });
+            break;
+        }
+    }
     let m: Option<Vec<usize>> = (0..16)
         .map(|k| find(&[&format!("m{}{}", k / 4, k % 4)]))
         .collect();
@@ -265,10 +411,10 @@ fn header_columns(names: &[String]) -> std::result::Result<CsvColumns, String> {
         a.copy_from_slice(&v);
         a
     });
-    if c.matrix.is_none() && (c.t.is_none() || c.q_wxyz.is_none()) {
+    if c.matrix.is_none() && (c.t.is_none() || c.rot.is_none()) {
         return Err(format!(
             "header [{}] names neither a translation (tx_m ty_m tz_m, tx_mm .., x y z) with a \
-             quaternion (qw qx qy qz) nor a matrix (m00 .. m33)",
+             rotation (qw qx qy qz, rx ry rz, a_deg b_deg c_deg) nor a matrix (m00 .. m33)",
             names.join(", ")
         ));
     }
@@ -295,8 +441,7 @@ pub fn parse_robot_poses_csv(
     let mut columns: Option<CsvColumns> = None;
     let mut poses = Vec::new();
     let mut saw_header_or_data = false;
-    let mut unit_out = LengthUnit::M;
-    let mut format_out = format.unwrap_or(PoseFormat::TmQwxyz);
+    let mut format_out = format.unwrap_or(PoseFormat::T_M_Q_WXYZ);
     for (ln, raw) in text.lines().enumerate() {
         let line_no = ln + 1;
         let line = raw.trim();
@@ -312,11 +457,10 @@ pub fn parse_robot_poses_csv(
             continue;
         }
         let fields = split_csv(line);
-        let is_number = |s: &str| s.parse::<f64>().is_ok();
         if !saw_header_or_data {
             saw_header_or_data = true;
             // A header has at least one field that is not a number.
-            if fields.iter().any(|f| !is_number(f)) {
+            if fields.iter().any(|f| f.parse::<f64>().is_err()) {
                 columns = Some(
                     header_columns(&fields)
                         .map_err(|e| FormatError::new(CSV, e).at_line(line_no))?,
@@ -374,11 +518,11 @@ pub fn parse_robot_poses_csv(
                             .in_field("m00..m33")
                     })?
                 } else {
-                    let (Some(tc), Some(qc)) = (c.t, c.q_wxyz) else {
+                    let (Some(tc), Some((kind, rc))) = (c.t, &c.rot) else {
                         return Err(FormatError::new(CSV, "no pose columns").at_line(line_no));
                     };
                     let unit = match (eff, c.t_unit) {
-                        (Some(f), _) if f != PoseFormat::Matrix => f.unit(),
+                        (Some(PoseFormat::TranslationRotation(u, _)), _) => u,
                         (_, Some(u)) => u,
                         _ => {
                             return Err(FormatError::new(
@@ -395,17 +539,16 @@ pub fn parse_robot_poses_csv(
                     for k in 0..3 {
                         t[k] = num(tc[k], names[k])?;
                     }
-                    let qn = ["qw", "qx", "qy", "qz"];
-                    let mut q = [0.0; 4];
-                    for k in 0..4 {
-                        q[k] = num(qc[k], qn[k])?;
+                    let rn = kind.columns();
+                    let mut r = Vec::with_capacity(4);
+                    for (k, col) in rc.iter().enumerate() {
+                        r.push(num(*col, rn[k])?);
                     }
-                    unit_out = unit;
-                    format_out = PoseFormat::with(unit, true);
-                    pose_from_tq(t, q, unit, true).map_err(|e| {
+                    format_out = PoseFormat::TranslationRotation(unit, *kind);
+                    pose_from_t_rot(t, &r, unit, *kind).map_err(|e| {
                         FormatError::new(CSV, e)
                             .at_line(line_no)
-                            .in_field("qw qx qy qz")
+                            .in_field(rn[..kind.count()].join(" "))
                     })?
                 };
                 (index, image, pose)
@@ -420,7 +563,7 @@ pub fn parse_robot_poses_csv(
                     )
                     .at_line(line_no));
                 };
-                let need = if f == PoseFormat::Matrix { 16 } else { 7 };
+                let need = f.values();
                 let offset = match fields.len() {
                     n if n == need => 0,
                     n if n == need + 1 => 1,
@@ -436,7 +579,16 @@ pub fn parse_robot_poses_csv(
                     }
                 };
                 let index = if offset == 1 {
-                    num(0, "index")? as usize
+                    let v = num(0, "index")?;
+                    if v < 0.0 || v.fract() != 0.0 {
+                        return Err(FormatError::new(
+                            CSV,
+                            format!("index {v} is not a non-negative integer"),
+                        )
+                        .at_line(line_no)
+                        .in_field("index"));
+                    }
+                    v as usize
                 } else {
                     poses.len()
                 };
@@ -445,16 +597,11 @@ pub fn parse_robot_poses_csv(
                     v.push(num(offset + k, &format!("value {}", k + 1))?);
                 }
                 format_out = f;
-                unit_out = f.unit();
-                let pose = if f == PoseFormat::Matrix {
-                    pose_from_matrix_values(&v, LengthUnit::M)
-                } else {
-                    pose_from_tq(
-                        [v[0], v[1], v[2]],
-                        [v[3], v[4], v[5], v[6]],
-                        f.unit(),
-                        f.scalar_first(),
-                    )
+                let pose = match f {
+                    PoseFormat::Matrix => pose_from_matrix_values(&v, LengthUnit::M),
+                    PoseFormat::TranslationRotation(u, kind) => {
+                        pose_from_t_rot([v[0], v[1], v[2]], &v[3..], u, kind)
+                    }
                 }
                 .map_err(|e| FormatError::new(CSV, e).at_line(line_no))?;
                 (index, None, pose)
@@ -472,7 +619,7 @@ pub fn parse_robot_poses_csv(
     Ok(RobotPoses {
         poses,
         format: format_out,
-        unit: unit_out,
+        unit: format_out.unit(),
     })
 }
 
@@ -496,7 +643,7 @@ fn numbers(v: &Value) -> Option<Vec<f64>> {
     }
 }
 
-fn xyz_object(v: &Value, keys: &[&str]) -> Option<Vec<f64>> {
+fn named_numbers(v: &Value, keys: &[&str]) -> Option<Vec<f64>> {
     let o = v.as_object()?;
     keys.iter()
         .map(|k| o.get(*k).and_then(Value::as_f64))
@@ -541,23 +688,28 @@ fn parse_pose_value(
         .and_then(Value::as_str)
         .filter(|s| !s.is_empty())
         .map(str::to_string);
-    for key in ["T_base_tcp", "base_from_tcp", "matrix", "T"] {
-        if let Some(m) = o.get(key) {
-            if fmt.is_some_and(|f| f != PoseFormat::Matrix) && o.contains_key("t_m") {
-                break; // the stated t/q format wins over the redundant matrix
+    // A matrix wins unless a translation + rotation format was stated explicitly and the pose
+    // has such values too (handeye_synth's robot_poses.json has both).
+    let tr_stated = matches!(fmt, Some(PoseFormat::TranslationRotation(..)));
+    let has_t = ["t_m", "t_mm", "t", "translation", "position"]
+        .iter()
+        .any(|key| o.contains_key(*key));
+    if !(tr_stated && has_t) {
+        for key in ["T_base_tcp", "base_from_tcp", "matrix", "T"] {
+            if let Some(m) = o.get(key) {
+                let vals =
+                    numbers(m).ok_or_else(|| err(key, "must be a 4x4 array of numbers".into()))?;
+                let unit = file_unit.unwrap_or(LengthUnit::M);
+                let pose = pose_from_matrix_values(&vals, unit).map_err(|e| err(key, e))?;
+                return Ok((
+                    RobotPose {
+                        index,
+                        image,
+                        base_from_tcp: pose,
+                    },
+                    PoseFormat::Matrix,
+                ));
             }
-            let vals =
-                numbers(m).ok_or_else(|| err(key, "must be a 4x4 array of numbers".into()))?;
-            let unit = file_unit.unwrap_or(LengthUnit::M);
-            let pose = pose_from_matrix_values(&vals, unit).map_err(|e| err(key, e))?;
-            return Ok((
-                RobotPose {
-                    index,
-                    image,
-                    base_from_tcp: pose,
-                },
-                PoseFormat::Matrix,
-            ));
         }
     }
     // Translation.
@@ -573,7 +725,7 @@ fn parse_pose_value(
     ] {
         if let Some(val) = o.get(key) {
             let nums = numbers(val)
-                .or_else(|| xyz_object(val, &["x", "y", "z"]))
+                .or_else(|| named_numbers(val, &["x", "y", "z"]))
                 .ok_or_else(|| err(key, "must be [x, y, z] or {x, y, z}".into()))?;
             if nums.len() != 3 {
                 return Err(err(key, format!("needs 3 values, got {}", nums.len())));
@@ -585,79 +737,72 @@ fn parse_pose_value(
     let Some((t, t_unit, t_key)) = t else {
         return Err(err(
             "t_m",
-            "no matrix (T_base_tcp, matrix) and no translation (t_m, t_mm, translation, position)"
+            "no matrix (T_base_tcp, matrix) and no translation (t_m, t_mm, translation, \
+             position)"
                 .into(),
         ));
     };
     let unit = match (fmt, t_unit, file_unit) {
-        (Some(f), _, _) if f != PoseFormat::Matrix => f.unit(),
+        (Some(PoseFormat::TranslationRotation(u, _)), _, _) => u,
         (_, Some(u), _) => u,
         (_, None, Some(u)) => u,
         _ => {
             return Err(err(
                 t_key,
-                "the translation does not state a unit: use t_m / t_mm, a file-level \"format\", \
-                 or pass the format"
-                    .into(),
-            ));
-        }
-    };
-    // Rotation.
-    let mut q: Option<(Vec<f64>, Option<bool>, &str)> = None;
-    for (key, scalar_first) in [
-        ("q_wxyz", Some(true)),
-        ("q_xyzw", Some(false)),
-        ("q", None),
-        ("quaternion", None),
-        ("orientation", None),
-        ("rotation", None),
-    ] {
-        if let Some(val) = o.get(key) {
-            if let Some(nums) = numbers(val) {
-                if nums.len() != 4 {
-                    return Err(err(key, format!("needs 4 values, got {}", nums.len())));
-                }
-                q = Some((nums, scalar_first, key));
-            } else if let Some(n) = xyz_object(val, &["w", "x", "y", "z"]) {
-                q = Some((n, Some(true), key)); // named components: order is known
-            } else {
-                return Err(err(key, "must be 4 numbers or {x, y, z, w}".into()));
-            }
-            break;
-        }
-    }
-    let Some((q, q_order, q_key)) = q else {
-        return Err(err(
-            "q_wxyz",
-            "no rotation (q_wxyz, q_xyzw, quaternion, orientation)".into(),
-        ));
-    };
-    let scalar_first = match (q_order, fmt) {
-        (Some(s), _) => s,
-        (None, Some(f)) if f != PoseFormat::Matrix => f.scalar_first(),
-        _ => {
-            return Err(err(
-                q_key,
-                "the quaternion order is not stated: use q_wxyz / q_xyzw, a file-level \
+                "the translation does not state a unit: use t_m / t_mm, a file-level \
                  \"format\", or pass the format"
                     .into(),
             ));
         }
     };
-    let pose = pose_from_tq(
-        [t[0], t[1], t[2]],
-        [q[0], q[1], q[2], q[3]],
-        unit,
-        scalar_first,
-    )
-    .map_err(|e| err(q_key, e))?;
+    // Rotation.
+    let stated_kind = fmt.and_then(PoseFormat::rotation_kind);
+    let mut rot: Option<(Vec<f64>, RotationKind, &str)> = None;
+    for (key, labelled) in [
+        ("q_wxyz", Some(RotationKind::QuatWxyz)),
+        ("q_xyzw", Some(RotationKind::QuatXyzw)),
+        ("rotvec", Some(RotationKind::RotationVector)),
+        ("rotation_vector", Some(RotationKind::RotationVector)),
+        ("zyx_deg", Some(RotationKind::EulerZyxDeg)),
+        ("abc_deg", Some(RotationKind::EulerZyxDeg)),
+        ("q", None),
+        ("quaternion", None),
+        ("orientation", None),
+        ("rotation", None),
+    ] {
+        let Some(val) = o.get(key) else { continue };
+        if let Some(n) = named_numbers(val, &["w", "x", "y", "z"]) {
+            // Named components: the order is known.
+            rot = Some((n, RotationKind::QuatWxyz, key));
+        } else if let Some(nums) = numbers(val) {
+            let kind = labelled.or(stated_kind).ok_or_else(|| {
+                err(
+                    key,
+                    "the rotation convention is not stated: use q_wxyz / q_xyzw / rotvec / \
+                     zyx_deg, a file-level \"format\", or pass the format"
+                        .into(),
+                )
+            })?;
+            rot = Some((nums, kind, key));
+        } else {
+            return Err(err(key, "must be a list of numbers or {x, y, z, w}".into()));
+        }
+        break;
+    }
+    let Some((r, kind, r_key)) = rot else {
+        return Err(err(
+            "q_wxyz",
+            "no rotation (q_wxyz, q_xyzw, rotvec, zyx_deg, quaternion, orientation)".into(),
+        ));
+    };
+    let pose = pose_from_t_rot([t[0], t[1], t[2]], &r, unit, kind).map_err(|e| err(r_key, e))?;
     Ok((
         RobotPose {
             index,
             image,
             base_from_tcp: pose,
         },
-        PoseFormat::with(unit, scalar_first),
+        PoseFormat::TranslationRotation(unit, kind),
     ))
 }
 
@@ -692,7 +837,7 @@ fn parse_pose_document(
     };
     let fmt = format.or(stated);
     let mut poses = Vec::with_capacity(list.len());
-    let mut used = fmt.unwrap_or(PoseFormat::TmQwxyz);
+    let mut used = fmt.unwrap_or(PoseFormat::T_M_Q_WXYZ);
     for (k, v) in list.iter().enumerate() {
         let (p, f) = parse_pose_value(v, k, fmt, unit, what)?;
         used = f;
@@ -733,7 +878,7 @@ pub fn parse_robot_poses_yaml(
     parse_pose_document(&doc, format, YAML)
 }
 
-/// Reads a pose file; the type comes from the extension (`.csv`/`.txt`, `.json`,
+/// Reads a pose file; the type comes from the extension (`.csv`/`.txt`/`.tsv`, `.json`,
 /// `.yaml`/`.yml`). Errors name the file, and the line and field where known.
 pub fn read_robot_poses(path: impl AsRef<Path>, format: Option<PoseFormat>) -> Result<RobotPoses> {
     let path = path.as_ref();
@@ -742,6 +887,16 @@ pub fn read_robot_poses(path: impl AsRef<Path>, format: Option<PoseFormat>) -> R
         .and_then(|e| e.to_str())
         .unwrap_or("")
         .to_ascii_lowercase();
+    if !matches!(
+        ext.as_str(),
+        "csv" | "txt" | "tsv" | "json" | "yaml" | "yml"
+    ) {
+        return Err(crate::error::Error::UnsupportedExtension {
+            path: path.to_path_buf(),
+            extension: ext,
+            expected: ".csv, .txt, .tsv, .json, .yaml, .yml",
+        });
+    }
     let bytes = read_file(path)?;
     let text = in_file(
         path,
@@ -749,30 +904,16 @@ pub fn read_robot_poses(path: impl AsRef<Path>, format: Option<PoseFormat>) -> R
             .map_err(|_| FormatError::new("robot poses", "file is not UTF-8 text")),
     )?;
     match ext.as_str() {
-        "csv" | "txt" | "tsv" => in_file(path, parse_robot_poses_csv(&text, format)),
         "json" => in_file(path, parse_robot_poses_json(&text, format)),
         "yaml" | "yml" => in_file(path, parse_robot_poses_yaml(&text, format)),
-        _ => Err(crate::error::Error::UnsupportedExtension {
-            path: path.to_path_buf(),
-            extension: ext,
-            expected: ".csv, .txt, .json, .yaml, .yml",
-        }),
+        _ => in_file(path, parse_robot_poses_csv(&text, format)),
     }
 }
 
-/// CSV text of poses in a format (header row + one row per pose, 9 significant decimals).
+/// CSV text of poses in a format: a `# format:` line, a header row and one row per pose
+/// (translations with 9 decimals in metres / 6 in millimetres, rotations with 12).
 pub fn robot_poses_csv(poses: &[RobotPose], format: PoseFormat) -> String {
     let mut s = format!("# format: {}\n", format.name());
-    let unit = if format.unit() == LengthUnit::Mm {
-        "mm"
-    } else {
-        "m"
-    };
-    let scale = if format.unit() == LengthUnit::Mm {
-        1e3
-    } else {
-        1.0
-    };
     match format {
         PoseFormat::Matrix => {
             s.push_str("index,image");
@@ -781,9 +922,14 @@ pub fn robot_poses_csv(poses: &[RobotPose], format: PoseFormat) -> String {
             }
             s.push('\n');
         }
-        _ => s.push_str(&format!(
-            "index,image,tx_{unit},ty_{unit},tz_{unit},qw,qx,qy,qz\n"
-        )),
+        PoseFormat::TranslationRotation(unit, kind) => {
+            s.push_str(&format!("index,image,tx_{unit},ty_{unit},tz_{unit}"));
+            for c in &kind.columns()[..kind.count()] {
+                s.push(',');
+                s.push_str(c);
+            }
+            s.push('\n');
+        }
     }
     for p in poses {
         s.push_str(&format!("{},{}", p.index, p.image.as_deref().unwrap_or("")));
@@ -793,13 +939,13 @@ pub fn robot_poses_csv(poses: &[RobotPose], format: PoseFormat) -> String {
                     s.push_str(&format!(",{v:.12}"));
                 }
             }
-            _ => {
-                let t = p.base_from_tcp.translation.vector * scale;
-                let q = wxyz(&p.base_from_tcp.rotation);
-                s.push_str(&format!(
-                    ",{:.9},{:.9},{:.9},{:.12},{:.12},{:.12},{:.12}",
-                    t.x, t.y, t.z, q[0], q[1], q[2], q[3]
-                ));
+            PoseFormat::TranslationRotation(unit, kind) => {
+                let t = p.base_from_tcp.translation.vector / metres_per(unit);
+                let d = if unit == LengthUnit::Mm { 6 } else { 9 };
+                s.push_str(&format!(",{:.d$},{:.d$},{:.d$}", t.x, t.y, t.z));
+                for v in kind.values(&p.base_from_tcp.rotation) {
+                    s.push_str(&format!(",{v:.12}"));
+                }
             }
         }
         s.push('\n');
@@ -1013,22 +1159,21 @@ fn transform_value(v: &Value, field: &str) -> std::result::Result<Isometry3, For
         if q.len() != 4 {
             return Err(err("the quaternion needs 4 values".into()));
         }
-        return pose_from_tq(
-            [t[0], t[1], t[2]],
-            [q[0], q[1], q[2], q[3]],
-            LengthUnit::M,
-            first,
-        )
-        .map_err(err);
+        let kind = if first {
+            RotationKind::QuatWxyz
+        } else {
+            RotationKind::QuatXyzw
+        };
+        return pose_from_t_rot([t[0], t[1], t[2]], &q, LengthUnit::M, kind).map_err(err);
     }
     let vals = numbers(v).ok_or_else(|| err("must be a 4x4 matrix".into()))?;
     if vals.len() == 7 {
         // [tx ty tz qw qx qy qz] (handeye_synth's *_t_m_q_wxyz).
-        return pose_from_tq(
+        return pose_from_t_rot(
             [vals[0], vals[1], vals[2]],
-            [vals[3], vals[4], vals[5], vals[6]],
+            &vals[3..],
             LengthUnit::M,
-            true,
+            RotationKind::QuatWxyz,
         )
         .map_err(err);
     }
@@ -1068,11 +1213,11 @@ pub fn parse_handeye(text: &str) -> std::result::Result<HandEyeFile, FormatError
                     .in_field(format!("transformation.{k}"))
             })
         };
-        let pose = pose_from_tq(
+        let pose = pose_from_t_rot(
             [g("x")?, g("y")?, g("z")?],
-            [g("qx")?, g("qy")?, g("qz")?, g("qw")?],
+            &[g("qx")?, g("qy")?, g("qz")?, g("qw")?],
             LengthUnit::M,
-            false,
+            RotationKind::QuatXyzw,
         )
         .map_err(|e| FormatError::new(RESULT, e).in_field("transformation"))?;
         let eoh = doc

@@ -49,7 +49,7 @@ fn handeye_synth_csv_and_json_agree() {
     let js = read_robot_poses(d.join("robot_poses.json"), None).unwrap();
     assert_eq!(csv.poses.len(), 20);
     assert_eq!(js.poses.len(), 20);
-    assert_eq!(csv.format, PoseFormat::TmQwxyz);
+    assert_eq!(csv.format, PoseFormat::T_M_Q_WXYZ);
     assert_eq!(csv.unit, LengthUnit::M);
     assert_eq!(csv.poses[3].index, 3);
     assert_eq!(csv.poses[3].image.as_deref(), Some("images/pose_003.png"));
@@ -70,13 +70,13 @@ fn abb_millimetres_scalar_first_without_header() {
     let text = "# ABB robtargets\n# format: t_mm,q_wxyz\n0, 424.6, -62.9, 388.2, 0.5, 0.5, -0.5, -0.5\n1, 500, 0, 300, 1, 0, 0, 0\n";
     let p = parse_robot_poses_csv(text, None).unwrap();
     assert_eq!(p.unit, LengthUnit::Mm);
-    assert_eq!(p.format, PoseFormat::TmmQwxyz);
+    assert_eq!(p.format, PoseFormat::T_MM_Q_WXYZ);
     let t = p.poses[0].base_from_tcp.translation.vector;
     assert!((t - Vector3::new(0.4246, -0.0629, 0.3882)).norm() < 1e-12);
     let q = partloc_core::transform::wxyz(&p.poses[0].base_from_tcp.rotation);
     assert!((q[0] - 0.5).abs() < 1e-12 && (q[3] + 0.5).abs() < 1e-12);
     // The format argument overrides the file: read as metres + xyzw.
-    let p2 = parse_robot_poses_csv(text, Some(PoseFormat::TmQxyzw)).unwrap();
+    let p2 = parse_robot_poses_csv(text, Some(PoseFormat::T_M_Q_XYZW)).unwrap();
     assert_eq!(p2.unit, LengthUnit::M);
     assert!((p2.poses[1].base_from_tcp.translation.vector.x - 500.0).abs() < 1e-12);
 }
@@ -96,10 +96,55 @@ fn header_names_give_order_and_unit() {
     assert_eq!(e.line, Some(2));
     let ok = parse_robot_poses_csv(
         "tx,ty,tz,qw,qx,qy,qz\n1,2,3,1,0,0,0\n",
-        Some(PoseFormat::TmmQwxyz),
+        Some(PoseFormat::T_MM_Q_WXYZ),
     )
     .unwrap();
     assert!((ok.poses[0].base_from_tcp.translation.vector.z - 0.003).abs() < 1e-15);
+}
+
+#[test]
+fn ur_rotation_vectors_and_kuka_abc() {
+    // UR: x y z in m, rotation vector in rad. 90 deg about z.
+    let h = std::f64::consts::FRAC_PI_2;
+    let p = parse_robot_poses_csv(&format!("# format: ur\n0.1 0.2 0.3 0 0 {h}\n"), None).unwrap();
+    assert_eq!(p.format, PoseFormat::T_M_ROTVEC);
+    let r = p.poses[0].base_from_tcp.rotation;
+    assert!((r.angle() - h).abs() < 1e-12 && (r.axis().unwrap().z - 1.0).abs() < 1e-12);
+    // KUKA: X Y Z mm, A (about z) B (about y) C (about x) degrees, intrinsic.
+    let p = parse_robot_poses_csv(
+        "x_mm,y_mm,z_mm,a_deg,b_deg,c_deg\n500,0,400,90,0,180\n",
+        None,
+    )
+    .unwrap();
+    assert_eq!(p.format, PoseFormat::T_MM_ZYX_DEG);
+    let m = p.poses[0]
+        .base_from_tcp
+        .rotation
+        .to_rotation_matrix()
+        .into_inner();
+    // Rz(90) Rx(180): x -> y, y -> z x... columns: R e_x = (0, 1, 0), R e_y = (1, 0, 0)... by hand:
+    let expect = nalgebra::Matrix3::new(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0);
+    assert!((m - expect).norm() < 1e-12, "{m}");
+    assert!(
+        (p.poses[0].base_from_tcp.translation.vector - Vector3::new(0.5, 0.0, 0.4)).norm() < 1e-15
+    );
+    let js = parse_robot_poses_json(
+        r#"[{"t_mm": [500, 0, 400], "abc_deg": [90, 0, 180]}]"#,
+        None,
+    )
+    .unwrap();
+    assert!(close(
+        &js.poses[0].base_from_tcp,
+        &p.poses[0].base_from_tcp,
+        1e-12
+    ));
+    assert_eq!("kuka".parse::<PoseFormat>().unwrap().name(), "t_mm,zyx_deg");
+    assert!(
+        "t_cm,q_wxyz"
+            .parse::<PoseFormat>()
+            .unwrap_err()
+            .contains("unknown pose format")
+    );
 }
 
 #[test]
@@ -258,13 +303,23 @@ fn reads_ground_truth_camera_pose() {
 proptest! {
     #[test]
     fn csv_formats_round_trip(a in -3.0f64..3.0, b in -3.0f64..3.0, c in -3.0f64..3.0,
-                              x in -2.0f64..2.0, y in -2.0f64..2.0, z in -2.0f64..2.0, k in 0usize..5) {
+                              x in -2.0f64..2.0, y in -2.0f64..2.0, z in -2.0f64..2.0, k in 0usize..9) {
         let p = Isometry3::new(Vector3::new(x, y, z), Vector3::new(a, b, c));
-        let f = [PoseFormat::TmQwxyz, PoseFormat::TmmQwxyz, PoseFormat::TmQxyzw, PoseFormat::TmmQxyzw, PoseFormat::Matrix][k];
+        let f = PoseFormat::all()[k];
         let poses = vec![RobotPose { index: 0, image: Some("i.png".into()), base_from_tcp: p }];
         let back = parse_robot_poses_csv(&robot_poses_csv(&poses, f), None).unwrap();
         prop_assert!(close(&back.poses[0].base_from_tcp, &p, 1e-8));
         prop_assert_eq!(back.poses[0].image.as_deref(), Some("i.png"));
+        prop_assert_eq!(back.format, f);
+        // The same numbers without a header, with the format argument.
+        let text = robot_poses_csv(&poses, f);
+        let body: Vec<String> = text.lines().skip(2).map(|l| {
+            let mut fields: Vec<&str> = l.split(',').collect();
+            fields.remove(1); // the image name
+            fields.join(",")
+        }).collect();
+        let back = parse_robot_poses_csv(&body.join("\n"), Some(f)).unwrap();
+        prop_assert!(close(&back.poses[0].base_from_tcp, &p, 1e-8));
         let parsed: PoseFormat = f.name().parse().unwrap();
         prop_assert_eq!(parsed, f);
     }
