@@ -29,7 +29,10 @@ fn relay_single_v1_reads_with_the_documented_conventions() {
     let m = ds.model_info(1).unwrap();
     assert!((m.diameter_mm - 94.92648068340324).abs() < 1e-9);
     assert!((m.size_mm[1] - 92.05999755859375).abs() < 1e-9);
-    assert!(ds.model_path(1).is_file());
+    let model = ds.read_model_m(1).unwrap();
+    assert_eq!(model.triangles.len(), 1150);
+    let ext = model.bounds().unwrap().extent();
+    assert!((ext.y as f64 - m.size_mm[1] * 1e-3).abs() < 1e-6);
     assert_eq!(ds.scenes.len(), 1);
     let s = &ds.scenes[0];
     assert_eq!(s.images.len(), 20);
