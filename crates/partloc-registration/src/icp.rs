@@ -18,7 +18,7 @@ use crate::score::{RegistrationScore, ScoreSums, inlier_neighbor, transform_poin
 use crate::se3::{exp_se3, skew};
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, UnitQuaternion, Vector3, Vector6};
 use partloc_core::knn::NearestNeighbors;
-use partloc_core::{Isometry3, Point3f, Vector3f};
+use partloc_core::{Isometry3, Point3f, PointCloud, Vector3f};
 
 /// Which residual ICP minimises.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -498,6 +498,26 @@ pub fn icp<N: NearestNeighbors>(
             problem.run(&term, initial_target_from_source)
         }
     })
+}
+
+/// [`icp`] on two [`PointCloud`]s, using their normals when present (`target_index` built over
+/// `target.points`).
+pub fn icp_clouds<N: NearestNeighbors>(
+    source: &PointCloud,
+    target: &PointCloud,
+    target_index: &N,
+    initial_target_from_source: &Isometry3,
+    config: &IcpConfig,
+) -> Result<IcpResult, RegistrationError> {
+    icp(
+        &source.points,
+        source.normals.as_deref(),
+        &target.points,
+        target.normals.as_deref(),
+        target_index,
+        initial_target_from_source,
+        config,
+    )
 }
 
 #[cfg(test)]

@@ -13,7 +13,8 @@
 //! - [`match_features`]: exact nearest-descriptor correspondences, top-k and mutual filter
 //!   ([`FeatureMatchConfig`]; [`features::nearest_descriptors`] for raw neighbours).
 //! - [`icp()`]: point-to-point, point-to-plane or plane-to-plane GICP refinement with robust
-//!   kernels ([`IcpConfig`], [`IcpMethod`], [`RobustKernel`], [`IcpResult`]).
+//!   kernels ([`IcpConfig`], [`IcpMethod`], [`RobustKernel`], [`IcpResult`]); [`icp_clouds`]
+//!   takes two `PointCloud`s.
 //! - [`evaluate_registration`]: fitness / inlier RMSE of a pose ([`RegistrationScore`]).
 //! - [`rigid_from_correspondences`]: closed-form weighted rigid fit (Kabsch / Umeyama).
 //! - [`se3::exp_se3`]: the SE(3) exponential used for the Gauss–Newton steps.
@@ -53,7 +54,7 @@ pub mod se3;
 
 pub use error::RegistrationError;
 pub use features::{Correspondence, FeatureMatchConfig, match_features};
-pub use icp::{IcpConfig, IcpMethod, IcpResult, RobustKernel, icp};
+pub use icp::{IcpConfig, IcpMethod, IcpResult, RobustKernel, icp, icp_clouds};
 pub use kabsch::rigid_from_correspondences;
 pub use ransac::{RansacConfig, RansacResult, ransac_feature_matching, ransac_on_features};
 pub use score::{RegistrationScore, evaluate_registration};

@@ -104,6 +104,22 @@ fn point_to_plane_recovers_15_degrees_2_cm() {
             r.inlier_rmse < 6.0 * SIGMA && r.inlier_rmse > SIGMA,
             "{r:?}"
         );
+        // The PointCloud wrapper is the same call.
+        let via_clouds = {
+            let mut src = partloc_core::PointCloud::from_points(c.source.points.clone());
+            src.normals = Some(c.source.normals.clone());
+            let mut tgt = partloc_core::PointCloud::from_points(c.target.points.clone());
+            tgt.normals = Some(c.target.normals.clone());
+            partloc_registration::icp_clouds(
+                &src,
+                &tgt,
+                &c.target_index,
+                &init,
+                &coarse(IcpMethod::PointToPlane),
+            )
+            .unwrap()
+        };
+        assert_eq!(via_clouds, run(&c, &init, &coarse(IcpMethod::PointToPlane)));
         // The reported score is the score of the returned pose.
         let s = evaluate_registration(
             &c.source.points,
