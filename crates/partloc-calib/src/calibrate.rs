@@ -751,3 +751,260 @@ fn median(v: &[f64]) -> f64 {
     s.sort_by(f64::total_cmp);
     s[s.len() / 2]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::board_pose;
+    use nalgebra::Vector2;
+    use proptest::prelude::*;
+
+    fn truth(model: DistortionModel) -> CameraModel {
+        let distortion = match model {
+            DistortionModel::RationalPolynomial => {
+                vec![0.3, -0.1, 0.002, -0.001, 0.02, 0.2, -0.05, 0.01]
+            }
+            DistortionModel::PlumbBob => vec![0.12, -0.3, 0.003, -0.002, 0.1],
+            DistortionModel::None => vec![],
+        };
+        CameraModel {
+            width: 640,
+            height: 480,
+            fx: 615.0,
+            fy: 612.0,
+            cx: 322.0,
+            cy: 236.0,
+            model,
+            distortion,
+        }
+    }
+
+    /// Noise-free views of a 8x9 board from varied tilts, spins and offsets.
+    fn views(cam: &CameraModel, n: usize) -> Vec<View> {
+        let board = BoardSpec::new(8, 9, 0.025);
+        (0..n)
+            .map(|i| {
+                let t = i as f64;
+                let pose = board_pose(
+                    &board,
+                    0.5 + 0.05 * (t % 4.0),
+                    Vector2::new(0.06 * (t * 1.3).sin(), 0.05 * (t * 0.7).cos()),
+                    0.5 * (t * 0.9).sin(),
+                    0.5 * (t * 1.7).cos(),
+                    0.3 * (t * 0.5).sin(),
+                );
+                let pts = board.object_points();
+                let img = pts
+                    .iter()
+                    .map(|p| cam.project(&(pose * p)).unwrap())
+                    .collect();
+                View {
+                    name: format!("v{i}"),
+                    object_points: pts,
+                    image_points: img,
+                }
+            })
+            .collect()
+    }
+
+    fn close(a: f64, b: f64, rel: f64) -> bool {
+        (a - b).abs() <= rel * b.abs().max(1.0)
+    }
+
+    #[test]
+    fn noise_free_views_recover_the_camera_exactly() {
+        for (model, opts) in [
+            (
+                DistortionModel::PlumbBob,
+                CalibrationOptions::opencv_plumb_bob(),
+            ),
+            (
+                DistortionModel::RationalPolynomial,
+                CalibrationOptions::rational_polynomial(),
+            ),
+        ] {
+            let cam = truth(model);
+            let v = views(&cam, 12);
+            let cal = calibrate(&v, 640, 480, &opts).unwrap();
+            let c = &cal.camera;
+            assert!(
+                cal.report.rms_px < 1e-6,
+                "{model:?} rms {}",
+                cal.report.rms_px
+            );
+            for (a, b) in [
+                (c.fx, cam.fx),
+                (c.fy, cam.fy),
+                (c.cx, cam.cx),
+                (c.cy, cam.cy),
+            ] {
+                assert!(close(a, b, 1e-6), "{model:?}: {a} vs {b}");
+            }
+            if model == DistortionModel::PlumbBob {
+                for (a, b) in c.distortion.iter().zip(&cam.distortion) {
+                    assert!((a - b).abs() < 1e-5, "{model:?}: {a} vs {b}");
+                }
+            }
+            // Poses are recovered too.
+            let board = BoardSpec::new(8, 9, 0.025);
+            let p = cal.camera_from_board[0].unwrap();
+            let q = cam.project(&(p * board.object_points()[5])).unwrap();
+            assert!((q - v[0].image_points[5]).norm() < 1e-6);
+            assert_eq!(cal.report.views_used, 12);
+            assert!(
+                cal.report
+                    .parameters
+                    .iter()
+                    .all(|p| p.fixed || p.std.is_some())
+            );
+        }
+    }
+
+    #[test]
+    fn fixed_terms_stay_zero_and_report_says_so() {
+        let mut cam = truth(DistortionModel::PlumbBob);
+        cam.distortion = vec![0.1, -0.2, 0.0, 0.0, 0.0];
+        let v = views(&cam, 8);
+        let opts = CalibrationOptions {
+            fix_tangential: true,
+            ..CalibrationOptions::ros_plumb_bob()
+        };
+        let cal = calibrate(&v, 640, 480, &opts).unwrap();
+        assert_eq!(cal.camera.distortion[2..], [0.0, 0.0, 0.0]);
+        let fixed: Vec<&str> = cal
+            .report
+            .parameters
+            .iter()
+            .filter(|p| p.fixed)
+            .map(|p| p.name.as_str())
+            .collect();
+        assert_eq!(fixed, ["p1", "p2", "k3"]);
+        assert!(close(cal.camera.fx, cam.fx, 1e-6));
+    }
+
+    #[test]
+    fn gross_outliers_are_dropped_and_reported() {
+        let cam = truth(DistortionModel::PlumbBob);
+        let mut v = views(&cam, 10);
+        // One corner 8 px off, and a whole view with 4 px noise of alternating sign.
+        v[2].image_points[10].x += 8.0;
+        for (k, p) in v[5].image_points.iter_mut().enumerate() {
+            let s = if k % 2 == 0 { 4.0 } else { -4.0 };
+            p.x += s;
+            p.y -= s;
+        }
+        let cal = calibrate(&v, 640, 480, &CalibrationOptions::opencv_plumb_bob()).unwrap();
+        let r = &cal.report;
+        assert_eq!(r.views[2].corners_dropped, 1, "{:?}", r.views[2]);
+        assert!(!r.views[5].used && r.views[5].rejection.is_some());
+        assert!(r.rms_px < 1e-6, "rms {}", r.rms_px);
+        assert!(close(cal.camera.fx, cam.fx, 1e-6));
+    }
+
+    #[test]
+    fn bad_input_gives_clear_errors() {
+        let cam = truth(DistortionModel::PlumbBob);
+        let opts = CalibrationOptions::default();
+        assert_eq!(
+            calibrate(&[], 640, 480, &opts).unwrap_err(),
+            CalibrationError::NoImages
+        );
+        let v = views(&cam, 2);
+        assert!(matches!(
+            calibrate(&v, 640, 480, &opts),
+            Err(CalibrationError::TooFewViews {
+                got: 2,
+                need: 3,
+                ..
+            })
+        ));
+        let mut bad = views(&cam, 4);
+        bad[1].image_points.pop();
+        assert!(matches!(
+            calibrate(&bad, 640, 480, &opts),
+            Err(CalibrationError::InvalidView { .. })
+        ));
+        let mut nan = views(&cam, 4);
+        nan[0].image_points[0].x = f64::NAN;
+        assert!(matches!(
+            calibrate(&nan, 640, 480, &opts),
+            Err(CalibrationError::InvalidView { .. })
+        ));
+        // Every board parallel to the image plane (only spin and distance change).
+        let board = BoardSpec::new(8, 9, 0.025);
+        let parallel: Vec<View> = (0..6)
+            .map(|i| {
+                let pose = board_pose(
+                    &board,
+                    0.4 + 0.1 * i as f64,
+                    Vector2::zeros(),
+                    0.0,
+                    0.0,
+                    0.4 * i as f64,
+                );
+                let pts = board.object_points();
+                let img = pts
+                    .iter()
+                    .map(|p| cam.project(&(pose * p)).unwrap())
+                    .collect();
+                View {
+                    name: format!("p{i}"),
+                    object_points: pts,
+                    image_points: img,
+                }
+            })
+            .collect();
+        let e = calibrate(&parallel, 640, 480, &opts).unwrap_err();
+        assert!(
+            matches!(e, CalibrationError::AllViewsParallel { .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("parallel"));
+    }
+
+    #[test]
+    fn images_without_board_give_board_not_found() {
+        let blank = GrayImage {
+            width: 64,
+            height: 48,
+            data: vec![90; 64 * 48],
+        };
+        let imgs = vec![("a.png".to_string(), &blank), ("b.png".to_string(), &blank)];
+        let e = calibrate_images(
+            &imgs,
+            &BoardSpec::new(8, 9, 0.02),
+            &DetectOptions::default(),
+            &CalibrationOptions::default(),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(e, CalibrationError::BoardNotFound { images: 2, .. }),
+            "{e}"
+        );
+        assert!(matches!(
+            calibrate_images(
+                &[],
+                &BoardSpec::new(8, 9, 0.02),
+                &DetectOptions::default(),
+                &CalibrationOptions::default()
+            ),
+            Err(CalibrationError::NoImages)
+        ));
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Pixel -> ray -> pixel through the models this crate estimates (plumb_bob with k3,
+        /// rational), for every pixel of the image.
+        #[test]
+        fn undistort_round_trip_on_estimated_models(u in 0.0f64..640.0, v in 0.0f64..480.0,
+                                                    rational in proptest::bool::ANY) {
+            let model = if rational { DistortionModel::RationalPolynomial } else { DistortionModel::PlumbBob };
+            let cam = truth(model);
+            prop_assume!(cam.distortion_fold_radius().is_none());
+            let n = cam.pixel_to_normalized(Point2::new(u, v)).unwrap();
+            let back = cam.normalized_to_pixel(n);
+            prop_assert!((back.x - u).abs() < 1e-9 && (back.y - v).abs() < 1e-9);
+        }
+    }
+}
