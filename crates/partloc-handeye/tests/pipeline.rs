@@ -392,3 +392,72 @@ fn result_files_round_trip() {
     let (a, t) = pose_distance(&back, &r.camera_mount);
     assert!(a < 1e-14 && t < 1e-15);
 }
+
+#[test]
+fn reported_standard_deviations_match_the_scatter() {
+    // Corner noise only (the refinement's noise model): the covariance of the joint refinement
+    // predicts the spread of the estimates over repeated noise draws.
+    let trials = 30;
+    let mut errs = Vec::new();
+    let mut predicted = [0.0; 2];
+    for seed in 0..trials {
+        // Same poses every trial, fresh corner noise.
+        let base = generate(
+            Setup::EyeToHand,
+            &SyntheticOptions {
+                seed: 77,
+                n: 12,
+                ..SyntheticOptions::default()
+            },
+        );
+        let mut rng = <rand_pcg::Pcg64 as rand::SeedableRng>::seed_from_u64(seed);
+        let obs: Vec<Observation> = base
+            .corners
+            .iter()
+            .map(|c| Observation::Corners {
+                object_points: base.object_points.clone(),
+                image_points: c
+                    .iter()
+                    .map(|p| {
+                        Point2::new(
+                            p.x + 0.5 * partloc_handeye::geometry::gaussian(&mut rng),
+                            p.y + 0.5 * partloc_handeye::geometry::gaussian(&mut rng),
+                        )
+                    })
+                    .collect(),
+            })
+            .collect();
+        let opts = HandEyeOptions {
+            leave_one_out: false,
+            compare_methods: false,
+            ..HandEyeOptions::default()
+        };
+        let r = calibrate_handeye(
+            Setup::EyeToHand,
+            &base.base_from_tcp,
+            &obs,
+            &base.camera,
+            &opts,
+        )
+        .unwrap();
+        let dt = r.camera_mount.translation.vector - base.z.translation.vector;
+        let dw = (r.camera_mount.rotation * base.z.rotation.inverse()).scaled_axis();
+        errs.push((dw.x, dt.x));
+        let s = r.camera_mount_std.unwrap();
+        predicted[0] += s.rotation_rad[0] / trials as f64;
+        predicted[1] += s.translation_m[0] / trials as f64;
+    }
+    let n = errs.len() as f64;
+    let sd_rot = (errs.iter().map(|e| e.0 * e.0).sum::<f64>() / n).sqrt();
+    let sd_t = (errs.iter().map(|e| e.1 * e.1).sum::<f64>() / n).sqrt();
+    eprintln!(
+        "camera x: scatter {:.4} deg / {:.4} mm, predicted {:.4} deg / {:.4} mm",
+        sd_rot.to_degrees(),
+        sd_t * 1e3,
+        predicted[0].to_degrees(),
+        predicted[1] * 1e3
+    );
+    // 30 samples: the sample SD is within about +-35 % of the true one (2.7 sigma).
+    assert!((sd_rot / predicted[0] - 1.0).abs() < 0.35);
+    assert!((sd_t / predicted[1] - 1.0).abs() < 0.35);
+}
