@@ -23,7 +23,8 @@ fn err(msg: impl Into<String>) -> FormatError {
 pub fn parse_obj(bytes: &[u8]) -> Result<TriangleMesh, FormatError> {
     let mut mesh = TriangleMesh::default();
     let mut poly: Vec<u32> = Vec::new();
-    // Line of the first face that refers to a vertex defined later (checked at the end).
+    // The largest index referring to a vertex not yet defined, and its line (checked at the
+    // end: the file must define that many vertices).
     let mut forward_ref: Option<(usize, i64)> = None;
     for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
         let line_no = i + 1;
@@ -72,7 +73,7 @@ pub fn parse_obj(bytes: &[u8]) -> Result<TriangleMesh, FormatError> {
                             n + v
                         }
                         v => {
-                            if v > n && forward_ref.is_none() {
+                            if v > n && forward_ref.is_none_or(|(_, max)| v > max) {
                                 forward_ref = Some((line_no, v));
                             }
                             v - 1
@@ -171,5 +172,10 @@ mod tests {
         assert!(parse_obj(b"v 0 0 0\nf -2 -1 -1\n").is_err());
         assert!(parse_obj(b"v 0 0 0\nf 1 1\n").is_err());
         assert!(parse_obj(b"").is_err());
+        // Forward references are allowed, but every one must exist at the end (found by
+        // fuzzing: only the first forward reference used to be checked).
+        assert!(parse_obj(b"f 1 2 3\nv 0 0 0\nv 1 0 0\nv 0 1 0\n").is_ok());
+        let e = parse_obj(b"f 1 2 3\nf 1 2 9\nv 0 0 0\nv 1 0 0\nv 0 1 0\n").unwrap_err();
+        assert_eq!(e.line, Some(2));
     }
 }

@@ -609,6 +609,23 @@ fn parse_binary(h: &PcdHeader, l: &Layout, data: &[u8]) -> Result<PointCloud, Fo
         // No bytes per point (cannot happen with x, y, z present, kept for safety).
         return Ok(b.finish(h));
     }
+    // Fast path for the common `x y z` float layout (scene clouds): no per-value dispatch.
+    if let [x, y, z] = l.slots[..]
+        && [x, y, z].iter().all(|s| s.scalar == PcdScalar::F32)
+        && (x.role, y.role, z.role) == (Role::Coord(0), Role::Coord(1), Role::Coord(2))
+    {
+        let f =
+            |rec: &[u8], o: usize| f32::from_le_bytes([rec[o], rec[o + 1], rec[o + 2], rec[o + 3]]);
+        b.points
+            .extend(data[..need].chunks_exact(stride).map(|rec| {
+                Point3f::new(
+                    f(rec, x.byte_offset),
+                    f(rec, y.byte_offset),
+                    f(rec, z.byte_offset),
+                )
+            }));
+        return Ok(b.finish(h));
+    }
     for rec in data[..need].chunks_exact(stride) {
         push_point(
             &mut b,
