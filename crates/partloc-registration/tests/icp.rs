@@ -332,6 +332,7 @@ fn robust_kernels_resist_gross_outliers() {
     eprintln!(
         "bias plain {d_plain:.2e} tukey {d_tukey:.2e} huber {d_huber:.2e} cauchy {d_cauchy:.2e}"
     );
+    assert!(tukey.converged && huber.converged && cauchy.converged);
     assert!(
         d_plain > 1.5e-3,
         "least squares should be biased: {d_plain}"
