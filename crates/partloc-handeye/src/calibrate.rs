@@ -120,6 +120,36 @@ pub struct HandEyeOptions {
     pub compare_methods: bool,
     /// Compute the leave-one-out consistency figure (one extra solve per pose).
     pub leave_one_out: bool,
+    /// Drop poses whose residual under the closed-form solution is far off (a wrong robot
+    /// pose, a target that slipped, a mis-ordered detection); `None` keeps every pose.
+    pub outlier_rejection: Option<OutlierRejection>,
+}
+
+/// When a pose counts as an outlier: its rotation residual exceeds
+/// `max(min_rotation_deg, factor * median)` or its translation residual exceeds
+/// `max(min_translation_mm, factor * median)`. The worst pose is dropped and the solve repeated,
+/// at most `max_fraction` of the poses in all.
+#[derive(Debug, Clone, Copy)]
+pub struct OutlierRejection {
+    /// Multiple of the median residual.
+    pub factor: f64,
+    /// Rotation residual that is never an outlier, degrees.
+    pub min_rotation_deg: f64,
+    /// Translation residual that is never an outlier, millimetres.
+    pub min_translation_mm: f64,
+    /// Largest fraction of the poses that may be dropped.
+    pub max_fraction: f64,
+}
+
+impl Default for OutlierRejection {
+    fn default() -> Self {
+        OutlierRejection {
+            factor: 5.0,
+            min_rotation_deg: 1.0,
+            min_translation_mm: 5.0,
+            max_fraction: 0.2,
+        }
+    }
 }
 
 impl Default for HandEyeOptions {
@@ -133,6 +163,7 @@ impl Default for HandEyeOptions {
             pose_weights: (0.1f64.to_radians(), 0.0005),
             compare_methods: true,
             leave_one_out: true,
+            outlier_rejection: Some(OutlierRejection::default()),
         }
     }
 }
@@ -464,8 +495,8 @@ pub fn calibrate_handeye(
             observations: observations.len(),
         });
     }
-    let mut used = Vec::new();
-    let mut skipped = Vec::new();
+    let mut used: Vec<usize> = Vec::new();
+    let mut skipped: Vec<(usize, String)> = Vec::new();
     let mut a = Vec::new();
     let mut camera_from_target = Vec::new();
     let mut views: Vec<CornerView> = Vec::new();
@@ -519,12 +550,82 @@ pub fn calibrate_handeye(
     if options.method != Method::Chain {
         check_motion(&motion, options.min_rotation_deg)?;
     }
-    let b: Vec<Isometry3> = match setup {
+    let mut b: Vec<Isometry3> = match setup {
         Setup::EyeToHand => camera_from_target.clone(),
         Setup::EyeInHand => camera_from_target.iter().map(|p| p.inverse()).collect(),
     };
-    let views_opt = (all_corners && !views.is_empty()).then_some(views.as_slice());
     let mut warnings = Vec::new();
+    let mut motion = motion;
+    if let Some(rej) = &options.outlier_rejection {
+        let max_drop = (rej.max_fraction * used.len() as f64).floor() as usize;
+        let mut dropped = 0;
+        while dropped < max_drop && used.len() > min.max(4) {
+            let Ok((x, z)) = solve_linear(
+                setup,
+                options.method,
+                &a,
+                &b,
+                options.known_target_mount.as_ref(),
+            ) else {
+                break;
+            };
+            let res: Vec<(f64, f64)> = a
+                .iter()
+                .zip(&b)
+                .map(|(ai, bi)| {
+                    let e = bi.inverse() * z.inverse() * ai * x;
+                    (
+                        e.rotation.angle().to_degrees(),
+                        e.translation.vector.norm() * 1e3,
+                    )
+                })
+                .collect();
+            let median = |mut v: Vec<f64>| {
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
+            let mr = median(res.iter().map(|r| r.0).collect());
+            let mt = median(res.iter().map(|r| r.1).collect());
+            let tr = rej.min_rotation_deg.max(rej.factor * mr);
+            let tt = rej.min_translation_mm.max(rej.factor * mt);
+            // Worst pose by its residual relative to the thresholds; ties to the lowest index.
+            let (k, score) = res
+                .iter()
+                .map(|r| (r.0 / tr).max(r.1 / tt))
+                .enumerate()
+                .fold((0, f64::NEG_INFINITY), |best, (i, v)| {
+                    if v > best.1 { (i, v) } else { best }
+                });
+            if score <= 1.0 {
+                break;
+            }
+            let msg = format!(
+                "rejected as an outlier: residual {:.2} deg / {:.1} mm under {} (median of                  all poses {mr:.3} deg / {mt:.2} mm)",
+                res[k].0,
+                res[k].1,
+                options.method.name()
+            );
+            warnings.push(format!("pose {}: {msg}", used[k]));
+            skipped.push((used[k], msg));
+            used.remove(k);
+            a.remove(k);
+            b.remove(k);
+            camera_from_target.remove(k);
+            pnp_rms.remove(k);
+            if all_corners {
+                views.remove(k);
+            }
+            dropped += 1;
+        }
+        if dropped > 0 {
+            skipped.sort_by_key(|s| s.0);
+            motion = motion_summary(&a);
+            if options.method != Method::Chain {
+                check_motion(&motion, options.min_rotation_deg)?;
+            }
+        }
+    }
+    let views_opt = (all_corners && !views.is_empty()).then_some(views.as_slice());
     if !all_corners && !views.is_empty() {
         warnings.push(
             "observations mix corners and target poses: refining on pose residuals".to_string(),

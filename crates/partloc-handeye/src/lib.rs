@@ -52,7 +52,7 @@ pub mod synthetic;
 
 pub use calibrate::{
     Diagnostics, HandEyeOptions, HandEyeResult, LeaveOneOut, Method, MethodEstimate, Observation,
-    PoseResidual, calibrate_handeye,
+    OutlierRejection, PoseResidual, calibrate_handeye,
 };
 pub use error::HandEyeError;
 

@@ -197,10 +197,24 @@ fn skips_missing_and_failed_images_and_checks_lengths() {
             observations: 15
         }
     ));
-    // A bad robot pose is flagged in the per-pose diagnostics.
+    // With outlier rejection off, a bad robot pose (10 mm) is kept and flagged in the per-pose
+    // diagnostics; with it on (the default) it is dropped.
     let mut robot = d.base_from_tcp.clone();
     robot[7] *= Isometry3::translation(0.01, 0.0, 0.0);
+    let opts = HandEyeOptions {
+        outlier_rejection: None,
+        ..HandEyeOptions::default()
+    };
     let r = calibrate_handeye(
+        Setup::EyeToHand,
+        &robot,
+        &observations(&d),
+        &d.camera,
+        &opts,
+    )
+    .unwrap();
+    assert_eq!(r.diagnostics.used.len(), 15);
+    let dropped = calibrate_handeye(
         Setup::EyeToHand,
         &robot,
         &observations(&d),
@@ -208,12 +222,15 @@ fn skips_missing_and_failed_images_and_checks_lengths() {
         &HandEyeOptions::default(),
     )
     .unwrap();
+    assert_eq!(dropped.diagnostics.skipped.len(), 1);
+    assert_eq!(dropped.diagnostics.skipped[0].0, 7);
     let worst = r
         .diagnostics
         .per_pose
         .iter()
         .max_by(|a, b| a.translation_mm.total_cmp(&b.translation_mm))
         .unwrap();
+
     assert_eq!(worst.index, 7);
     assert!(
         r.diagnostics
@@ -223,6 +240,57 @@ fn skips_missing_and_failed_images_and_checks_lengths() {
         "{:?}",
         r.diagnostics.warnings
     );
+}
+
+#[test]
+fn grossly_wrong_poses_are_rejected() {
+    let d = noisy(Setup::EyeToHand, 14, Motion::General);
+    let mut robot = d.base_from_tcp.clone();
+    robot[4] *= Isometry3::new(Vector3::new(0.03, -0.01, 0.0), Vector3::new(0.0, 0.08, 0.0));
+    robot[11] *= Isometry3::new(Vector3::new(0.0, 0.0, 0.02), Vector3::zeros());
+    let r = calibrate_handeye(
+        Setup::EyeToHand,
+        &robot,
+        &observations(&d),
+        &d.camera,
+        &HandEyeOptions::default(),
+    )
+    .unwrap();
+    let skipped: Vec<usize> = r.diagnostics.skipped.iter().map(|s| s.0).collect();
+    assert_eq!(skipped, [4, 11], "{:?}", r.diagnostics.skipped);
+    assert!(r.diagnostics.skipped[0].1.contains("outlier"));
+    let (rc, tc) = pose_distance(&r.camera_mount, &d.z);
+    assert!(
+        rc.to_degrees() < 0.1 && tc < 1e-3,
+        "{} deg {} mm",
+        rc.to_degrees(),
+        tc * 1e3
+    );
+    // Without rejection the same data give a visibly worse answer.
+    let opts = HandEyeOptions {
+        outlier_rejection: None,
+        ..HandEyeOptions::default()
+    };
+    let r2 = calibrate_handeye(
+        Setup::EyeToHand,
+        &robot,
+        &observations(&d),
+        &d.camera,
+        &opts,
+    )
+    .unwrap();
+    let (_, tc2) = pose_distance(&r2.camera_mount, &d.z);
+    assert!(tc2 > 2.0 * tc, "{tc2} vs {tc}");
+    // Clean data lose nothing.
+    let r3 = calibrate_handeye(
+        Setup::EyeToHand,
+        &d.base_from_tcp,
+        &observations(&d),
+        &d.camera,
+        &HandEyeOptions::default(),
+    )
+    .unwrap();
+    assert!(r3.diagnostics.skipped.is_empty());
 }
 
 #[test]
