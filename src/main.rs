@@ -1,4 +1,63 @@
-//! partloc command line.
-fn main() {
-    println!("partloc");
+//! `partloc`: calibrate an RGB-D camera, locate it in the robot base frame, localize known parts.
+//!
+//! The binary only wires the library crates together: it parses arguments, reads and writes
+//! files through `partloc-io`, and reports. Errors are handled once, here, with a non-zero exit.
+
+mod cmd_bench;
+mod cmd_demo;
+mod cmd_locate;
+mod input;
+mod output;
+
+use clap::{Parser, Subcommand};
+
+/// partloc: find the parts a robot must pick.
+#[derive(Debug, Parser)]
+#[command(name = "partloc", version, about, long_about = None)]
+struct Cli {
+    /// Progress and per-stage timing on stderr (-vv for debug detail).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Localize a built-in part in a synthetic scene rendered by partloc and report the pose
+    /// error against the ground truth (needs no files).
+    Demo(cmd_demo::DemoArgs),
+    /// Localize a part (template views or CAD meshes) in a scene cloud.
+    Locate(cmd_locate::LocateArgs),
+    /// Time the localization stages over repeated runs and print medians.
+    Bench(cmd_bench::BenchArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let level = match cli.verbose {
+        0 => "warn",
+        1 => "warn,partloc=info,partloc_locate=info",
+        _ => "warn,partloc=debug,partloc_locate=debug,partloc_registration=debug",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .without_time()
+        .init();
+    let result = match cli.command {
+        Command::Demo(a) => cmd_demo::run(a),
+        Command::Locate(a) => cmd_locate::run(a, cli.verbose),
+        Command::Bench(a) => cmd_bench::run(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
 }

@@ -1,3 +1,78 @@
 //! # partloc-locate
 //!
-//! The localization pipeline: filter, remove the table, features, global alignment, refinement, model selection, not-found decision.
+//! The localization pipeline of partloc: given one or more models of a part (partial-view
+//! templates or CAD meshes) and a scene cloud, return the part's 6-DoF pose, its scores and
+//! whether it is there at all.
+//!
+//! ## Entry points
+//! - [`LocateConfig`]: every parameter, with defaults (`config/locate.toml` lists them).
+//! - [`Model::from_cloud`] / [`Model::from_mesh`]: model preparation (sampling, normals, FPFH).
+//! - [`Scene::prepare`]: scene clean-up, table removal, features.
+//! - [`locate`]: global alignment and refinement of every model, best one by score, decision.
+//!
+//! ## Stages
+//! 1. Scene clean-up: drop the repeated invalid point (the recorder's camera origin), points beyond
+//!    `scene.max_range` from the sensor, and outside the optional crop box.
+//! 2. Voxel grid (centroid) at a voxel derived from the model's diameter.
+//! 3. RANSAC plane (the table) removed for feature matching; kept for scoring.
+//! 4. Normals (oriented to the sensor) and FPFH (Rusu 2009) on the remaining points.
+//! 5. RANSAC on mutual FPFH correspondences with edge-length and distance pre-checks.
+//! 6. Point-to-plane ICP: coarse on the voxel clouds, fine on the full-resolution model against
+//!    the full-resolution scene around the pose.
+//! 7. Scores: fitness = fraction of the model points expected to be visible that have a scene
+//!    point within `refine.fine_distance`; inlier RMSE over those; the best model by fitness
+//!    (then RMSE). Found when `fitness >= decision.min_fitness` and `rmse <= decision.max_rmse`.
+//!
+//! ## Conventions
+//! - Metres inside; poses are `scene_from_model`.
+//! - Deterministic: the same inputs and seed give bit-identical poses and scores on any number of
+//!   threads.
+
+mod cluster;
+mod config;
+mod model;
+mod pipeline;
+mod scene;
+mod visibility;
+
+pub use config::{
+    AutoLength, DecisionConfig, FeatureConfig, GlobalConfig, LocateConfig, PlaneConfig,
+    RefineConfig, SceneConfig,
+};
+pub use model::{Model, ModelKind};
+pub use pipeline::{Candidate, LocateResult, Timings, evaluate_pose, locate};
+pub use scene::Scene;
+
+/// Errors of the pipeline (the inputs cannot be used).
+#[derive(Debug, thiserror::Error)]
+pub enum LocateError {
+    /// The scene has no usable point after clean-up.
+    #[error("scene has no valid point after clean-up ({0})")]
+    EmptyScene(String),
+    /// The model has too few points.
+    #[error("model '{name}' is unusable: {reason}")]
+    BadModel {
+        /// Model name (usually its path).
+        name: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The model does not fit in the scene (a unit mismatch, usually).
+    #[error(
+        "model '{name}' ({model_size:.3} m across) is larger than the scene ({scene_size:.3} m across): are model and scene in the same unit?"
+    )]
+    ModelLargerThanScene {
+        /// Model name.
+        name: String,
+        /// Model diameter, metres.
+        model_size: f64,
+        /// Scene diameter, metres.
+        scene_size: f64,
+    },
+    /// No model given.
+    #[error("no model given")]
+    NoModel,
+    /// A lower-level failure.
+    #[error("{0}")]
+    Other(String),
+}

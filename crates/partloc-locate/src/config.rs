@@ -1,0 +1,315 @@
+//! The pipeline's parameters, with defaults that work on the D415 recordings without tuning.
+//!
+//! `config/locate.toml` in the repository lists every key with its default and a comment.
+
+use serde::{Deserialize, Serialize};
+
+/// A length that is either given or derived from the model's size.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(untagged)]
+pub enum AutoLength {
+    /// Derived from the model (see [`FeatureConfig::voxel_size`]).
+    #[default]
+    #[serde(with = "auto_str")]
+    Auto,
+    /// Given in metres.
+    Metres(f64),
+}
+
+mod auto_str {
+    use serde::{Deserialize, Deserializer, Serializer};
+    pub fn serialize<S: Serializer>(s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str("auto")
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<(), D::Error> {
+        let s = String::deserialize(d)?;
+        if s == "auto" {
+            Ok(())
+        } else {
+            Err(serde::de::Error::custom(format!(
+                "expected \"auto\" or a length in metres, got \"{s}\""
+            )))
+        }
+    }
+}
+
+/// Everything `locate` needs to know.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LocateConfig {
+    /// Seed of every randomized step.
+    pub seed: u64,
+    /// Scene clean-up.
+    pub scene: SceneConfig,
+    /// Support-plane removal.
+    pub plane: PlaneConfig,
+    /// Sampling and descriptors.
+    pub features: FeatureConfig,
+    /// Global alignment.
+    pub global: GlobalConfig,
+    /// ICP refinement.
+    pub refine: RefineConfig,
+    /// The found / not-found decision.
+    pub decision: DecisionConfig,
+}
+
+impl Default for LocateConfig {
+    fn default() -> Self {
+        LocateConfig {
+            seed: 42,
+            scene: SceneConfig::default(),
+            plane: PlaneConfig::default(),
+            features: FeatureConfig::default(),
+            global: GlobalConfig::default(),
+            refine: RefineConfig::default(),
+            decision: DecisionConfig::default(),
+        }
+    }
+}
+
+/// Scene clean-up before anything else.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SceneConfig {
+    /// Points farther than this from the sensor are dropped (metres).
+    pub max_range: f64,
+    /// Optional crop box minimum corner (scene frame, metres, inclusive).
+    pub crop_min: Option<[f64; 3]>,
+    /// Optional crop box maximum corner.
+    pub crop_max: Option<[f64; 3]>,
+    /// Detect and remove a point repeated for many pixels (invalid depth written as one
+    /// position, the camera origin, by the thesis recorder); it becomes the viewpoint.
+    pub remove_repeated_point: bool,
+    /// Sensor position in the scene frame when it is known (otherwise detected or the origin).
+    pub viewpoint: Option<[f64; 3]>,
+}
+
+impl Default for SceneConfig {
+    fn default() -> Self {
+        SceneConfig {
+            max_range: 1.5,
+            crop_min: None,
+            crop_max: None,
+            remove_repeated_point: true,
+            viewpoint: None,
+        }
+    }
+}
+
+/// Removal of the support plane.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlaneConfig {
+    /// Remove the dominant plane before feature matching.
+    pub enabled: bool,
+    /// Inlier distance of the plane (metres).
+    pub distance_threshold: f64,
+    /// RANSAC iterations.
+    pub iterations: usize,
+}
+
+impl Default for PlaneConfig {
+    fn default() -> Self {
+        PlaneConfig {
+            enabled: true,
+            distance_threshold: 0.008,
+            iterations: 400,
+        }
+    }
+}
+
+/// Sampling density and descriptor radii.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FeatureConfig {
+    /// Voxel size; `auto` = model diameter / 28, clamped to [2 mm, 10 mm].
+    pub voxel_size: AutoLength,
+    /// Normal radius = factor x voxel (at most 30 neighbours).
+    pub normal_radius_factor: f64,
+    /// FPFH radius = factor x voxel (at most 100 neighbours).
+    pub fpfh_radius_factor: f64,
+}
+
+impl Default for FeatureConfig {
+    fn default() -> Self {
+        FeatureConfig {
+            voxel_size: AutoLength::Auto,
+            normal_radius_factor: 2.5,
+            fpfh_radius_factor: 5.0,
+        }
+    }
+}
+
+impl FeatureConfig {
+    /// The voxel size for a model of the given diameter (metres).
+    pub fn voxel_for_diameter(&self, diameter: f64) -> f64 {
+        match self.voxel_size {
+            AutoLength::Metres(v) => v,
+            AutoLength::Auto => (diameter / 28.0).clamp(0.002, 0.010),
+        }
+    }
+}
+
+/// Global alignment by RANSAC on feature correspondences.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GlobalConfig {
+    /// Inlier distance = factor x voxel.
+    pub distance_factor: f64,
+    /// Correspondences per sample (3 or 4).
+    pub ransac_n: usize,
+    /// Edge-length pre-check ratio (Open3D's CorrespondenceCheckerBasedOnEdgeLength).
+    pub edge_length_ratio: f64,
+    /// Iteration cap.
+    pub max_iterations: usize,
+    /// Stop when this confidence of having drawn an all-inlier sample is reached.
+    pub confidence: f64,
+    /// Number of distinct best hypotheses refined by ICP.
+    pub hypotheses: usize,
+    /// Candidate descriptors per model point.
+    pub top_k: usize,
+    /// Clusters off the table (of about the part's size) searched separately.
+    pub max_clusters: usize,
+}
+
+impl Default for GlobalConfig {
+    fn default() -> Self {
+        GlobalConfig {
+            distance_factor: 1.5,
+            ransac_n: 3,
+            edge_length_ratio: 0.9,
+            max_iterations: 100_000,
+            confidence: 0.999,
+            hypotheses: 8,
+            top_k: 1,
+            max_clusters: 6,
+        }
+    }
+}
+
+/// ICP refinement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RefineConfig {
+    /// Coarse stage correspondence distance = factor x voxel.
+    pub coarse_distance_factor: f64,
+    /// Fine stage correspondence distance (metres).
+    pub fine_distance: f64,
+    /// Iterations per stage.
+    pub max_iterations: usize,
+    /// Best distinct coarse hypotheses refined at full resolution.
+    pub fine_candidates: usize,
+}
+
+impl Default for RefineConfig {
+    fn default() -> Self {
+        RefineConfig {
+            coarse_distance_factor: 2.0,
+            fine_distance: 0.003,
+            max_iterations: 30,
+            fine_candidates: 2,
+        }
+    }
+}
+
+/// When a pose counts as found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DecisionConfig {
+    /// Minimum inlier fraction of the model points expected to be visible.
+    pub min_fitness: f64,
+    /// Maximum inlier RMSE (metres).
+    pub max_rmse: f64,
+}
+
+impl Default for DecisionConfig {
+    fn default() -> Self {
+        DecisionConfig {
+            min_fitness: 0.85,
+            max_rmse: 0.0025,
+        }
+    }
+}
+
+impl LocateConfig {
+    /// Parses a TOML configuration; missing keys keep their defaults, unknown keys are errors.
+    pub fn from_toml(text: &str) -> Result<Self, String> {
+        let cfg: LocateConfig = toml::from_str(text).map_err(|e| e.to_string())?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} must be a positive number, got {v}"))
+            }
+        };
+        pos("scene.max_range", self.scene.max_range)?;
+        pos("plane.distance_threshold", self.plane.distance_threshold)?;
+        pos("features.normal_radius_factor", self.features.normal_radius_factor)?;
+        pos("features.fpfh_radius_factor", self.features.fpfh_radius_factor)?;
+        if let AutoLength::Metres(v) = self.features.voxel_size {
+            pos("features.voxel_size", v)?;
+        }
+        pos("global.distance_factor", self.global.distance_factor)?;
+        if !(3..=4).contains(&self.global.ransac_n) {
+            return Err(format!(
+                "global.ransac_n must be 3 or 4, got {}",
+                self.global.ransac_n
+            ));
+        }
+        if !(self.global.confidence > 0.0 && self.global.confidence < 1.0) {
+            return Err("global.confidence must be in (0, 1)".into());
+        }
+        if !(self.global.edge_length_ratio > 0.0 && self.global.edge_length_ratio < 1.0) {
+            return Err("global.edge_length_ratio must be in (0, 1)".into());
+        }
+        if self.global.hypotheses == 0 {
+            return Err("global.hypotheses must be at least 1".into());
+        }
+        pos("refine.coarse_distance_factor", self.refine.coarse_distance_factor)?;
+        pos("refine.fine_distance", self.refine.fine_distance)?;
+        if !(0.0..=1.0).contains(&self.decision.min_fitness) {
+            return Err("decision.min_fitness must be in [0, 1]".into());
+        }
+        pos("decision.max_rmse", self.decision.max_rmse)?;
+        if let (Some(a), Some(b)) = (self.scene.crop_min, self.scene.crop_max)
+            && (0..3).any(|k| a[k] > b[k])
+        {
+            return Err("scene.crop_min must be <= scene.crop_max on every axis".into());
+        }
+        if self.scene.crop_min.is_some() != self.scene.crop_max.is_some() {
+            return Err("scene.crop_min and scene.crop_max must be given together".into());
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn repo_config_file_equals_defaults() {
+        let text = include_str!("../../../config/locate.toml");
+        let cfg = LocateConfig::from_toml(text).unwrap();
+        assert_eq!(cfg, LocateConfig::default());
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let err = LocateConfig::from_toml("[plane]\nthreshold = 0.01\n").unwrap_err();
+        assert!(err.contains("threshold"), "{err}");
+    }
+
+    #[test]
+    fn explicit_voxel_parses() {
+        let cfg = LocateConfig::from_toml("[features]\nvoxel_size = 0.004\n").unwrap();
+        assert_eq!(cfg.features.voxel_size, AutoLength::Metres(0.004));
+        assert!(LocateConfig::from_toml("[features]\nvoxel_size = \"big\"\n").is_err());
+    }
+}

@@ -1,0 +1,232 @@
+//! Model preparation: the data a model needs for matching, computed once.
+
+use crate::{LocateConfig, LocateError};
+use partloc_cloud::KdTree;
+use partloc_core::{Point3f, PointCloud, TriangleMesh, Vector3f};
+
+/// Where a model came from; decides how visibility is judged.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelKind {
+    /// A recorded partial view (template): every point is expected to be visible.
+    PartialView,
+    /// A closed surface (CAD mesh): only the side facing the sensor is expected to be visible.
+    Surface,
+}
+
+/// A model ready for matching.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// Name shown to the user (usually the path).
+    pub name: String,
+    /// What kind of model.
+    pub kind: ModelKind,
+    /// Voxel size the features were computed at (metres).
+    pub voxel: f64,
+    /// Diameter: largest distance between two model points (bounding-box diagonal bound).
+    pub diameter: f64,
+    /// Dense points for the fine refinement and scoring.
+    pub dense_points: Vec<Point3f>,
+    /// Normals of the dense points.
+    pub dense_normals: Vec<Vector3f>,
+    /// Voxel-grid points.
+    pub points: Vec<Point3f>,
+    /// Normals of the voxel-grid points.
+    pub normals: Vec<Vector3f>,
+    /// FPFH descriptors of the voxel-grid points.
+    pub features: Vec<[f32; 33]>,
+}
+
+/// Diameter bound of a point set: the bounding-box diagonal.
+pub(crate) fn bbox_diagonal(points: &[Point3f]) -> f64 {
+    partloc_core::cloud::Aabb::from_points(points.iter())
+        .map(|b| b.diagonal() as f64)
+        .unwrap_or(0.0)
+}
+
+/// Size of a recorded view robust to the few stray points a segmentation leaves (edges of the
+/// table, sparse outliers): the diagonal of the box between the 1st and 99th percentile on each
+/// axis.
+pub(crate) fn robust_diagonal(points: &[Point3f]) -> f64 {
+    let finite: Vec<&Point3f> = points
+        .iter()
+        .filter(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
+        .collect();
+    if finite.len() < 20 {
+        return bbox_diagonal(points);
+    }
+    let mut ext2 = 0.0f64;
+    for k in 0..3 {
+        let mut v: Vec<f32> = finite.iter().map(|p| p[k]).collect();
+        v.sort_unstable_by(f32::total_cmp);
+        let lo = v[v.len() / 100];
+        let hi = v[v.len() - 1 - v.len() / 100];
+        ext2 += ((hi - lo) as f64).powi(2);
+    }
+    ext2.sqrt()
+}
+
+impl Model {
+    /// Prepares a model from a cloud (a partial-view template, or a dense sampling of a surface).
+    ///
+    /// Normals are estimated when the cloud has none. A partial view has no recorded viewpoint in
+    /// its own frame, so its normals are oriented away from its centroid: for a view of a convex-ish
+    /// part that is towards the sensor that recorded it.
+    pub fn from_cloud(
+        name: &str,
+        cloud: &PointCloud,
+        kind: ModelKind,
+        config: &LocateConfig,
+    ) -> Result<Model, LocateError> {
+        let cloud = cloud.remove_non_finite();
+        if cloud.len() < 10 {
+            return Err(LocateError::BadModel {
+                name: name.into(),
+                reason: format!("only {} valid points", cloud.len()),
+            });
+        }
+        let diameter = match kind {
+            ModelKind::PartialView => robust_diagonal(&cloud.points),
+            ModelKind::Surface => bbox_diagonal(&cloud.points),
+        };
+        if diameter <= 0.0 {
+            return Err(LocateError::BadModel {
+                name: name.into(),
+                reason: "all points coincide".into(),
+            });
+        }
+        let voxel = config.features.voxel_for_diameter(diameter);
+        let dense = if cloud.normals.is_some() {
+            cloud
+        } else {
+            let mut c = cloud;
+            let normals = estimate_normals(&c.points, voxel * config.features.normal_radius_factor);
+            c.normals = Some(normals);
+            orient_towards_estimated_viewpoint(&mut c, diameter);
+            c
+        };
+        let sparse = partloc_cloud::filter::voxel_downsample(&dense, voxel)
+            .map_err(|e| LocateError::Other(e.to_string()))?;
+        let sparse_normals = sparse
+            .normals
+            .clone()
+            .ok_or_else(|| LocateError::Other("voxel grid dropped the normals".into()))?;
+        let features = compute_features(
+            &sparse.points,
+            &sparse_normals,
+            voxel * config.features.fpfh_radius_factor,
+        )?;
+        let dense_normals = dense.normals.clone().unwrap_or_default();
+        Ok(Model {
+            name: name.into(),
+            kind,
+            voxel,
+            diameter,
+            dense_points: dense.points,
+            dense_normals,
+            points: sparse.points,
+            normals: sparse_normals,
+            features,
+        })
+    }
+
+    /// Prepares a model from a mesh in metres: area-weighted sampling with face normals, at a
+    /// density of about 3 samples per voxel edge, with a fixed seed.
+    pub fn from_mesh(
+        name: &str,
+        mesh: &TriangleMesh,
+        config: &LocateConfig,
+    ) -> Result<Model, LocateError> {
+        mesh.validate().map_err(|reason| LocateError::BadModel {
+            name: name.into(),
+            reason,
+        })?;
+        if mesh.triangles.is_empty() {
+            return Err(LocateError::BadModel {
+                name: name.into(),
+                reason: "mesh has no triangles".into(),
+            });
+        }
+        let diameter = bbox_diagonal(&mesh.vertices);
+        let voxel = config.features.voxel_for_diameter(diameter);
+        let spacing = voxel / 3.0;
+        let n = ((mesh.area() / (spacing * spacing)).ceil() as usize).clamp(1000, 200_000);
+        let cloud = partloc_cloud::sample_mesh_with_spacing(mesh, spacing, config.seed)
+            .map_err(|e| LocateError::BadModel {
+                name: name.into(),
+                reason: e.to_string(),
+            })?;
+        let _ = n;
+        Model::from_cloud(name, &cloud, ModelKind::Surface, config)
+    }
+}
+
+pub(crate) fn estimate_normals(points: &[Point3f], radius: f64) -> Vec<Vector3f> {
+    match KdTree::new(points) {
+        Ok(tree) => partloc_cloud::estimate_normals(
+            &PointCloud::from_points(points.to_vec()),
+            &tree,
+            partloc_cloud::NormalSearch::Hybrid {
+                radius: radius as f32,
+                max_nn: 30,
+            },
+        ),
+        Err(_) => vec![Vector3f::z(); points.len()],
+    }
+}
+
+pub(crate) fn compute_features(
+    points: &[Point3f],
+    normals: &[Vector3f],
+    radius: f64,
+) -> Result<Vec<[f32; 33]>, LocateError> {
+    let tree = KdTree::new(points).map_err(|e| LocateError::Other(e.to_string()))?;
+    Ok(partloc_cloud::compute_fpfh(
+        points,
+        normals,
+        &tree,
+        radius as f32,
+        100,
+    ))
+}
+
+/// Orients the normals of a recorded partial view, whose sensor position is not stored with it.
+///
+/// Every surface a sensor records faces the sensor, so the sensor lies on the positive side of
+/// all correctly oriented normals. First orient away from the centroid (right for the convex
+/// majority of a part's surface, wrong on steps and notches), take the mean of those normals as
+/// the viewing direction, and re-orient every normal towards a viewpoint `0.6 m` (a typical
+/// working distance, at least 3 diameters) along it; two rounds.
+fn orient_towards_estimated_viewpoint(cloud: &mut PointCloud, diameter: f64) {
+    orient_away_from_centroid(cloud);
+    let Some(c) = cloud.centroid() else { return };
+    let c = c.cast::<f32>();
+    let distance = (3.0 * diameter).max(0.6) as f32;
+    for _ in 0..2 {
+        let Some(normals) = cloud.normals.as_mut() else {
+            return;
+        };
+        let sum = normals.iter().fold(Vector3f::zeros(), |a, n| a + n);
+        let Some(dir) = sum.try_normalize(1e-6) else {
+            return;
+        };
+        let vp = c + dir * distance;
+        for (p, n) in cloud.points.iter().zip(normals.iter_mut()) {
+            if n.dot(&(vp - p)) < 0.0 {
+                *n = -*n;
+            }
+        }
+    }
+}
+
+fn orient_away_from_centroid(cloud: &mut PointCloud) {
+    let Some(c) = cloud.centroid() else { return };
+    let c = c.cast::<f32>();
+    if let Some(normals) = cloud.normals.as_mut() {
+        for (p, n) in cloud.points.iter().zip(normals.iter_mut()) {
+            if n.dot(&(p - c)) < 0.0 {
+                *n = -*n;
+            }
+        }
+    }
+}

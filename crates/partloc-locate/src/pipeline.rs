@@ -1,0 +1,515 @@
+//! Global alignment, refinement, scoring and the found / not-found decision.
+
+use crate::model::{Model, ModelKind};
+use crate::scene::Scene;
+use crate::visibility::visible_points;
+use crate::{LocateConfig, LocateError};
+use partloc_cloud::KdTree;
+use partloc_core::knn::NearestNeighbors;
+use partloc_core::{Isometry3, Point3f, Vector3f};
+use std::time::Instant;
+
+/// Wall time per stage, in order, milliseconds.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Timings(pub Vec<(String, f64)>);
+
+impl Timings {
+    /// Adds a stage (summed with an earlier stage of the same name).
+    pub fn push(&mut self, stage: &str, ms: f64) {
+        if let Some(e) = self.0.iter_mut().find(|(s, _)| s == stage) {
+            e.1 += ms;
+        } else {
+            self.0.push((stage.to_string(), ms));
+        }
+    }
+
+    /// Adds every stage of another set.
+    pub fn extend(&mut self, other: &Timings) {
+        for (s, ms) in &other.0 {
+            self.push(s, *ms);
+        }
+    }
+
+    /// Sum of all stages.
+    pub fn total(&self) -> f64 {
+        self.0.iter().map(|(_, ms)| ms).sum()
+    }
+}
+
+/// Lap timer.
+#[derive(Debug)]
+pub(crate) struct Stopwatch(Instant);
+
+impl Stopwatch {
+    pub(crate) fn start() -> Self {
+        Stopwatch(Instant::now())
+    }
+    /// Milliseconds since the last lap.
+    pub(crate) fn lap(&mut self) -> f64 {
+        let now = Instant::now();
+        let ms = (now - self.0).as_secs_f64() * 1e3;
+        self.0 = now;
+        ms
+    }
+}
+
+/// One model's best pose and its scores.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// Index of the model in the list given to [`locate`].
+    pub model_index: usize,
+    /// The model's name.
+    pub model_name: String,
+    /// Pose of the model in the scene frame.
+    pub scene_from_model: Isometry3,
+    /// Fraction of the expected-visible model points with a scene point within
+    /// `refine.fine_distance`.
+    pub fitness: f64,
+    /// Fraction of all model points with a scene point within `refine.fine_distance`.
+    pub fitness_all: f64,
+    /// RMS distance of those inlier pairs (metres).
+    pub rmse: f64,
+    /// Number of inlier pairs.
+    pub correspondences: usize,
+    /// Number of model points expected to be visible at this pose.
+    pub visible_points: usize,
+    /// Number of model points.
+    pub model_points: usize,
+    /// RANSAC iterations used.
+    pub ransac_iterations: usize,
+    /// True when the scores pass the decision thresholds.
+    pub accepted: bool,
+}
+
+/// The answer of [`locate`].
+#[derive(Debug, Clone)]
+pub struct LocateResult {
+    /// The best accepted candidate, if any: the part is there.
+    pub found: Option<Candidate>,
+    /// Every model's best candidate, in model order.
+    pub candidates: Vec<Candidate>,
+    /// Stage timings of the matching (scene preparation timings are in [`Scene::timings`]).
+    pub timings: Timings,
+}
+
+impl LocateResult {
+    /// The best candidate whether accepted or not (by acceptance, fitness, then RMSE).
+    pub fn best(&self) -> Option<&Candidate> {
+        self.candidates.iter().min_by(|a, b| rank(a, b))
+    }
+}
+
+/// Orders candidates best first: accepted, then higher fitness, lower RMSE, lower index.
+fn rank(a: &Candidate, b: &Candidate) -> std::cmp::Ordering {
+    b.accepted
+        .cmp(&a.accepted)
+        .then(b.fitness.total_cmp(&a.fitness))
+        .then(a.rmse.total_cmp(&b.rmse))
+        .then(a.model_index.cmp(&b.model_index))
+}
+
+/// Scores of a pose.
+struct Score {
+    fitness: f64,
+    fitness_all: f64,
+    rmse: f64,
+    inliers: usize,
+    visible: usize,
+}
+
+fn score(
+    model: &Model,
+    local: &LocalScene,
+    scene_from_model: &Isometry3,
+    max_distance: f64,
+    visible: &[usize],
+) -> Score {
+    let t = scene_from_model.cast::<f32>();
+    let max_d2 = (max_distance * max_distance) as f32;
+    let dists: Vec<Option<f32>> = model
+        .dense_points
+        .iter()
+        .map(|p| {
+            local
+                .index
+                .as_ref()
+                .and_then(|ix| ix.nearest(&(t * p)))
+                .filter(|n| n.dist2 <= max_d2)
+                .map(|n| n.dist2)
+        })
+        .collect();
+    let all_inliers = dists.iter().filter(|d| d.is_some()).count();
+    let mut sum = 0.0f64;
+    let mut inliers = 0usize;
+    for &i in visible {
+        if let Some(d2) = dists[i] {
+            sum += d2 as f64;
+            inliers += 1;
+        }
+    }
+    Score {
+        fitness: if visible.is_empty() {
+            0.0
+        } else {
+            inliers as f64 / visible.len() as f64
+        },
+        fitness_all: all_inliers as f64 / model.dense_points.len().max(1) as f64,
+        rmse: if inliers > 0 {
+            (sum / inliers as f64).sqrt()
+        } else {
+            f64::INFINITY
+        },
+        inliers,
+        visible: visible.len(),
+    }
+}
+
+fn expected_visible(model: &Model, scene: &Scene, scene_from_model: &Isometry3) -> Vec<usize> {
+    match model.kind {
+        ModelKind::PartialView => (0..model.dense_points.len()).collect(),
+        ModelKind::Surface => visible_points(
+            &model.dense_points,
+            &model.dense_normals,
+            scene_from_model,
+            &scene.viewpoint,
+            model.voxel / 3.0,
+        ),
+    }
+}
+
+/// The dense scene points around the model at a pose, with normals towards the sensor.
+struct LocalScene {
+    points: Vec<Point3f>,
+    normals: Vec<Vector3f>,
+    index: Option<KdTree>,
+}
+
+fn local_scene(
+    scene: &Scene,
+    model: &Model,
+    scene_from_model: &Isometry3,
+    with_normals: bool,
+) -> LocalScene {
+    let centre = model
+        .dense_points
+        .iter()
+        .fold(Vector3f::zeros(), |a, p| a + p.coords)
+        / model.dense_points.len().max(1) as f32;
+    let c = scene_from_model.cast::<f32>() * Point3f::from(centre);
+    let radius = (model.diameter * 0.5 + 3.0 * model.voxel) as f32;
+    let r2 = radius * radius;
+    // A linear scan is cheaper than indexing the whole dense scene for one query.
+    let points: Vec<Point3f> = scene
+        .dense_points
+        .iter()
+        .filter(|p| (*p - c).norm_squared() <= r2)
+        .copied()
+        .collect();
+    let vp = scene.viewpoint.cast::<f32>();
+    let mut normals = if with_normals {
+        crate::model::estimate_normals(&points, model.voxel)
+    } else {
+        Vec::new()
+    };
+    for (p, n) in points.iter().zip(normals.iter_mut()) {
+        if n.dot(&(vp - p)) < 0.0 {
+            *n = -*n;
+        }
+    }
+    let index = KdTree::new(&points).ok();
+    LocalScene {
+        points,
+        normals,
+        index,
+    }
+}
+
+fn icp_config(max_distance: f64, iterations: usize) -> partloc_registration::IcpConfig {
+    partloc_registration::IcpConfig {
+        method: partloc_registration::IcpMethod::PointToPlane,
+        max_correspondence_distance: max_distance,
+        max_iterations: iterations,
+        ..Default::default()
+    }
+}
+
+/// A global hypothesis after the coarse ICP, with its coarse score.
+struct Coarse {
+    pose: Isometry3,
+    fitness: f64,
+    rmse: f64,
+    iterations: usize,
+}
+
+/// Aligns one model to the scene.
+///
+/// Global hypotheses come from RANSAC runs with successive seeds (each run returns its best
+/// pose); each is refined by a coarse point-to-plane ICP on the voxel clouds and scored there.
+/// The best distinct ones (`refine.fine_candidates`) are refined on the full-resolution model
+/// against the full-resolution scene around them and scored; the best by fitness, then RMSE,
+/// is the model's candidate.
+fn align_model(
+    model_index: usize,
+    model: &Model,
+    scene: &Scene,
+    config: &LocateConfig,
+    timings: &mut Timings,
+) -> Result<Candidate, LocateError> {
+    let mut sw = Stopwatch::start();
+    let voxel = model.voxel;
+    let coarse_cfg = icp_config(
+        voxel * config.refine.coarse_distance_factor,
+        config.refine.max_iterations,
+    );
+    // Targets of the global search: clusters off the table of about the part's size (best size
+    // match first), else everything off the table.
+    let mut targets: Vec<(f64, Vec<usize>)> = scene
+        .clusters
+        .iter()
+        .filter_map(|c| {
+            let pts: Vec<Point3f> = c.iter().map(|&i| scene.object_points[i]).collect();
+            let d = crate::model::bbox_diagonal(&pts);
+            let plausible = d >= 0.4 * model.diameter
+                && d <= 3.0 * model.diameter
+                && c.len() * 5 >= model.points.len();
+            plausible.then(|| ((d / model.diameter).ln().abs(), c.clone()))
+        })
+        .collect();
+    targets.sort_by(|a, b| a.0.total_cmp(&b.0));
+    targets.truncate(config.global.max_clusters);
+    let whole: Vec<usize> = (0..scene.object_points.len()).collect();
+    if targets.is_empty() {
+        targets.push((0.0, whole));
+    }
+    let per_target = config.global.hypotheses.div_ceil(targets.len()).max(2);
+    let mut coarse: Vec<Coarse> = Vec::new();
+    let mut total_corr = 0;
+    for (ti, (_, target)) in targets.iter().enumerate() {
+        let t_points: Vec<Point3f> = target.iter().map(|&i| scene.object_points[i]).collect();
+        let t_normals: Vec<Vector3f> = target.iter().map(|&i| scene.object_normals[i]).collect();
+        let t_features: Vec<[f32; 33]> =
+            target.iter().map(|&i| scene.object_features[i]).collect();
+        let Ok(t_index) = KdTree::new(&t_points) else {
+            continue;
+        };
+        // Two correspondence sets: mutual nearest descriptors (few, mostly right) and every
+        // model point's nearest descriptor (more, noisier); attempts alternate between them.
+        let mut sets = Vec::new();
+        for mutual in [true, false] {
+            let corr = partloc_registration::features::match_features(
+                &model.features,
+                &t_features,
+                &partloc_registration::features::FeatureMatchConfig {
+                    top_k: config.global.top_k,
+                    mutual_filter: mutual,
+                },
+            )
+            .map_err(|e| {
+                LocateError::Other(format!("feature matching for '{}': {e}", model.name))
+            })?;
+            total_corr += corr.len();
+            sets.push(corr);
+        }
+        timings.push("feature_matching", sw.lap());
+        for attempt in 0..per_target {
+            let corr = &sets[attempt % 2];
+            let ransac_cfg = partloc_registration::ransac::RansacConfig {
+                max_correspondence_distance: voxel * config.global.distance_factor,
+                ransac_n: config.global.ransac_n,
+                edge_length_ratio: Some(config.global.edge_length_ratio),
+                max_iterations: config.global.max_iterations,
+                confidence: config.global.confidence,
+                seed: config.seed.wrapping_add((ti * 1000 + attempt) as u64),
+                mutual_filter: attempt % 2 == 0,
+                distance_check: true,
+                normal_angle: None,
+            };
+            let global = partloc_registration::ransac::ransac_feature_matching(
+                &model.points,
+                &t_points,
+                Some(&model.normals),
+                Some(&t_normals),
+                corr,
+                &t_index,
+                &ransac_cfg,
+            );
+            timings.push("global", sw.lap());
+            let Ok(global) = global else { continue };
+            tracing::debug!(
+                model = %model.name,
+                target = ti,
+                target_points = t_points.len(),
+                attempt,
+                correspondences = corr.len(),
+                iterations = global.iterations,
+                inliers = global.num_inliers,
+                fitness = global.fitness,
+                "global"
+            );
+            if global.num_inliers < config.global.ransac_n {
+                continue;
+            }
+            // Coarse ICP against everything off the table: the part may reach past its cluster.
+            let refined = partloc_registration::icp(
+                &model.points,
+                Some(&model.normals),
+                &scene.object_points,
+                Some(&scene.object_normals),
+                &scene.object_index,
+                &global.target_from_source,
+                &coarse_cfg,
+            );
+            timings.push("coarse_icp", sw.lap());
+            if let Ok(r) = refined {
+                coarse.push(Coarse {
+                    pose: r.target_from_source,
+                    fitness: r.fitness,
+                    rmse: r.inlier_rmse,
+                    iterations: global.iterations,
+                });
+            }
+        }
+    }
+    // Best coarse hypotheses first; drop near-duplicates (same pose within a voxel and 5 deg).
+    coarse.sort_by(|a, b| b.fitness.total_cmp(&a.fitness).then(a.rmse.total_cmp(&b.rmse)));
+    let mut distinct: Vec<Coarse> = Vec::new();
+    for c in coarse {
+        let dup = distinct.iter().any(|d| {
+            let (dr, dt) = partloc_core::transform::pose_error(&c.pose, &d.pose);
+            dr < 5f64.to_radians() && dt < voxel
+        });
+        if !dup {
+            distinct.push(c);
+        }
+    }
+    let mut best: Option<Candidate> = None;
+    for c in distinct.iter().take(config.refine.fine_candidates) {
+        let cand = refine_and_score(model_index, model, scene, config, &c.pose, c.iterations);
+        timings.push("refine", sw.lap());
+        tracing::debug!(
+            model = %model.name,
+            coarse_fitness = c.fitness,
+            fitness = cand.fitness,
+            rmse = cand.rmse,
+            t = ?cand.scene_from_model.translation.vector.as_slice(),
+            "hypothesis"
+        );
+        if best
+            .as_ref()
+            .is_none_or(|b| rank(&cand, b) == std::cmp::Ordering::Less)
+        {
+            best = Some(cand);
+        }
+    }
+    best.ok_or_else(|| {
+        LocateError::Other(format!(
+            "global registration found no hypothesis for model '{}' ({} correspondences)",
+            model.name,
+            total_corr
+        ))
+    })
+}
+
+/// Fine ICP of the dense model (its part expected visible) against the dense scene around the
+/// pose, then the scores.
+fn refine_and_score(
+    model_index: usize,
+    model: &Model,
+    scene: &Scene,
+    config: &LocateConfig,
+    coarse: &Isometry3,
+    ransac_iterations: usize,
+) -> Candidate {
+    let visible = expected_visible(model, scene, coarse);
+    let local = local_scene(scene, model, coarse, true);
+    let fine = match &local.index {
+        Some(local_index) if !visible.is_empty() => {
+            let src: Vec<Point3f> = visible.iter().map(|&i| model.dense_points[i]).collect();
+            let src_n: Vec<Vector3f> = visible
+                .iter()
+                .map(|&i| model.dense_normals.get(i).copied().unwrap_or_else(Vector3f::z))
+                .collect();
+            partloc_registration::icp(
+                &src,
+                Some(&src_n),
+                &local.points,
+                Some(&local.normals),
+                local_index,
+                coarse,
+                &icp_config(config.refine.fine_distance * 1.5, config.refine.max_iterations),
+            )
+            .map(|r| r.target_from_source)
+            .unwrap_or(*coarse)
+        }
+        _ => *coarse,
+    };
+    let visible = expected_visible(model, scene, &fine);
+    let s = score(model, &local, &fine, config.refine.fine_distance, &visible);
+    let accepted = s.fitness >= config.decision.min_fitness && s.rmse <= config.decision.max_rmse;
+    Candidate {
+        model_index,
+        model_name: model.name.clone(),
+        scene_from_model: fine,
+        fitness: s.fitness,
+        fitness_all: s.fitness_all,
+        rmse: s.rmse,
+        correspondences: s.inliers,
+        visible_points: s.visible,
+        model_points: model.dense_points.len(),
+        ransac_iterations,
+        accepted,
+    }
+}
+
+/// Localizes the best of `models` in `scene`.
+///
+/// Every model is aligned; the answer is the best candidate by (accepted, fitness, RMSE, model
+/// order). When no candidate passes the decision thresholds, the part is reported as not found.
+pub fn locate(
+    scene: &Scene,
+    models: &[Model],
+    config: &LocateConfig,
+) -> Result<LocateResult, LocateError> {
+    if models.is_empty() {
+        return Err(LocateError::NoModel);
+    }
+    let mut timings = Timings::default();
+    let mut candidates = Vec::new();
+    for (i, model) in models.iter().enumerate() {
+        if model.diameter > scene.diameter * 1.5 {
+            return Err(LocateError::ModelLargerThanScene {
+                name: model.name.clone(),
+                model_size: model.diameter,
+                scene_size: scene.diameter,
+            });
+        }
+        match align_model(i, model, scene, config, &mut timings) {
+            Ok(c) => candidates.push(c),
+            Err(e) => tracing::info!("{e}"),
+        }
+    }
+    let found = candidates
+        .iter()
+        .filter(|c| c.accepted)
+        .min_by(|a, b| rank(a, b))
+        .cloned();
+    Ok(LocateResult {
+        found,
+        candidates,
+        timings,
+    })
+}
+
+/// Open3D's `evaluate_registration` scores of a pose: the fraction of all dense model points with a
+/// scene point within `max_distance`, and the RMS distance of those pairs (metres).
+pub fn evaluate_pose(
+    model: &Model,
+    scene: &Scene,
+    scene_from_model: &Isometry3,
+    max_distance: f64,
+) -> (f64, f64) {
+    let all: Vec<usize> = (0..model.dense_points.len()).collect();
+    let local = local_scene(scene, model, scene_from_model, false);
+    let s = score(model, &local, scene_from_model, max_distance, &all);
+    (s.fitness, s.rmse)
+}

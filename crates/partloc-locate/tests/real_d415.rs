@@ -1,0 +1,148 @@
+//! The thesis's RealSense D415 recordings: exact template offsets, the 20 mm x sweep, the
+//! multi-template scenes and the part standing on its end.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use partloc_core::PointCloud;
+use partloc_locate::{LocateConfig, LocateResult, Model, ModelKind, Scene, locate};
+use std::path::{Path, PathBuf};
+
+fn data_dir() -> Option<PathBuf> {
+    let p = std::env::var_os("PARTLOC_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+    if p.is_dir() {
+        return Some(p);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("PARTLOC_DATA folder {} missing", p.display());
+    }
+    eprintln!("skipping: shared data not found at {}", p.display());
+    None
+}
+
+fn template(data: &Path, k: usize, config: &LocateConfig) -> Model {
+    let path = data.join(format!("clouds/d415_templates/template{k}.ply"));
+    let cloud = partloc_io::ply::read_ply(&path).unwrap().cloud;
+    Model::from_cloud(&format!("template{k}"), &cloud, ModelKind::PartialView, config).unwrap()
+}
+
+fn scene_cloud(data: &Path, rel: &str) -> PointCloud {
+    partloc_io::read_cloud(data.join("clouds").join(rel)).unwrap()
+}
+
+fn run(data: &Path, scene: &str, templates: &[usize]) -> LocateResult {
+    let config = LocateConfig::default();
+    let models: Vec<Model> = templates.iter().map(|&k| template(data, k, &config)).collect();
+    let voxel = models[0].voxel;
+    let scene = Scene::prepare(&scene_cloud(data, scene), voxel, &config).unwrap();
+    locate(&scene, &models, &config).unwrap()
+}
+
+fn angle_deg(a: &Isometry3<f64>, b: &Isometry3<f64>) -> f64 {
+    a.rotation.angle_to(&b.rotation).to_degrees()
+}
+
+#[test]
+fn template_offsets_are_exact() {
+    let Some(data) = data_dir() else { return };
+    for (k, scene, t) in [
+        (1, "d415_template_scenes/scene_0_base_link.pcd", [0.595, 0.027, 0.0]),
+        (2, "d415_template_scenes/scene_1_base_link.pcd", [0.595, 0.045, 0.0]),
+    ] {
+        let r = run(&data, scene, &[k]);
+        let c = r.found.expect("template must be found in its own scene");
+        let truth = Isometry3::from_parts(
+            Translation3::new(t[0], t[1], t[2]),
+            UnitQuaternion::identity(),
+        );
+        let dt = (c.scene_from_model.translation.vector - truth.translation.vector).norm();
+        let dr = angle_deg(&c.scene_from_model, &truth);
+        eprintln!("template{k} in {scene}: dt {:.3} mm, dr {:.3} deg, fitness {:.3}", dt * 1e3, dr, c.fitness);
+        assert!(dt < 0.002, "template{k}: translation error {:.2} mm", dt * 1e3);
+        assert!(dr < 1.0, "template{k}: rotation error {dr:.2} deg");
+    }
+}
+
+#[test]
+fn x_sweep_steps_are_20_mm() {
+    let Some(data) = data_dir() else { return };
+    let poses: Vec<Isometry3<f64>> = (0..4)
+        .map(|i| {
+            let r = run(&data, &format!("d415_x_sweep/scene_{i}_base_link.pcd"), &[1]);
+            r.found
+                .unwrap_or_else(|| panic!("x sweep scene {i}: not found"))
+                .scene_from_model
+        })
+        .collect();
+    for i in 1..4 {
+        let step = poses[i].translation.vector - poses[i - 1].translation.vector;
+        let dr = angle_deg(&poses[i], &poses[i - 1]);
+        eprintln!(
+            "x sweep {}->{}: step [{:.2}, {:.2}, {:.2}] mm, rotation {:.2} deg",
+            i - 1,
+            i,
+            step.x * 1e3,
+            step.y * 1e3,
+            step.z * 1e3,
+            dr
+        );
+        assert!(
+            (step - Vector3::new(0.020, 0.0, 0.0)).norm() < 0.003,
+            "step {i}: {:?}",
+            step
+        );
+        assert!(dr < 2.0, "step {i}: rotation differs by {dr:.2} deg");
+    }
+}
+
+/// Open3D's ICP fitness and RMSE (5 mm threshold) as the thesis computed them.
+fn thesis_scores(data: &Path, scene: &str, c: &partloc_locate::Candidate, k: usize) -> (f64, f64) {
+    let config = LocateConfig::default();
+    let m = template(data, k, &config);
+    let sc = Scene::prepare(&scene_cloud(data, scene), m.voxel, &config).unwrap();
+    partloc_locate::evaluate_pose(&m, &sc, &c.scene_from_model, 0.005)
+}
+
+#[test]
+fn multi_template_scenes_match_the_thesis_or_better() {
+    let Some(data) = data_dir() else { return };
+    // Thesis best fitness and RMSE (thesis_fitness_rmse.csv).
+    for (scene, fit, rmse) in [
+        ("d415_multi_template/scene_08_base_link.pcd", 0.9939531368102796, 0.000951167372449293),
+        ("d415_multi_template/scene_10_base_link.pcd", 0.9523248969982343, 0.0011877343318289991),
+    ] {
+        let r = run(&data, scene, &[1, 2, 3, 4]);
+        let c = r.found.unwrap_or_else(|| panic!("{scene}: not found"));
+        let k = c.model_index + 1;
+        let (f5, r5) = thesis_scores(&data, scene, &c, k);
+        eprintln!("{scene}: template{k}, fitness {:.4} rmse {:.3} mm (5 mm threshold); ours {:.4} / {:.3} mm", f5, r5 * 1e3, c.fitness, c.rmse * 1e3);
+        assert!(f5 >= fit - 1e-9, "{scene}: fitness {f5:.4} < thesis {fit:.4}");
+        assert!(r5 <= rmse + 1e-9, "{scene}: rmse {:.3} mm > thesis {:.3} mm", r5 * 1e3, rmse * 1e3);
+    }
+}
+
+#[test]
+fn part_on_its_end_is_not_a_confident_wrong_pose() {
+    let Some(data) = data_dir() else { return };
+    let r = run(&data, "d415_multi_template/scene_13_base_link.pcd", &[1, 2, 3, 4]);
+    if let Some(b) = r.best() {
+        eprintln!("scene_13 best: {} fitness {:.3} rmse {:.3} mm", b.model_name, b.fitness, b.rmse * 1e3);
+    }
+    assert!(r.found.is_none(), "scene_13: no template shows this placement, yet one was accepted");
+}
+
+#[test]
+fn same_answer_on_one_and_two_threads() {
+    let Some(data) = data_dir() else { return };
+    let go = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| run(&data, "d415_multi_template/scene_10_base_link.pcd", &[3, 4]))
+    };
+    let a = go(1);
+    let b = go(2);
+    assert_eq!(a.candidates, b.candidates);
+}

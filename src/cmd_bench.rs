@@ -1,0 +1,119 @@
+//! `partloc bench`: per-stage medians of repeated localizations.
+
+use crate::input::{UnitArg, load_config, load_model, load_scene};
+use anyhow::Result;
+use partloc_locate::{Scene, Timings, locate};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Model file(s).
+    #[arg(long = "model", required = true)]
+    pub models: Vec<PathBuf>,
+    /// Scene cloud.
+    #[arg(long)]
+    pub scene: PathBuf,
+    /// TOML configuration.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Timed runs (after one warm-up run).
+    #[arg(long, default_value_t = 15)]
+    pub runs: usize,
+    /// Unit of the model files.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub model_units: UnitArg,
+    /// Unit of the scene file.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub scene_units: UnitArg,
+    /// Prepare the models once, outside the timed loop (a robot cell loads prepared models).
+    #[arg(long)]
+    pub prepared: bool,
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_unstable_by(f64::total_cmp);
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+pub fn run(args: BenchArgs) -> Result<()> {
+    let config = load_config(args.config.as_deref())?;
+    let (scene_cloud, _) = load_scene(&args.scene, args.scene_units)?;
+    let prepared: Vec<_> = args
+        .models
+        .iter()
+        .map(|p| load_model(p, args.model_units, &config).map(|(m, _)| m))
+        .collect::<Result<_>>()?;
+    let mut stages: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    let mut order: Vec<String> = Vec::new();
+    let mut totals = Vec::new();
+    let mut last = None;
+    for run in 0..=args.runs {
+        let t0 = Instant::now();
+        let mut timings = Timings::default();
+        let models = if args.prepared {
+            prepared.clone()
+        } else {
+            let t = Instant::now();
+            let m: Vec<_> = args
+                .models
+                .iter()
+                .map(|p| load_model(p, args.model_units, &config).map(|(m, _)| m))
+                .collect::<Result<_>>()?;
+            timings.push("prepare_models", t.elapsed().as_secs_f64() * 1e3);
+            m
+        };
+        let voxel = models.iter().map(|m| m.voxel).fold(f64::INFINITY, f64::min);
+        let scene = Scene::prepare(&scene_cloud, voxel, &config)?;
+        timings.extend(&scene.timings);
+        let result = locate(&scene, &models, &config)?;
+        timings.extend(&result.timings);
+        let total = t0.elapsed().as_secs_f64() * 1e3;
+        if run == 0 {
+            continue; // warm-up
+        }
+        for (s, ms) in &timings.0 {
+            if !stages.contains_key(s) {
+                order.push(s.clone());
+            }
+            stages.entry(s.clone()).or_default().push(*ms);
+        }
+        totals.push(total);
+        last = Some(result);
+    }
+    println!(
+        "partloc bench: {} runs, {} threads, models {}",
+        args.runs,
+        rayon::current_num_threads(),
+        if args.prepared { "prepared once" } else { "prepared every run" }
+    );
+    for s in &order {
+        if let Some(v) = stages.get_mut(s) {
+            println!("  {s:<18} median {:8.2} ms", median(v));
+        }
+    }
+    println!("  {:<18} median {:8.2} ms", "total", median(&mut totals));
+    if let Some(r) = last {
+        match r.found.clone().or_else(|| r.best().cloned()) {
+            Some(c) => println!(
+                "  result: {} {} fitness {:.3} rmse {:.2} mm t = {:.4?}",
+                if c.accepted { "found" } else { "not found, best" },
+                c.model_name,
+                c.fitness,
+                c.rmse * 1e3,
+                c.scene_from_model.translation.vector.as_slice()
+            ),
+            None => println!("  result: no hypothesis"),
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,123 @@
+//! `partloc locate`.
+
+use crate::input::{UnitArg, load_config, load_model, load_scene};
+use crate::output::LocateJson;
+use anyhow::{Result, bail};
+use partloc_locate::{Scene, Timings, locate};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Debug, clap::Args)]
+pub struct LocateArgs {
+    /// Model file (template cloud .pcd/.ply, or mesh .ply/.stl/.obj); repeat for several models
+    /// or template views: the best by score wins.
+    #[arg(long = "model", required = true)]
+    pub models: Vec<PathBuf>,
+    /// Scene cloud (.pcd or .ply).
+    #[arg(long)]
+    pub scene: PathBuf,
+    /// TOML configuration (see config/locate.toml for every key and its default).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Seed of the randomized steps (overrides the config).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Unit of the model files.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub model_units: UnitArg,
+    /// Unit of the scene file.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub scene_units: UnitArg,
+    /// Leave the timings out of the JSON (for bit-exact comparisons between runs).
+    #[arg(long)]
+    pub no_timings: bool,
+}
+
+pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
+    let t0 = Instant::now();
+    let mut config = load_config(args.config.as_deref())?;
+    if let Some(s) = args.seed {
+        config.seed = s;
+    }
+    let mut timings = Timings::default();
+    let (scene_cloud, scene_unit) = load_scene(&args.scene, args.scene_units)?;
+    timings.push("read_scene", t0.elapsed().as_secs_f64() * 1e3);
+    let t1 = Instant::now();
+    let mut models = Vec::new();
+    let mut model_units = Vec::new();
+    for p in &args.models {
+        let (m, u) = load_model(p, args.model_units, &config)?;
+        models.push(m);
+        model_units.push(u.to_string());
+    }
+    timings.push("prepare_models", t1.elapsed().as_secs_f64() * 1e3);
+    // One voxel for the scene: the finest the models ask for.
+    let voxel = models
+        .iter()
+        .map(|m| m.voxel)
+        .fold(f64::INFINITY, f64::min);
+    if !voxel.is_finite() {
+        bail!("no model given");
+    }
+    let scene = Scene::prepare(&scene_cloud, voxel, &config)?;
+    timings.extend(&scene.timings);
+    let result = locate(&scene, &models, &config)?;
+    timings.extend(&result.timings);
+    if verbose > 0 {
+        eprintln!(
+            "scene: {} points, {} invalid removed, {} kept, {} voxels ({:.1} mm), {} above the table; viewpoint {:.4?} ({})",
+            scene.input_points,
+            scene.invalid_points,
+            scene.dense_points.len(),
+            scene.points.len(),
+            voxel * 1e3,
+            scene.object_points.len(),
+            scene.viewpoint.coords.as_slice(),
+            scene.viewpoint_source
+        );
+        for (stage, ms) in &timings.0 {
+            eprintln!("  {stage:<18} {ms:8.2} ms");
+        }
+        eprintln!("  {:<18} {:8.2} ms", "total", timings.total());
+    }
+    if args.json {
+        let mut report = LocateJson::new(&result, (!args.no_timings).then_some(timings));
+        report.scene_units = scene_unit.to_string();
+        report.model_units = model_units;
+        report.viewpoint = [scene.viewpoint.x, scene.viewpoint.y, scene.viewpoint.z];
+        report.viewpoint_source = scene.viewpoint_source.to_string();
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        match (&result.found, result.best()) {
+            (Some(c), _) => {
+                let t = c.scene_from_model.translation.vector;
+                let (r, p, y) = partloc_core::transform::rpy(&c.scene_from_model.rotation);
+                println!(
+                    "found {} : t = [{:.4}, {:.4}, {:.4}] m, rpy = [{:.2}, {:.2}, {:.2}] deg, fitness {:.3}, rmse {:.2} mm",
+                    c.model_name,
+                    t.x,
+                    t.y,
+                    t.z,
+                    r.to_degrees(),
+                    p.to_degrees(),
+                    y.to_degrees(),
+                    c.fitness,
+                    c.rmse * 1e3
+                );
+            }
+            (None, Some(b)) => println!(
+                "not found (best: {} with fitness {:.3}, rmse {:.2} mm; thresholds {:.2} / {:.2} mm)",
+                b.model_name,
+                b.fitness,
+                b.rmse * 1e3,
+                config.decision.min_fitness,
+                config.decision.max_rmse * 1e3
+            ),
+            (None, None) => println!("not found (no hypothesis)"),
+        }
+    }
+    Ok(())
+}

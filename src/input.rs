@@ -1,0 +1,132 @@
+//! Reading models, scenes and configurations given on the command line, with units reported.
+
+use anyhow::{Context, Result, bail};
+use partloc_core::{LengthUnit, PointCloud, TriangleMesh};
+use partloc_locate::{LocateConfig, Model, ModelKind};
+use std::path::Path;
+
+/// A unit given on the command line, or `auto` (detected from the size and reported).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum UnitArg {
+    /// Detect from the bounding box and report.
+    Auto,
+    /// Metres.
+    M,
+    /// Millimetres.
+    Mm,
+}
+
+/// A model file's content.
+pub enum ModelData {
+    Mesh(TriangleMesh),
+    Cloud(PointCloud),
+}
+
+/// Reads a model: meshes (PLY with faces, STL, OBJ) become surface models, clouds (PCD, PLY
+/// without faces) partial-view templates.
+pub fn read_model_file(path: &Path) -> Result<ModelData> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    match ext.as_str() {
+        "stl" | "obj" => Ok(ModelData::Mesh(partloc_io::read_mesh(path)?)),
+        "ply" => {
+            let data = partloc_io::ply::read_ply(path)?;
+            match data.mesh {
+                Some(mesh) if !mesh.triangles.is_empty() => Ok(ModelData::Mesh(mesh)),
+                _ => Ok(ModelData::Cloud(data.cloud)),
+            }
+        }
+        "pcd" => Ok(ModelData::Cloud(partloc_io::read_cloud(path)?)),
+        other => bail!(
+            "{}: unknown model format '.{other}' (expected .ply, .stl, .obj or .pcd)",
+            path.display()
+        ),
+    }
+}
+
+fn resolve_unit(arg: UnitArg, diagonal: f32) -> (LengthUnit, &'static str) {
+    match arg {
+        UnitArg::M => (LengthUnit::M, "given"),
+        UnitArg::Mm => (LengthUnit::Mm, "given"),
+        UnitArg::Auto => (LengthUnit::detect_from_diagonal(diagonal), "detected"),
+    }
+}
+
+/// Loads and prepares a model, converting to metres; reports the unit on stderr.
+pub fn load_model(path: &Path, units: UnitArg, config: &LocateConfig) -> Result<(Model, LengthUnit)> {
+    let name = path.display().to_string();
+    let data = read_model_file(path)?;
+    let diagonal = match &data {
+        ModelData::Mesh(m) => m.bounds().map(|b| b.diagonal()),
+        ModelData::Cloud(c) => c.bounds().map(|b| b.diagonal()),
+    }
+    .with_context(|| format!("{name}: model has no valid point"))?;
+    let (unit, how) = resolve_unit(units, diagonal);
+    eprintln!(
+        "model {name}: unit {unit} ({how}; {:.1} {unit} across)",
+        diagonal
+    );
+    let factor = unit.to_metres();
+    let model = match data {
+        ModelData::Mesh(mut m) => {
+            m.scale(factor);
+            Model::from_mesh(&name, &m, config)?
+        }
+        ModelData::Cloud(mut c) => {
+            c.scale(factor);
+            Model::from_cloud(&name, &c, ModelKind::PartialView, config)?
+        }
+    };
+    Ok((model, unit))
+}
+
+/// Loads a scene cloud and converts it to metres; a scene is in mm when its median distance to
+/// the centroid exceeds 20 units (no robot work cell is 20 m across). Reports on stderr.
+pub fn load_scene(path: &Path, units: UnitArg) -> Result<(PointCloud, LengthUnit)> {
+    let mut cloud = partloc_io::read_cloud(path)?;
+    if cloud.is_empty() {
+        bail!("{}: the scene cloud has no points", path.display());
+    }
+    let unit = match units {
+        UnitArg::M => LengthUnit::M,
+        UnitArg::Mm => LengthUnit::Mm,
+        UnitArg::Auto => {
+            let c = cloud
+                .centroid()
+                .with_context(|| format!("{}: every scene point is invalid (NaN)", path.display()))?;
+            let mut d: Vec<f64> = cloud
+                .points
+                .iter()
+                .filter(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
+                .step_by(16)
+                .map(|p| (p.cast::<f64>() - c).norm())
+                .collect();
+            d.sort_unstable_by(f64::total_cmp);
+            let median = d.get(d.len() / 2).copied().unwrap_or(0.0);
+            if median > 20.0 { LengthUnit::Mm } else { LengthUnit::M }
+        }
+    };
+    cloud.scale(unit.to_metres());
+    eprintln!(
+        "scene {}: {} points, unit {unit} ({})",
+        path.display(),
+        cloud.len(),
+        if units == UnitArg::Auto { "detected" } else { "given" }
+    );
+    Ok((cloud, unit))
+}
+
+/// Reads a TOML configuration, or the defaults.
+pub fn load_config(path: Option<&Path>) -> Result<LocateConfig> {
+    match path {
+        None => Ok(LocateConfig::default()),
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read config {}", p.display()))?;
+            LocateConfig::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
+        }
+    }
+}

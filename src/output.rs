@@ -1,0 +1,119 @@
+//! JSON and text reports of `locate`.
+
+use partloc_core::Isometry3;
+use partloc_core::transform::{rows, wxyz};
+use partloc_locate::{Candidate, LocateResult, Timings};
+use serde::Serialize;
+use serde::ser::SerializeMap;
+
+/// A pose as the JSON report writes it.
+#[derive(Debug, Serialize)]
+pub struct PoseJson {
+    /// 4x4 row-major homogeneous matrix, metres.
+    pub matrix: [[f64; 4]; 4],
+    /// Translation, metres.
+    pub translation_m: [f64; 3],
+    /// Rotation as a unit quaternion, w first, w >= 0.
+    pub quaternion_wxyz: [f64; 4],
+}
+
+impl PoseJson {
+    pub fn new(t: &Isometry3) -> Self {
+        let v = t.translation.vector;
+        PoseJson {
+            matrix: rows(t),
+            translation_m: [v.x, v.y, v.z],
+            quaternion_wxyz: wxyz(&t.rotation),
+        }
+    }
+}
+
+/// Stage timings serialized as an ordered JSON object.
+#[derive(Debug)]
+pub struct TimingsJson(pub Timings);
+
+impl Serialize for TimingsJson {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut m = s.serialize_map(Some(self.0.0.len() + 1))?;
+        for (k, v) in &self.0.0 {
+            m.serialize_entry(k, &((v * 1000.0).round() / 1000.0))?;
+        }
+        m.serialize_entry("total", &((self.0.total() * 1000.0).round() / 1000.0))?;
+        m.end()
+    }
+}
+
+/// One candidate in the report.
+#[derive(Debug, Serialize)]
+pub struct CandidateJson {
+    pub model: String,
+    pub accepted: bool,
+    pub fitness: f64,
+    pub fitness_all_points: f64,
+    pub rmse_m: Option<f64>,
+    pub correspondences: usize,
+    pub visible_points: usize,
+    pub model_points: usize,
+    pub pose: PoseJson,
+}
+
+impl CandidateJson {
+    pub fn new(c: &Candidate) -> Self {
+        CandidateJson {
+            model: c.model_name.clone(),
+            accepted: c.accepted,
+            fitness: c.fitness,
+            fitness_all_points: c.fitness_all,
+            rmse_m: c.rmse.is_finite().then_some(c.rmse),
+            correspondences: c.correspondences,
+            visible_points: c.visible_points,
+            model_points: c.model_points,
+            pose: PoseJson::new(&c.scene_from_model),
+        }
+    }
+}
+
+/// The whole `locate --json` report.
+#[derive(Debug, Serialize)]
+pub struct LocateJson {
+    pub found: bool,
+    /// The winning model (when found) or the best rejected one.
+    pub model: Option<String>,
+    /// `scene_from_model` when found; null otherwise.
+    pub pose: Option<PoseJson>,
+    /// `base_from_model` when a camera pose was given and the scene is in the camera frame.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pose_base: Option<PoseJson>,
+    pub fitness: f64,
+    pub rmse_m: Option<f64>,
+    pub scene_units: String,
+    pub model_units: Vec<String>,
+    pub viewpoint: [f64; 3],
+    pub viewpoint_source: String,
+    pub candidates: Vec<CandidateJson>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timings_ms: Option<TimingsJson>,
+}
+
+impl LocateJson {
+    pub fn new(result: &LocateResult, timings: Option<Timings>) -> Self {
+        let best = result.found.as_ref().or_else(|| result.best());
+        LocateJson {
+            found: result.found.is_some(),
+            model: best.map(|c| c.model_name.clone()),
+            pose: result
+                .found
+                .as_ref()
+                .map(|c| PoseJson::new(&c.scene_from_model)),
+            pose_base: None,
+            fitness: best.map_or(0.0, |c| c.fitness),
+            rmse_m: best.and_then(|c| c.rmse.is_finite().then_some(c.rmse)),
+            scene_units: String::new(),
+            model_units: Vec::new(),
+            viewpoint: [0.0; 3],
+            viewpoint_source: String::new(),
+            candidates: result.candidates.iter().map(CandidateJson::new).collect(),
+            timings_ms: timings.map(TimingsJson),
+        }
+    }
+}
