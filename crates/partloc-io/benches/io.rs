@@ -60,3 +60,17 @@ fn read_pcd_file(b: Bencher) {
         .join("clouds/d415_x_sweep/scene_0_base_link.pcd");
     b.bench(|| partloc_io::pcd::read_pcd(&path).unwrap());
 }
+
+#[divan::bench]
+fn lzf_decompress_scene_columns(b: Bencher) {
+    let (bytes, _) = SCENE.as_ref().unwrap();
+    // The binary data of the scene as LZF input (x y z records, not columns; close enough).
+    let header_end = bytes
+        .windows(12)
+        .position(|w| w == b"DATA binary\n")
+        .unwrap()
+        + 12;
+    let raw = &bytes[header_end..];
+    let packed = partloc_io::pcd::lzf_compress(raw);
+    b.bench(|| partloc_io::pcd::lzf_decompress(divan::black_box(&packed), raw.len()).unwrap());
+}
