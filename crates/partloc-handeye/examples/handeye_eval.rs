@@ -105,6 +105,14 @@ fn main() {
     let truth = matrix(&gt["T_base_camera"]);
     let truth_tt = matrix(&gt["T_tcp_target"]);
     let t0 = std::time::Instant::now();
+    let quick = HandEyeOptions {
+        leave_one_out: false,
+        compare_methods: false,
+        ..HandEyeOptions::default()
+    };
+    let _ = calibrate_handeye(Setup::EyeToHand, &robot, &obs, &camera, &quick);
+    let quick_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let t0 = std::time::Instant::now();
     let r = match calibrate_handeye(
         Setup::EyeToHand,
         &robot,
@@ -138,7 +146,7 @@ fn main() {
     let (a, t) = pose_distance(&r.camera_mount, &truth);
     let (at, tt) = pose_distance(&r.target_mount, &truth_tt);
     println!(
-        "  {:<12} rot {:.4} deg  trans {:.3} mm  tcp_target: {:.4} deg {:.3} mm  (whole pipeline incl. PnP, LOO: {ms:.1} ms)",
+        "  {:<12} rot {:.4} deg  trans {:.3} mm  tcp_target: {:.4} deg {:.3} mm  (pipeline incl. PnP: {quick_ms:.1} ms; with all methods and LOO: {ms:.1} ms)",
         if use_poses {
             "refined_pose"
         } else {

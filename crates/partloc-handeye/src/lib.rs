@@ -6,18 +6,24 @@
 //!
 //! ## Entry points
 //! - [`calibrate_handeye`]`(setup, robot_poses, observations, camera, options) -> HandEyeResult`:
-//!   the whole pipeline (what the CLI calls).
+//!   the whole pipeline (what the CLI calls): PnP per image, degenerate-motion check, outlier
+//!   pose rejection, every closed-form solver, joint refinement (reprojection error with
+//!   corners, weighted pose residuals with target poses), covariance, per-pose residuals,
+//!   repeatability statistics, leave-one-out / jackknife figures.
+//!   [`HandEyeResult::to_record`] gives what `partloc_io::robot_poses::write_handeye_json` and
+//!   `write_handeye_ros_yaml` write; `partloc_io::robot_poses::read_camera_pose` reads
+//!   `base_from_camera` back.
 //! - [`pnp::solve_pnp`]: target pose from 2-D/3-D correspondences (homography or EPnP start,
 //!   RANSAC, LM refinement with distortion, covariance).
 //! - [`axxb`]: `AX = XB` solvers [`axxb::tsai_lenz`], [`axxb::park_martin`],
 //!   [`axxb::daniilidis`]; [`axzb`]: `AX = ZB` solvers [`axzb::shah`], [`axzb::li`];
 //!   [`chain`]: the thesis chain-and-average with a known mounting, and the repeatability
-//!   statistics [`chain::pose_statistics`].
+//!   statistics [`chain::pose_statistics`] (thesis Tables 6.3-6.6).
 //! - [`refine::refine_reprojection`], [`refine::refine_poses`]: joint nonlinear refinement.
 //! - [`diagnostics::motion_summary`], [`diagnostics::check_motion`]: degenerate-motion checks.
 //! - [`frames::FrameGraph`] and the conversions in [`frames`] (matrix, quaternions in both
-//!   orders, Euler ZYX / XYZ, axis-angle).
-//! - [`synthetic::generate`]: data with exact ground truth for tests.
+//!   orders, Euler rpy / ZYX / XYZ, axis-angle).
+//! - [`synthetic::generate`]: data with exact ground truth for tests and demonstrations.
 //!
 //! ## Conventions
 //! - `T_a_b` = `a_from_b`: `p_a = T_a_b * p_b`, i.e. the pose of frame `b` expressed in frame
@@ -25,8 +31,10 @@
 //!   target_from_camera`.
 //! - Frames: `base` (robot base), `tcp` (the tool frame the controller reports as
 //!   `base_from_tcp`), `camera` (OpenCV optical: x right, y down, z forward), `target` (the
-//!   calibration board: origin at inner corner 0, x along a row, y down the rows, z = x cross y).
-//! - Units: metres and radians everywhere inside; standard deviations in radians / metres.
+//!   calibration board: origin at inner corner 0, x along a row, y down the rows, z = x cross y,
+//!   into the board).
+//! - Units: metres and radians everywhere inside; standard deviations in radians / metres (the
+//!   result files add degrees / millimetres).
 //! - Set-ups, with `A_i = base_from_tcp_i` and the robot-world form `A_i X = Z B_i`:
 //!   - [`Setup::EyeToHand`] (camera fixed, target on the tool): `X = tcp_from_target`,
 //!     `Z = base_from_camera`, `B_i = camera_from_target_i`.
@@ -36,7 +44,11 @@
 //!   (eye-in-hand); [`HandEyeResult::target_mount`] is `tcp_from_target` or `base_from_target`.
 //! - Pose perturbations (covariances, standard deviations) are `R' = exp(w) R`, `t' = t + v`:
 //!   rotation about the parent frame's axes, translation in the parent frame.
+//! - The refinement covariance models the corner noise only; the jackknife figure of
+//!   [`LeaveOneOut`] also contains the robot pose noise and is the more honest error bar on real
+//!   data.
 //! - Quaternions are Hamilton; `wxyz` unless a name says `xyzw`.
+//! - Deterministic: no threads; RANSAC takes a seed.
 
 pub mod axxb;
 pub mod axzb;

@@ -5,7 +5,10 @@ use partloc_core::Isometry3;
 use partloc_handeye::axxb::{self, motions_for_base_side, motions_for_tool_side};
 use partloc_handeye::refine::{self, CornerView, Fixed};
 use partloc_handeye::synthetic::{SyntheticOptions, generate};
-use partloc_handeye::{Setup, axzb, chain, geometry::pose_distance, pnp};
+use partloc_handeye::{
+    HandEyeOptions, Observation, Setup, axzb, calibrate_handeye, chain, geometry::pose_distance,
+    pnp,
+};
 use proptest::prelude::*;
 
 fn data(
@@ -87,6 +90,26 @@ fn check_all(setup: Setup, seed: u64) {
     let r = refine::refine_poses(&a, &b, &x0, &z0, 1e-3, 1e-3, Fixed::None);
     assert_exact("pose refinement X", &r.x, &d.x, tol);
     assert_exact("pose refinement Z", &r.z, &d.z, tol);
+    // The whole pipeline (PnP, closed form, joint refinement) on the noise-free corners.
+    let obs: Vec<Observation> = d
+        .corners
+        .iter()
+        .map(|c| Observation::Corners {
+            object_points: d.object_points.clone(),
+            image_points: c.clone(),
+        })
+        .collect();
+    let opts = HandEyeOptions {
+        leave_one_out: false,
+        ..HandEyeOptions::default()
+    };
+    let r = calibrate_handeye(setup, &a, &obs, &d.camera, &opts).unwrap();
+    let (cam, tgt) = match setup {
+        Setup::EyeToHand => (d.z, d.x),
+        Setup::EyeInHand => (d.x, d.z),
+    };
+    assert_exact("calibrate_handeye camera", &r.camera_mount, &cam, tol);
+    assert_exact("calibrate_handeye target", &r.target_mount, &tgt, tol);
     // PnP on every image.
     for (k, c) in d.corners.iter().enumerate() {
         let p =
