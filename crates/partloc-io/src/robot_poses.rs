@@ -442,6 +442,8 @@ pub fn parse_robot_poses_csv(
     let mut poses = Vec::new();
     let mut saw_header_or_data = false;
     let mut format_out = format.unwrap_or(PoseFormat::T_M_Q_WXYZ);
+    // Spreadsheet exports often start with a byte-order mark.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     for (ln, raw) in text.lines().enumerate() {
         let line_no = ln + 1;
         let line = raw.trim();

@@ -90,6 +90,10 @@ fn header_names_give_order_and_unit() {
     assert!((r.translation.vector - Vector3::new(0.1, 0.2, 0.3)).norm() < 1e-12);
     assert!((r.rotation.angle() - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
     assert!((r.rotation.axis().unwrap().z - 1.0).abs() < 1e-12);
+    // A byte-order mark and CRLF line ends (spreadsheet exports) are fine.
+    let bom = "\u{feff}index,tx_m,ty_m,tz_m,qw,qx,qy,qz\r\n3,0.1,0.2,0.3,1,0,0,0\r\n";
+    let p = parse_robot_poses_csv(bom, None).unwrap();
+    assert_eq!(p.poses[0].index, 3);
     // Unit-less names need the unit from somewhere.
     let e = parse_robot_poses_csv("tx,ty,tz,qw,qx,qy,qz\n1,2,3,1,0,0,0\n", None).unwrap_err();
     assert!(e.to_string().contains("unit"), "{e}");
