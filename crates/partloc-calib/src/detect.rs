@@ -314,11 +314,11 @@ pub(crate) fn gaussian_blur(src: &[f32], w: usize, h: usize, sigma: f32) -> Vec<
         }
     }
     let mut out = vec![0.0f32; w * h];
-    for (t, kv) in k.iter().enumerate() {
-        for y in 0..h {
+    for y in 0..h {
+        let dst = &mut out[y * w..(y + 1) * w];
+        for (t, kv) in k.iter().enumerate() {
             let yy = (y as i64 + t as i64 - r as i64).clamp(0, h as i64 - 1) as usize;
             let src_row = &tmp[yy * w..(yy + 1) * w];
-            let dst = &mut out[y * w..(y + 1) * w];
             for (d, s) in dst.iter_mut().zip(src_row) {
                 *d += kv * s;
             }
@@ -441,10 +441,28 @@ fn sample(m: &Maps, x: f32, y: f32) -> f32 {
 fn point_symmetric(m: &Maps, p: Vector2<f32>) -> bool {
     const N: usize = 16;
     let r = (2.7 * m.sigma).max(4.0);
+    // cos and sin of k * 2 pi / 16.
+    const C: [f32; N] = [
+        1.0,
+        0.9238795,
+        0.70710677,
+        0.38268343,
+        0.0,
+        -0.38268343,
+        -0.70710677,
+        -0.9238795,
+        -1.0,
+        -0.9238795,
+        -0.70710677,
+        -0.38268343,
+        0.0,
+        0.38268343,
+        0.70710677,
+        0.9238795,
+    ];
     let mut ring = [0.0f32; N];
     for (k, v) in ring.iter_mut().enumerate() {
-        let a = k as f32 * std::f32::consts::TAU / N as f32;
-        *v = sample(m, p.x + r * a.cos(), p.y + r * a.sin());
+        *v = sample(m, p.x + r * C[k], p.y + r * C[(k + 12) % N]);
     }
     let mut sum = 0.0;
     for n in 0..N / 4 {
@@ -918,27 +936,39 @@ fn refine_corner(
         let x1 = ((q.x + radius).ceil() as i64).min(w as i64 - 2);
         let y0 = ((q.y - radius).floor() as i64).max(1);
         let y1 = ((q.y + radius).ceil() as i64).min(h as i64 - 2);
+        // The Gaussian weight is separable: one exponential per row and per column.
+        let wx: Vec<f64> = (x0..=x1)
+            .map(|x| (-(x as f64 - q.x).powi(2) * inv2s2).exp())
+            .collect();
         let mut a = Matrix2::<f64>::zeros();
         let mut b = Vector2::<f64>::zeros();
+        let r2 = radius * radius;
         for y in y0..=y1 {
-            for x in x0..=x1 {
+            let dy = y as f64 - q.y;
+            let wy = (-dy * dy * inv2s2).exp();
+            let row = &grad[y as usize * w..(y as usize + 1) * w];
+            let (mut sxx, mut sxy, mut syy, mut bx, mut by) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            for (k, x) in (x0..=x1).enumerate() {
                 let dx = x as f64 - q.x;
-                let dy = y as f64 - q.y;
-                let d2 = dx * dx + dy * dy;
-                if d2 > radius * radius {
+                if dx * dx + dy * dy > r2 {
                     continue;
                 }
-                let wgt = (-d2 * inv2s2).exp();
-                let [gx, gy] = grad[y as usize * w + x as usize];
+                let [gx, gy] = row[x as usize];
                 let (gx, gy) = (gx as f64, gy as f64);
+                let wgt = wx[k];
                 let (gxx, gxy, gyy) = (wgt * gx * gx, wgt * gx * gy, wgt * gy * gy);
-                a[(0, 0)] += gxx;
-                a[(0, 1)] += gxy;
-                a[(1, 0)] += gxy;
-                a[(1, 1)] += gyy;
-                b.x += gxx * x as f64 + gxy * y as f64;
-                b.y += gxy * x as f64 + gyy * y as f64;
+                sxx += gxx;
+                sxy += gxy;
+                syy += gyy;
+                bx += gxx * x as f64 + gxy * y as f64;
+                by += gxy * x as f64 + gyy * y as f64;
             }
+            a[(0, 0)] += wy * sxx;
+            a[(0, 1)] += wy * sxy;
+            a[(1, 0)] += wy * sxy;
+            a[(1, 1)] += wy * syy;
+            b.x += wy * bx;
+            b.y += wy * by;
         }
         let Some(inv) = a.try_inverse() else {
             return q;
