@@ -4,10 +4,18 @@
 //! `clouds/d415_template_scenes/scene_0_base_link.pcd` under `PARTLOC_DATA` (default
 //! `../shared/data` from the workspace root), read with a tiny local binary-PCD reader.
 
+#[path = "../tests/common/pcd.rs"]
+mod pcd;
+
+use std::sync::OnceLock;
+
 use divan::Bencher;
 use partloc_cloud::KdTree;
-use partloc_core::Point3f;
+use partloc_cloud::filter::{crop_box, remove_points_at, voxel_downsample};
+use partloc_cloud::normals::{NormalSearch, estimate_normals};
+use partloc_cloud::{compute_fpfh, segment_plane};
 use partloc_core::knn::NearestNeighbors;
+use partloc_core::{Point3f, PointCloud, Vector3f};
 use rand::{RngExt, SeedableRng};
 
 fn main() {
@@ -85,5 +93,122 @@ mod kdtree_100k {
             }
             s
         });
+    }
+}
+
+/// Camera origin of the D415 recordings in base_link (invalid pixels).
+const D415_ORIGIN: Point3f = Point3f::new(0.9637014, 0.02123857, 0.33466165);
+const CROP_MIN: Point3f = Point3f::new(0.30, -0.10, f32::NEG_INFINITY);
+const CROP_MAX: Point3f = Point3f::new(0.70, 0.35, f32::INFINITY);
+const VOXEL: f64 = 0.004;
+const NORMALS: NormalSearch = NormalSearch::Hybrid {
+    radius: 0.012,
+    max_nn: 30,
+};
+
+struct Scene {
+    full: PointCloud,
+    cropped: PointCloud,
+    voxels: PointCloud,
+    voxel_normals: Vec<Vector3f>,
+}
+
+/// The real scene, prepared once; `None` (benches skipped) without the shared data.
+fn scene() -> Option<&'static Scene> {
+    static SCENE: OnceLock<Option<Scene>> = OnceLock::new();
+    SCENE
+        .get_or_init(|| {
+            let dir = std::env::var_os("PARTLOC_DATA")
+                .map(std::path::PathBuf::from)
+                .unwrap_or_else(|| {
+                    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
+                });
+            let path = dir.join("clouds/d415_template_scenes/scene_0_base_link.pcd");
+            let points = match pcd::read_binary_pcd_xyz(&path) {
+                Ok(p) => p,
+                Err(e) => {
+                    eprintln!("skipping scene benches: {e}");
+                    return None;
+                }
+            };
+            let full = PointCloud::from_points(points);
+            let cropped = remove_points_at(&crop_box(&full, CROP_MIN, CROP_MAX), D415_ORIGIN, 0.0);
+            let voxels = voxel_downsample(&cropped, VOXEL).ok()?;
+            let tree = KdTree::new(&voxels.points).ok()?;
+            let voxel_normals = estimate_normals(&voxels, &tree, NORMALS);
+            eprintln!(
+                "scene_0: {} points, {} after crop, {} voxels of {} mm",
+                full.len(),
+                cropped.len(),
+                voxels.len(),
+                VOXEL * 1e3
+            );
+            Some(Scene {
+                full,
+                cropped,
+                voxels,
+                voxel_normals,
+            })
+        })
+        .as_ref()
+}
+
+mod d415_scene {
+    use super::*;
+
+    #[divan::bench]
+    fn crop_300k(b: Bencher) {
+        let Some(s) = scene() else { return };
+        b.bench(|| crop_box(&s.full, CROP_MIN, CROP_MAX));
+    }
+
+    #[divan::bench]
+    fn crop_and_remove_origin_300k(b: Bencher) {
+        let Some(s) = scene() else { return };
+        b.bench(|| remove_points_at(&crop_box(&s.full, CROP_MIN, CROP_MAX), D415_ORIGIN, 0.0));
+    }
+
+    #[divan::bench]
+    fn kdtree_build_cropped(b: Bencher) {
+        let Some(s) = scene() else { return };
+        b.bench(|| KdTree::new(&s.cropped.points));
+    }
+
+    #[divan::bench]
+    fn kdtree_build_voxels(b: Bencher) {
+        let Some(s) = scene() else { return };
+        b.bench(|| KdTree::new(&s.voxels.points));
+    }
+
+    #[divan::bench]
+    fn voxel_4mm(b: Bencher) {
+        let Some(s) = scene() else { return };
+        b.bench(|| voxel_downsample(&s.cropped, VOXEL));
+    }
+
+    #[divan::bench]
+    fn normals_hybrid_12mm_30(b: Bencher) {
+        let Some(s) = scene() else { return };
+        let tree = KdTree::new(&s.voxels.points).unwrap_or_else(|e| panic!("{e}"));
+        b.bench(|| estimate_normals(&s.voxels, &tree, NORMALS));
+    }
+
+    #[divan::bench]
+    fn fpfh_20mm_100(b: Bencher) {
+        let Some(s) = scene() else { return };
+        let tree = KdTree::new(&s.voxels.points).unwrap_or_else(|e| panic!("{e}"));
+        b.bench(|| compute_fpfh(&s.voxels.points, &s.voxel_normals, &tree, 0.02, 100));
+    }
+
+    #[divan::bench]
+    fn plane_ransac_cropped_10mm(b: Bencher) {
+        let Some(s) = scene() else { return };
+        b.bench(|| segment_plane(&s.cropped, 0.01, 3, 1000, 0));
+    }
+
+    #[divan::bench]
+    fn plane_ransac_voxels_10mm(b: Bencher) {
+        let Some(s) = scene() else { return };
+        b.bench(|| segment_plane(&s.voxels, 0.01, 3, 1000, 0));
     }
 }

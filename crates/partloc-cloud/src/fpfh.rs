@@ -19,9 +19,10 @@
 //!   weighted sum, as in Open3D.
 //! - Layout: bins 0-10 `f1`, 11-21 `f2`, 22-32 `f3` (Open3D's row order).
 
-use partloc_core::knn::{NearestNeighbors, Neighbor};
 use partloc_core::{Point3f, Vector3f};
 use rayon::prelude::*;
+
+use crate::batch::{BatchNeighbors, NeighborLists, Search};
 
 /// Bins per angular feature.
 pub const FPFH_FEATURE_BINS: usize = 11;
@@ -65,92 +66,100 @@ pub fn pair_feature(p1: &Point3f, n1: &Vector3f, p2: &Point3f, n2: &Vector3f) ->
     Some([f1, f2, f3, d])
 }
 
-#[inline]
+#[cfg(test)]
 fn bin(x: f64) -> usize {
     // `as usize` saturates negative values to 0; clamp the top (x == range end).
     ((x * FPFH_FEATURE_BINS as f64) as usize).min(FPFH_FEATURE_BINS - 1)
 }
 
-/// Flat neighbour lists of a set of centres (self excluded), in centre order.
-struct Lists {
-    offsets: Vec<usize>,
-    index: Vec<u32>,
-    dist2: Vec<f32>,
-}
+/// Bins of the all-zero feature that Open3D and PCL give degenerate pairs.
+const ZERO_BINS: [usize; 3] = [5, FPFH_FEATURE_BINS + 5, 2 * FPFH_FEATURE_BINS + 5];
 
-impl Lists {
-    fn get(&self, slot: usize) -> (&[u32], &[f32]) {
-        let r = self.offsets[slot]..self.offsets[slot + 1];
-        (&self.index[r.clone()], &self.dist2[r])
+/// Cosines of the upper bin edges of `f1`: edge `k` (of 1..=10) lies at
+/// `-pi + 2 pi k / 11`; entries are `cos` of edges 6..=10 (in `(0, pi)`), which by symmetry
+/// are also the cosines of edges 5..=1 (in `(-pi, 0)`).
+const F1_EDGE_COS: [f32; 5] = [
+    // cos(pi/11), cos(3pi/11), cos(5pi/11), cos(7pi/11), cos(9pi/11), rounded to f32.
+    0.959_493,
+    0.654_860_7,
+    0.142_314_84,
+    -0.415_415,
+    -0.841_253_5,
+];
+
+/// Bin of `f1 = atan2(y, x)` among 11 equal sectors of `[-pi, pi]` without evaluating the
+/// arctangent: on `y >= 0` the angle grows as `x / r` falls, on `y < 0` as it rises, so the bin
+/// is a count of edge cosines passed.
+#[inline]
+fn f1_bin(x: f32, y: f32) -> usize {
+    let r = (x * x + y * y).sqrt();
+    if r == 0.0 {
+        return 5; // atan2(0, 0) = 0
+    }
+    let c = x / r;
+    if y >= 0.0 {
+        5 + F1_EDGE_COS.iter().filter(|&&e| c <= e).count()
+    } else {
+        F1_EDGE_COS.iter().filter(|&&e| c >= e).count()
     }
 }
 
-fn neighbour_lists(
-    points: &[Point3f],
-    index: &impl NearestNeighbors,
-    radius: f32,
-    max_nn: usize,
-    centres: &[usize],
-) -> Lists {
-    let parts: Vec<(Vec<u32>, Vec<f32>, Vec<u32>)> = centres
-        .par_chunks(FPFH_CHUNK)
-        .map(|chunk| {
-            let mut buf: Vec<Neighbor> = Vec::with_capacity(max_nn + 1);
-            let mut idx = Vec::with_capacity(chunk.len() * max_nn.min(64));
-            let mut d2 = Vec::with_capacity(chunk.len() * max_nn.min(64));
-            let mut counts = Vec::with_capacity(chunk.len());
-            for &c in chunk {
-                let p = &points[c];
-                let before = idx.len();
-                if p.x.is_finite() && p.y.is_finite() && p.z.is_finite() {
-                    // Open3D searches max_nn including the point itself.
-                    index.hybrid(p, radius, max_nn, &mut buf);
-                    for n in &buf {
-                        if n.index != c {
-                            idx.push(n.index as u32);
-                            d2.push(n.dist2);
-                        }
-                    }
-                }
-                counts.push((idx.len() - before) as u32);
-            }
-            (idx, d2, counts)
-        })
-        .collect();
-    let total: usize = parts.iter().map(|p| p.0.len()).sum();
-    let mut lists = Lists {
-        offsets: Vec::with_capacity(centres.len() + 1),
-        index: Vec::with_capacity(total),
-        dist2: Vec::with_capacity(total),
+/// Histogram bins of the pair feature: [`pair_feature`] in `f32` with the arctangent replaced
+/// by a sector test (the hot loop of FPFH; only the bin matters, and `f32` rounding moves a
+/// value across a bin edge no more often than the `f32` storage of the points already does).
+#[inline]
+fn pair_bins(p1: &Point3f, n1: &Vector3f, p2: &Point3f, n2: &Vector3f) -> [usize; 3] {
+    let mut dp = p2 - p1;
+    let d = dp.norm();
+    if d == 0.0 {
+        return ZERO_BINS;
+    }
+    let a1 = n1.dot(&dp) / d;
+    let a2 = n2.dot(&dp) / d;
+    let (u, nt, f3) = if a1.abs() < a2.abs() {
+        dp = -dp;
+        (n2, n1, -a2)
+    } else {
+        (n1, n2, a1)
     };
-    lists.offsets.push(0);
-    for (idx, d2, counts) in parts {
-        lists.index.extend_from_slice(&idx);
-        lists.dist2.extend_from_slice(&d2);
-        for c in counts {
-            let last = lists.offsets[lists.offsets.len() - 1];
-            lists.offsets.push(last + c as usize);
-        }
+    let v = dp.cross(u);
+    let vn = v.norm();
+    if vn == 0.0 {
+        return ZERO_BINS;
     }
-    lists
+    let v = v / vn;
+    let w = u.cross(&v);
+    let f2 = v.dot(nt);
+    let bins = FPFH_FEATURE_BINS as f32;
+    let b = |x: f32| ((x * bins) as usize).min(FPFH_FEATURE_BINS - 1);
+    [
+        f1_bin(u.dot(nt), w.dot(nt)),
+        FPFH_FEATURE_BINS + b((f2 + 1.0) * 0.5),
+        2 * FPFH_FEATURE_BINS + b((f3 + 1.0) * 0.5),
+    ]
 }
 
-/// Simplified point feature histogram of `centre` over its neighbours.
+/// Simplified point feature histogram of `centre` over its neighbours (`centre` itself, if
+/// listed, is skipped).
 fn spfh(points: &[Point3f], normals: &[Vector3f], centre: usize, neighbours: &[u32]) -> Fpfh {
-    let mut h = [0f32; FPFH_LEN];
-    if neighbours.is_empty() {
-        return h;
-    }
-    let incr = 100.0 / neighbours.len() as f32;
+    let mut counts = [0u32; FPFH_LEN];
     let (p, n) = (&points[centre], &normals[centre]);
+    let mut pairs = 0u32;
     for &k in neighbours {
         let k = k as usize;
-        let [f1, f2, f3, _] = pair_feature(p, n, &points[k], &normals[k]).unwrap_or([0.0; 4]);
-        h[bin((f1 + std::f64::consts::PI) / (2.0 * std::f64::consts::PI))] += incr;
-        h[FPFH_FEATURE_BINS + bin((f2 + 1.0) * 0.5)] += incr;
-        h[2 * FPFH_FEATURE_BINS + bin((f3 + 1.0) * 0.5)] += incr;
+        if k == centre {
+            continue;
+        }
+        pairs += 1;
+        for b in pair_bins(p, n, &points[k], &normals[k]) {
+            counts[b] += 1;
+        }
     }
-    h
+    if pairs == 0 {
+        return [0.0; FPFH_LEN];
+    }
+    let incr = 100.0 / pairs as f32;
+    counts.map(|c| c as f32 * incr)
 }
 
 /// FPFH descriptors of every point (see the module doc for the exact semantics).
@@ -161,7 +170,7 @@ fn spfh(points: &[Point3f], normals: &[Vector3f], centre: usize, neighbours: &[u
 pub fn compute_fpfh(
     points: &[Point3f],
     normals: &[Vector3f],
-    index: &impl NearestNeighbors,
+    index: &impl BatchNeighbors,
     radius: f32,
     max_nn: usize,
 ) -> Vec<Fpfh> {
@@ -178,7 +187,7 @@ pub fn compute_fpfh(
 pub fn compute_fpfh_for(
     points: &[Point3f],
     normals: &[Vector3f],
-    index: &impl NearestNeighbors,
+    index: &impl BatchNeighbors,
     radius: f32,
     max_nn: usize,
     queries: &[usize],
@@ -197,16 +206,25 @@ pub fn compute_fpfh_for(
             centres.push(q);
         }
     }
-    let query_lists = neighbour_lists(points, index, radius, max_nn, &centres);
+    // Open3D's hybrid search counts the point itself among max_nn; so does ours.
+    let search = Search::Hybrid { radius, max_nn };
+    let gather = |c: &[usize]| -> Vec<Point3f> { c.iter().map(|&i| points[i]).collect() };
+    let query_lists = index.neighbor_lists(&gather(&centres), search);
     let n_query_centres = centres.len();
-    for &k in &query_lists.index {
-        let k = k as usize;
-        if slot_of[k] == u32::MAX {
-            slot_of[k] = centres.len() as u32;
-            centres.push(k);
+    for q in 0..n_query_centres {
+        for &k in query_lists.get(q).0 {
+            let k = k as usize;
+            if slot_of[k] == u32::MAX {
+                slot_of[k] = centres.len() as u32;
+                centres.push(k);
+            }
         }
     }
-    let extra_lists = neighbour_lists(points, index, radius, max_nn, &centres[n_query_centres..]);
+    let extra_lists: NeighborLists = if centres.len() > n_query_centres {
+        index.neighbor_lists(&gather(&centres[n_query_centres..]), search)
+    } else {
+        NeighborLists::default()
+    };
     let lists_of = |slot: usize| -> &[u32] {
         if slot < n_query_centres {
             query_lists.get(slot).0
@@ -229,25 +247,26 @@ pub fn compute_fpfh_for(
             }
             let slot = slot_of[q] as usize;
             let (nbrs, d2) = query_lists.get(slot);
-            let mut acc = [0f64; FPFH_LEN];
+            let mut acc = [0f32; FPFH_LEN];
             for (&k, &d) in nbrs.iter().zip(d2) {
+                // Skips the point itself and duplicates (Open3D skips zero distances).
                 if d == 0.0 {
                     continue;
                 }
-                let w = 1.0 / d as f64;
+                let w = 1.0 / d;
                 let h = &spfhs[slot_of[k as usize] as usize];
                 for j in 0..FPFH_LEN {
-                    acc[j] += h[j] as f64 * w;
+                    acc[j] += h[j] * w;
                 }
             }
             let own = &spfhs[slot];
             let mut out = [0f32; FPFH_LEN];
             for b in 0..3 {
                 let block = b * FPFH_FEATURE_BINS..(b + 1) * FPFH_FEATURE_BINS;
-                let sum: f64 = acc[block.clone()].iter().sum();
+                let sum: f32 = acc[block.clone()].iter().sum();
                 let scale = if sum != 0.0 { 100.0 / sum } else { 0.0 };
                 for j in block {
-                    out[j] = (acc[j] * scale) as f32 + own[j];
+                    out[j] = acc[j] * scale + own[j];
                 }
             }
             out
@@ -285,6 +304,50 @@ mod tests {
         assert!((g[0] - f1).abs() < 1e-12 && (g[1] - f2).abs() < 1e-12);
         assert!((g[2] - f3).abs() < 1e-12);
         assert!(pair_feature(&p1, &n1, &p1, &n1).is_none());
+    }
+
+    #[test]
+    fn edge_cosines_and_sector_bins_match_atan2() {
+        for (i, &c) in F1_EDGE_COS.iter().enumerate() {
+            let k = 6 + i as i32;
+            let angle = std::f64::consts::PI * (2 * k - 11) as f64 / 11.0;
+            assert!((c as f64 - angle.cos()).abs() < 1e-7);
+        }
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(8);
+        let mut checked = 0;
+        for _ in 0..100_000 {
+            let unit = |rng: &mut rand_pcg::Pcg64| {
+                Vector3f::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                )
+                .normalize()
+            };
+            let p1 = Point3f::new(rng.random_range(-0.01..0.01), 0.0, 0.0);
+            let p2 = Point3f::new(0.0, rng.random_range(-0.01..0.01), 0.005);
+            let (n1, n2) = (unit(&mut rng), unit(&mut rng));
+            let Some(ft) = pair_feature(&p1, &n1, &p2, &n2) else {
+                continue;
+            };
+            let exact = [
+                (ft[0] + std::f64::consts::PI) / (2.0 * std::f64::consts::PI),
+                (ft[1] + 1.0) * 0.5,
+                (ft[2] + 1.0) * 0.5,
+            ];
+            // Skip values within rounding distance of an edge.
+            if exact.iter().any(|x| {
+                let s = x * 11.0;
+                (s - s.round()).abs() < 1e-4
+            }) {
+                continue;
+            }
+            let expected = [bin(exact[0]), 11 + bin(exact[1]), 22 + bin(exact[2])];
+            assert_eq!(pair_bins(&p1, &n1, &p2, &n2), expected, "{ft:?}");
+            checked += 1;
+        }
+        assert!(checked > 99_000);
     }
 
     #[test]

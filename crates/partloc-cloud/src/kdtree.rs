@@ -28,6 +28,10 @@ type Tree = kiddo::ImmutableKdTree<f32, 3>;
 /// ulp (~1e-7 relative); 1e-5 leaves two orders of magnitude of headroom.
 const REL_MARGIN: f32 = 1.0e-5;
 
+/// Hybrid searches with at most this many neighbours use the bounded k-nearest search; larger
+/// ones scan the ball first.
+const HYBRID_SCAN_MIN_NN: usize = 8;
+
 /// A kd-tree over a slice of points. Non-finite points are skipped at build time (they are
 /// never returned), but indices always refer to the slice the tree was built from.
 pub struct KdTree {
@@ -103,6 +107,20 @@ impl KdTree {
     /// Number of finite (searchable) points.
     pub fn finite_len(&self) -> usize {
         self.points.len()
+    }
+
+    /// The finite points in original order (the tree's compact numbering).
+    pub(crate) fn finite_points(&self) -> &[Point3f] {
+        &self.points
+    }
+
+    /// Original index of compact point `compact`.
+    #[inline]
+    pub(crate) fn original_index(&self, compact: u32) -> u32 {
+        match &self.original {
+            Some(o) => o[compact as usize],
+            None => compact,
+        }
     }
 
     #[inline]
@@ -225,7 +243,50 @@ impl NearestNeighbors for KdTree {
     }
 
     fn hybrid(&self, query: &Point3f, radius: f32, max_nn: usize, out: &mut Vec<Neighbor>) {
-        self.knn_bounded(query, max_nn, radius * radius, out);
+        let r2 = radius * radius;
+        out.clear();
+        let Some(tree) = &self.tree else { return };
+        if max_nn == 0 || r2.is_nan() || !is_finite(query) {
+            return;
+        }
+        if max_nn <= HYBRID_SCAN_MIN_NN || r2.is_infinite() {
+            self.knn_bounded(query, max_nn, r2, out);
+            return;
+        }
+        // Typical use (normals, FPFH): the radius holds about max_nn points, and an unsorted
+        // radius scan plus a partial sort beats a bounded k-nearest search by ~3x. When the
+        // ball turns out to hold far more points, fall back to the k-nearest search.
+        let cap = max_nn.saturating_mul(4).saturating_add(64);
+        let q = [query.x, query.y, query.z];
+        let mut seen = 0usize;
+        let mut overflow = false;
+        for r in tree
+            .query(&q)
+            .within::<SquaredEuclidean<f32>>(inflate(r2))
+            .unsorted()
+            .iter()
+        {
+            seen += 1;
+            if seen > cap {
+                overflow = true;
+                break;
+            }
+            let n = self.neighbor(r.item as usize, query);
+            if n.dist2 <= r2 {
+                out.push(n);
+            }
+        }
+        if overflow {
+            self.knn_bounded(query, max_nn, r2, out);
+            return;
+        }
+        if out.len() > max_nn {
+            out.select_nth_unstable_by(max_nn - 1, |a, b| {
+                a.dist2.total_cmp(&b.dist2).then(a.index.cmp(&b.index))
+            });
+            out.truncate(max_nn);
+        }
+        sort_neighbors(out);
     }
 }
 

@@ -14,6 +14,7 @@
 //!   Parallel stages work on fixed-size chunks whose results are combined in chunk order.
 //! - Neighbour lists are sorted by (squared distance, index), like `BruteForce`.
 
+pub mod batch;
 mod eigen3;
 pub mod filter;
 pub mod fpfh;
@@ -22,6 +23,7 @@ pub mod normals;
 pub mod plane;
 pub mod sample;
 
+pub use batch::{BatchNeighbors, NeighborLists, Search};
 pub use fpfh::{Fpfh, compute_fpfh, compute_fpfh_for};
 pub use kdtree::KdTree;
 pub use normals::{

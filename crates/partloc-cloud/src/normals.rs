@@ -2,39 +2,15 @@
 //! Open3D `estimate_normals`).
 
 use nalgebra::{Matrix3, Vector3};
-use partloc_core::knn::{NearestNeighbors, Neighbor};
 use partloc_core::{Point3f, PointCloud, Vector3f};
 use rayon::prelude::*;
 
+use crate::batch::{BatchNeighbors, Search};
 use crate::eigen3::sym_eigen3;
 
-/// Neighbourhood used for each point (the point itself is included, as in PCL and Open3D).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum NormalSearch {
-    /// The `k` nearest points (Open3D `KDTreeSearchParamKNN`, PCL `setKSearch`).
-    Knn(usize),
-    /// All points within the radius, metres (Open3D `KDTreeSearchParamRadius`, PCL
-    /// `setRadiusSearch`).
-    Radius(f32),
-    /// At most `max_nn` nearest points within `radius` (Open3D `KDTreeSearchParamHybrid`).
-    Hybrid {
-        /// Search radius, metres.
-        radius: f32,
-        /// Neighbour cap.
-        max_nn: usize,
-    },
-}
-
-impl NormalSearch {
-    /// Runs this search for `query` on `index` into `out` (sorted by distance, then index).
-    pub fn search(&self, index: &impl NearestNeighbors, query: &Point3f, out: &mut Vec<Neighbor>) {
-        match *self {
-            NormalSearch::Knn(k) => index.knn(query, k, out),
-            NormalSearch::Radius(r) => index.within_radius(query, r, out),
-            NormalSearch::Hybrid { radius, max_nn } => index.hybrid(query, radius, max_nn, out),
-        }
-    }
-}
+/// Neighbourhood used for each point (the point itself is included, as in PCL and Open3D):
+/// `Knn(k)`, `Radius(r)` or `Hybrid { radius, max_nn }` (Open3D's search parameters).
+pub type NormalSearch = Search;
 
 /// Normal used where it cannot be estimated (fewer than 3 neighbours or a degenerate
 /// neighbourhood): `+z`, Open3D's choice (PCL writes NaN instead).
@@ -44,20 +20,20 @@ pub const FALLBACK_NORMAL: Vector3f = Vector3f::new(0.0, 0.0, 1.0);
 /// centred covariance (two-pass in `f64`, closed-form solver) and the surface variation
 /// `lambda_0 / (lambda_0 + lambda_1 + lambda_2)` (Pauly et al. 2002; PCL's `curvature`).
 /// `None` below 3 points or for a zero or non-finite covariance.
-pub fn pca_normal(points: &[Point3f], neighbors: &[Neighbor]) -> Option<(Vector3<f64>, f64)> {
+pub fn pca_normal(points: &[Point3f], neighbors: &[u32]) -> Option<(Vector3<f64>, f64)> {
     if neighbors.len() < 3 {
         return None;
     }
     // Accumulate relative to the first neighbour: keeps f64 sums exact-ish far from the origin.
-    let origin = points[neighbors[0].index].coords.cast::<f64>();
+    let origin = points[neighbors[0] as usize].coords.cast::<f64>();
     let mut mean = Vector3::<f64>::zeros();
     for n in neighbors {
-        mean += points[n.index].coords.cast::<f64>() - origin;
+        mean += points[*n as usize].coords.cast::<f64>() - origin;
     }
     mean /= neighbors.len() as f64;
     let mut cov = Matrix3::<f64>::zeros();
     for n in neighbors {
-        let d = points[n.index].coords.cast::<f64>() - origin - mean;
+        let d = points[*n as usize].coords.cast::<f64>() - origin - mean;
         // Upper triangle only; the solver reads nothing else.
         cov[(0, 0)] += d.x * d.x;
         cov[(0, 1)] += d.x * d.y;
@@ -81,19 +57,20 @@ pub fn pca_normal(points: &[Point3f], neighbors: &[Neighbor]) -> Option<(Vector3
 /// normal is the fallback. Non-finite points get NaN normals and curvature.
 pub fn estimate_normals_with_curvature(
     cloud: &PointCloud,
-    index: &impl NearestNeighbors,
+    index: &impl BatchNeighbors,
     search: NormalSearch,
 ) -> (Vec<Vector3f>, Vec<f32>) {
     let points = &cloud.points;
+    let lists = index.neighbor_lists(points, search);
     let out: Vec<(Vector3f, f32)> = points
         .par_iter()
+        .enumerate()
         .with_min_len(512)
-        .map_init(Vec::<Neighbor>::new, |buf, p| {
+        .map(|(i, p)| {
             if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
                 return (Vector3f::repeat(f32::NAN), f32::NAN);
             }
-            search.search(index, p, buf);
-            match pca_normal(points, buf) {
+            match pca_normal(points, lists.get(i).0) {
                 Some((n, c)) => {
                     // PCL's default viewpoint (the origin): n . (0 - p) >= 0.
                     let n = if n.dot(&p.coords.cast::<f64>()) > 0.0 {
@@ -122,7 +99,7 @@ pub fn estimate_normals_with_curvature(
 /// (Open3D's (0, 0, 1)); non-finite points get NaN normals. Deterministic, parallel.
 pub fn estimate_normals(
     cloud: &PointCloud,
-    index: &impl NearestNeighbors,
+    index: &impl BatchNeighbors,
     search: NormalSearch,
 ) -> Vec<Vector3f> {
     estimate_normals_with_curvature(cloud, index, search).0
