@@ -495,6 +495,32 @@ pub fn calibrate_handeye(
             observations: observations.len(),
         });
     }
+    let finite = |p: &Isometry3| {
+        p.translation.vector.iter().all(|v| v.is_finite())
+            && p.rotation.as_ref().coords.iter().all(|v| v.is_finite())
+    };
+    if let Some(i) = robot_poses.iter().position(|p| !finite(p)) {
+        return Err(HandEyeError::InvalidInput(format!(
+            "robot pose {i} has non-finite numbers"
+        )));
+    }
+    for (i, o) in observations.iter().enumerate() {
+        if let Observation::TargetPose(p) = o
+            && !finite(p)
+        {
+            return Err(HandEyeError::InvalidInput(format!(
+                "target pose {i} has non-finite numbers"
+            )));
+        }
+    }
+    if observations
+        .iter()
+        .any(|o| matches!(o, Observation::Corners { .. }))
+    {
+        camera
+            .validate()
+            .map_err(|e| HandEyeError::InvalidInput(format!("camera: {e}")))?;
+    }
     let mut used: Vec<usize> = Vec::new();
     let mut skipped: Vec<(usize, String)> = Vec::new();
     let mut a = Vec::new();

@@ -28,6 +28,9 @@ pub enum HandEyeError {
     /// The robot motion does not determine the unknowns.
     #[error("degenerate robot motion: {0}")]
     DegenerateMotion(String),
+    /// Invalid input (non-finite numbers and the like).
+    #[error("invalid input: {0}")]
+    InvalidInput(String),
     /// Invalid input to PnP.
     #[error("PnP input: {0}")]
     PnpInput(String),

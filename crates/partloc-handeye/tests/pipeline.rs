@@ -529,3 +529,69 @@ fn reported_standard_deviations_match_the_scatter() {
     assert!((sd_rot / predicted[0] - 1.0).abs() < 0.35);
     assert!((sd_t / predicted[1] - 1.0).abs() < 0.35);
 }
+
+#[test]
+fn garbage_input_is_an_error_not_a_panic() {
+    let d = noisy(Setup::EyeToHand, 2, Motion::General);
+    let mut robot = d.base_from_tcp.clone();
+    robot[3].translation.vector.x = f64::NAN;
+    let e = calibrate_handeye(
+        Setup::EyeToHand,
+        &robot,
+        &observations(&d),
+        &d.camera,
+        &HandEyeOptions::default(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("robot pose 3"), "{e}");
+    let mut obs = observations(&d);
+    let mut p = d.camera_from_target[1];
+    p.translation.vector.z = f64::INFINITY;
+    obs[1] = Observation::TargetPose(p);
+    let e = calibrate_handeye(
+        Setup::EyeToHand,
+        &d.base_from_tcp,
+        &obs,
+        &d.camera,
+        &HandEyeOptions::default(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("target pose 1"), "{e}");
+    // Non-finite corners: that image is skipped with the reason.
+    let mut obs = observations(&d);
+    if let Observation::Corners { image_points, .. } = &mut obs[0] {
+        image_points[5].x = f64::NAN;
+    }
+    let r = calibrate_handeye(
+        Setup::EyeToHand,
+        &d.base_from_tcp,
+        &obs,
+        &d.camera,
+        &HandEyeOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(r.diagnostics.skipped[0].0, 0);
+    assert!(r.diagnostics.skipped[0].1.contains("non-finite"));
+    // Too few poses.
+    let e = calibrate_handeye(
+        Setup::EyeToHand,
+        &d.base_from_tcp[..2],
+        &observations(&d)[..2],
+        &d.camera,
+        &HandEyeOptions::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(e, HandEyeError::TooFewPoses { .. }), "{e}");
+    // A camera without a focal length.
+    let mut cam = d.camera.clone();
+    cam.fx = 0.0;
+    let e = calibrate_handeye(
+        Setup::EyeToHand,
+        &d.base_from_tcp,
+        &observations(&d),
+        &cam,
+        &HandEyeOptions::default(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("camera: focal lengths"), "{e}");
+}

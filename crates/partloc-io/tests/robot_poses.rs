@@ -328,3 +328,24 @@ proptest! {
         prop_assert_eq!(parsed, f);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+    /// Arbitrary text never panics any parser.
+    #[test]
+    fn parsers_never_panic(text in "[ -~\n]{0,200}") {
+        let _ = parse_robot_poses_csv(&text, None);
+        let _ = parse_robot_poses_csv(&text, Some(PoseFormat::T_MM_Q_WXYZ));
+        let _ = parse_robot_poses_json(&text, None);
+        let _ = parse_robot_poses_yaml(&text, None);
+        let _ = parse_handeye(&text);
+    }
+
+    /// Number-like rows with any count of fields never panic either.
+    #[test]
+    fn numeric_rows_never_panic(vals in proptest::collection::vec(-1e6f64..1e6, 0..20), k in 0usize..9) {
+        let row: Vec<String> = vals.iter().map(|v| v.to_string()).collect();
+        let _ = parse_robot_poses_csv(&row.join(","), Some(PoseFormat::all()[k]));
+        let _ = parse_robot_poses_csv(&format!("tx_m,ty_m,tz_m,qw,qx,qy,qz\n{}", row.join(",")), None);
+    }
+}
