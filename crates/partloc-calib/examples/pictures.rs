@@ -47,7 +47,7 @@ fn main() {
     .unwrap();
     partloc_io::image::write_png_rgb(
         format!("{}_coverage.png", a[3]),
-        &calibration_coverage(&cal, &views, 50.0),
+        &calibration_coverage(&cal, 50.0),
     )
     .unwrap();
     println!(

@@ -1,68 +1,102 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
+//! Scores detection and calibration on a calib_synth.py folder:
+//! `cargo run --release -p partloc-calib --example synth_eval -- DIR`
 use partloc_calib::*;
 use std::time::Instant;
-#[path = "common/pgm.rs"]
-mod pgm;
 fn main() {
     let dir = std::env::args()
         .nth(1)
         .unwrap_or("/work/shared/bench/calib_synth_v1".into());
-    let frac: f64 = std::env::args()
-        .nth(2)
-        .map(|s| s.parse().unwrap())
-        .unwrap_or(0.7);
     let gt: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(format!("{dir}/ground_truth.json")).unwrap())
             .unwrap();
-    let board = BoardSpec::new(8, 9, 0.025);
-    let opts = DetectOptions {
-        window_fraction: frac,
-        ..Default::default()
-    };
-    let mut errs = vec![];
-    let mut times = vec![];
+    let b = &gt["board"];
+    let board = BoardSpec::new(
+        b["cols"].as_u64().unwrap() as usize,
+        b["rows"].as_u64().unwrap() as usize,
+        b["square_m"].as_f64().unwrap(),
+    );
+    let opts = DetectOptions::default();
+    let (mut errs, mut times, mut views) = (vec![], vec![], vec![]);
+    let (mut found, mut visible, mut reversed, mut wrong) = (0, 0, 0, 0);
     for im in gt["images"].as_array().unwrap() {
         let f = im["file"].as_str().unwrap();
-        let img = pgm::read_pgm(&format!(
-            "/tmp/pgm/bench__calib_synth_v1/{}",
-            f.replace(".png", ".pgm")
-        ));
+        let all_vis = im
+            .get("all_visible")
+            .and_then(|v| v.as_bool())
+            .unwrap_or(true);
+        visible += all_vis as usize;
+        let img = partloc_io::image::read_gray(format!("{dir}/{f}")).unwrap();
         let t = Instant::now();
         let r = detect_board(&img, &board, &opts);
         times.push(t.elapsed().as_secs_f64() * 1e3);
+        let tc: Vec<(f64, f64)> = im["corners_px"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap()))
+            .collect();
         match r {
             Ok(d) => {
-                let tc: Vec<(f64, f64)> = im["corners_px"]
-                    .as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap()))
-                    .collect();
-                let mut e: Vec<f64> = d
+                found += 1;
+                let e: Vec<f64> = d
                     .corners
                     .iter()
                     .zip(&tc)
                     .map(|(a, b)| ((a.x - b.0).powi(2) + (a.y - b.1).powi(2)).sqrt())
                     .collect();
-                e.sort_by(f64::total_cmp);
-                println!(
-                    "{f}: ok median {:.4} max {:.4}  win {:.1}",
-                    e[e.len() / 2],
-                    e[e.len() - 1],
-                    d.window_radius[0]
-                );
-                errs.extend(e);
+                let er: Vec<f64> = d
+                    .corners
+                    .iter()
+                    .rev()
+                    .zip(&tc)
+                    .map(|(a, b)| ((a.x - b.0).powi(2) + (a.y - b.1).powi(2)).sqrt())
+                    .collect();
+                let mut s = e.clone();
+                s.sort_by(f64::total_cmp);
+                let mut sr = er.clone();
+                sr.sort_by(f64::total_cmp);
+                if sr[sr.len() / 2] < s[s.len() / 2] {
+                    reversed += 1;
+                    println!("{f}: REVERSED");
+                } else if s[s.len() / 2] > 0.5 {
+                    wrong += 1;
+                    println!("{f}: WRONG median {}", s[s.len() / 2]);
+                } else {
+                    errs.extend(e);
+                    views.push(View::from_detection(f, &board, &d));
+                }
             }
-            Err(e) => println!("{f}: {e}"),
+            Err(e) => println!("{f}: {e} (all_visible {all_vis})"),
         }
     }
     errs.sort_by(f64::total_cmp);
     times.sort_by(f64::total_cmp);
+    let n = errs.len().max(1);
     println!(
-        "corners {} median {:.4} p95 {:.4} ; time median {:.2} ms",
-        errs.len(),
-        errs[errs.len() / 2],
-        errs[errs.len() * 95 / 100],
+        "found {found}/{} (all visible {visible}), reversed {reversed}, wrong {wrong}; corner median {:.4} p95 {:.4}; time median {:.2} ms",
+        times.len(),
+        errs.get(n / 2).unwrap_or(&f64::NAN),
+        errs.get(n * 95 / 100).unwrap_or(&f64::NAN),
         times[times.len() / 2]
     );
+    let k = &gt["K"];
+    let (fx, fy, cx, cy) = (
+        k[0][0].as_f64().unwrap(),
+        k[1][1].as_f64().unwrap(),
+        k[0][2].as_f64().unwrap(),
+        k[1][2].as_f64().unwrap(),
+    );
+    match calibrate(&views, 640, 480, &CalibrationOptions::opencv_plumb_bob()) {
+        Ok(c) => println!(
+            "calib k5: views {} rms {:.4} dfx {:+.4}% dfy {:+.4}% dcx {:+.3} dcy {:+.3}",
+            c.report.views_used,
+            c.report.rms_px,
+            100.0 * (c.camera.fx - fx) / fx,
+            100.0 * (c.camera.fy - fy) / fy,
+            c.camera.cx - cx,
+            c.camera.cy - cy
+        ),
+        Err(e) => println!("calib: {e}"),
+    }
 }

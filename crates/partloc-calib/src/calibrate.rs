@@ -236,6 +236,8 @@ pub struct Calibration {
     pub camera_from_board: Vec<Option<Isometry3<f64>>>,
     /// Used corners of each view after outlier removal (index into the view's points).
     pub used_corners: Vec<Vec<usize>>,
+    /// Measured pixels of the used corners, per view (same order as `residuals`).
+    pub image_points: Vec<Vec<Point2<f64>>>,
     /// Residual (projected - measured) of every used corner, per view.
     pub residuals: Vec<Vec<nalgebra::Vector2<f64>>>,
     /// The report.
@@ -269,21 +271,22 @@ pub fn calibrate_images(
     let imgs: Vec<&GrayImage> = images.iter().map(|(_, i)| *i).collect();
     let dets = detect_all(&imgs, board, detect_opts);
     let mut views = Vec::new();
-    let mut failures = Vec::new();
+    // Per input image: Ok(index into `views`) or the reason it is not used.
+    let mut slot: Vec<Result<usize, String>> = Vec::with_capacity(images.len());
     for ((name, img), d) in images.iter().zip(&dets) {
         if img.width != w || img.height != h {
-            failures.push((
-                name.clone(),
-                format!(
-                    "image is {}x{}, the first image is {w}x{h}",
-                    img.width, img.height
-                ),
-            ));
+            slot.push(Err(format!(
+                "image is {}x{}, the first image is {w}x{h}",
+                img.width, img.height
+            )));
             continue;
         }
         match d {
-            Ok(d) => views.push(View::from_detection(name.clone(), board, d)),
-            Err(e) => failures.push((name.clone(), e.to_string())),
+            Ok(d) => {
+                slot.push(Ok(views.len()));
+                views.push(View::from_detection(name.clone(), board, d));
+            }
+            Err(e) => slot.push(Err(e.to_string())),
         }
     }
     if views.is_empty() {
@@ -299,29 +302,33 @@ pub fn calibrate_images(
     let mut poses = Vec::with_capacity(images.len());
     let mut used = Vec::with_capacity(images.len());
     let mut resid = Vec::with_capacity(images.len());
-    let mut vi = 0;
-    for (name, _) in images {
-        if let Some((_, why)) = failures.iter().find(|(n, _)| n == name) {
-            reports.push(ViewReport {
-                name: name.clone(),
-                used: false,
-                rejection: Some(why.clone()),
-                rms_px: None,
-                max_error_px: None,
-                corners_used: 0,
-                corners_dropped: 0,
-                camera_from_board: None,
-                pose_std: None,
-            });
-            poses.push(None);
-            used.push(Vec::new());
-            resid.push(Vec::new());
-        } else {
-            reports.push(cal.report.views[vi].clone());
-            poses.push(cal.camera_from_board[vi]);
-            used.push(cal.used_corners[vi].clone());
-            resid.push(cal.residuals[vi].clone());
-            vi += 1;
+    let mut pts = Vec::with_capacity(images.len());
+    for ((name, _), s) in images.iter().zip(&slot) {
+        match s {
+            Err(why) => {
+                reports.push(ViewReport {
+                    name: name.clone(),
+                    used: false,
+                    rejection: Some(why.clone()),
+                    rms_px: None,
+                    max_error_px: None,
+                    corners_used: 0,
+                    corners_dropped: 0,
+                    camera_from_board: None,
+                    pose_std: None,
+                });
+                poses.push(None);
+                used.push(Vec::new());
+                resid.push(Vec::new());
+                pts.push(Vec::new());
+            }
+            Ok(vi) => {
+                reports.push(cal.report.views[*vi].clone());
+                poses.push(cal.camera_from_board[*vi]);
+                used.push(cal.used_corners[*vi].clone());
+                resid.push(cal.residuals[*vi].clone());
+                pts.push(cal.image_points[*vi].clone());
+            }
         }
     }
     cal.report.views = reports;
@@ -329,6 +336,7 @@ pub fn calibrate_images(
     cal.camera_from_board = poses;
     cal.used_corners = used;
     cal.residuals = resid;
+    cal.image_points = pts;
     Ok((cal, dets))
 }
 
@@ -659,6 +667,7 @@ pub fn calibrate(
     let mut poses_out = vec![None; views.len()];
     let mut used_out = vec![Vec::new(); views.len()];
     let mut resid_out = vec![Vec::new(); views.len()];
+    let mut points_out = vec![Vec::new(); views.len()];
     let mut sq_total = 0.0;
     let mut n_total = 0usize;
     for (i, v) in views.iter().enumerate() {
@@ -701,6 +710,7 @@ pub fn calibrate(
                 poses_out[i] = Some(pose);
                 used_out[i] = active[k].clone();
                 resid_out[i] = res;
+                points_out[i] = active[k].iter().map(|&c| v.image_points[c]).collect();
             }
             (Some(k), None) => {
                 rep.rejection = view_reason[k].clone();
@@ -738,6 +748,7 @@ pub fn calibrate(
         camera,
         camera_from_board: poses_out,
         used_corners: used_out,
+        image_points: points_out,
         residuals: resid_out,
         report,
     })
@@ -990,6 +1001,57 @@ mod tests {
             ),
             Err(CalibrationError::NoImages)
         ));
+    }
+
+    #[test]
+    fn calibrate_images_reports_every_image_in_order() {
+        use crate::synthetic::{RenderOptions, render_board};
+        let cam = truth(DistortionModel::PlumbBob);
+        let board = BoardSpec::new(8, 9, 0.02);
+        let mut imgs = Vec::new();
+        for (i, (tx, ty)) in [(0.4, 0.2), (-0.3, 0.4), (0.2, -0.4), (-0.4, -0.2)]
+            .iter()
+            .enumerate()
+        {
+            let pose = board_pose(&board, 0.45, Vector2::zeros(), *tx, *ty, 0.1 * i as f64);
+            let opts = RenderOptions {
+                seed: i as u64,
+                ..Default::default()
+            };
+            imgs.push(render_board(&cam, &board, &pose, &opts).image);
+        }
+        let blank = GrayImage {
+            width: 640,
+            height: 480,
+            data: vec![128; 640 * 480],
+        };
+        let named: Vec<(String, &GrayImage)> = vec![
+            ("a".into(), &imgs[0]),
+            ("blank".into(), &blank),
+            ("b".into(), &imgs[1]),
+            ("c".into(), &imgs[2]),
+            ("d".into(), &imgs[3]),
+        ];
+        let (cal, dets) = calibrate_images(
+            &named,
+            &board,
+            &DetectOptions::default(),
+            &CalibrationOptions::ros_plumb_bob(),
+        )
+        .unwrap();
+        assert_eq!(dets.len(), 5);
+        let r = &cal.report;
+        let names: Vec<&str> = r.views.iter().map(|v| v.name.as_str()).collect();
+        assert_eq!(names, ["a", "blank", "b", "c", "d"]);
+        assert!(!r.views[1].used && r.views[1].rejection.is_some());
+        assert_eq!(r.views_used, 4);
+        assert_eq!(r.views_total, 5);
+        assert!(cal.camera_from_board[1].is_none() && cal.camera_from_board[2].is_some());
+        assert_eq!(cal.image_points[0].len(), 72);
+        // Rendered with noise 2 and blur 0.7: the RMS is a few hundredths of a pixel.
+        assert!(r.rms_px < 0.1, "rms {}", r.rms_px);
+        let json = serde_json::to_string(r).unwrap();
+        assert!(json.contains("\"camera\"") && json.contains("\"rms_px\""));
     }
 
     proptest! {

@@ -1,6 +1,6 @@
 //! Diagnostic pictures: detected corners with their order, and sensor coverage with residuals.
 
-use crate::calibrate::{Calibration, View};
+use crate::calibrate::Calibration;
 use nalgebra::{Point2, Vector2};
 use partloc_core::image::{GrayImage, RgbImage};
 
@@ -220,18 +220,14 @@ pub fn coverage_picture(
 }
 
 /// [`coverage_picture`] of a calibration: the used corners of every used view and their final
-/// residuals. `views` are the views passed to [`crate::calibrate()`] (same order).
-pub fn calibration_coverage(cal: &Calibration, views: &[View], residual_scale: f64) -> RgbImage {
-    let data: Vec<ViewResiduals> = views
+/// residuals.
+pub fn calibration_coverage(cal: &Calibration, residual_scale: f64) -> RgbImage {
+    let data: Vec<ViewResiduals> = cal
+        .image_points
         .iter()
-        .zip(cal.used_corners.iter().zip(&cal.residuals))
-        .filter(|(_, (used, _))| !used.is_empty())
-        .map(|(v, (used, res))| {
-            (
-                used.iter().map(|&c| v.image_points[c]).collect(),
-                res.clone(),
-            )
-        })
+        .zip(&cal.residuals)
+        .filter(|(p, _)| !p.is_empty())
+        .map(|(p, r)| (p.clone(), r.clone()))
         .collect();
     coverage_picture(
         cal.camera.width as usize,
