@@ -94,7 +94,11 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "partloc bench: {} runs, {} threads, models {}",
         args.runs,
         rayon::current_num_threads(),
-        if args.prepared { "prepared once" } else { "prepared every run" }
+        if args.prepared {
+            "prepared once"
+        } else {
+            "prepared every run"
+        }
     );
     for s in &order {
         if let Some(v) = stages.get_mut(s) {
@@ -106,7 +110,11 @@ pub fn run(args: BenchArgs) -> Result<()> {
         match r.found.clone().or_else(|| r.best().cloned()) {
             Some(c) => println!(
                 "  result: {} {} fitness {:.3} rmse {:.2} mm t = {:.4?}",
-                if c.accepted { "found" } else { "not found, best" },
+                if c.accepted {
+                    "found"
+                } else {
+                    "not found, best"
+                },
                 c.model_name,
                 c.fitness,
                 c.rmse * 1e3,

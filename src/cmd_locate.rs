@@ -55,10 +55,7 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
     }
     timings.push("prepare_models", t1.elapsed().as_secs_f64() * 1e3);
     // One voxel for the scene: the finest the models ask for.
-    let voxel = models
-        .iter()
-        .map(|m| m.voxel)
-        .fold(f64::INFINITY, f64::min);
+    let voxel = models.iter().map(|m| m.voxel).fold(f64::INFINITY, f64::min);
     if !voxel.is_finite() {
         bail!("no model given");
     }

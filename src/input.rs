@@ -56,7 +56,11 @@ fn resolve_unit(arg: UnitArg, diagonal: f32) -> (LengthUnit, &'static str) {
 }
 
 /// Loads and prepares a model, converting to metres; reports the unit on stderr.
-pub fn load_model(path: &Path, units: UnitArg, config: &LocateConfig) -> Result<(Model, LengthUnit)> {
+pub fn load_model(
+    path: &Path,
+    units: UnitArg,
+    config: &LocateConfig,
+) -> Result<(Model, LengthUnit)> {
     let name = path.display().to_string();
     let data = read_model_file(path)?;
     let diagonal = match &data {
@@ -94,9 +98,9 @@ pub fn load_scene(path: &Path, units: UnitArg) -> Result<(PointCloud, LengthUnit
         UnitArg::M => LengthUnit::M,
         UnitArg::Mm => LengthUnit::Mm,
         UnitArg::Auto => {
-            let c = cloud
-                .centroid()
-                .with_context(|| format!("{}: every scene point is invalid (NaN)", path.display()))?;
+            let c = cloud.centroid().with_context(|| {
+                format!("{}: every scene point is invalid (NaN)", path.display())
+            })?;
             let mut d: Vec<f64> = cloud
                 .points
                 .iter()
@@ -106,7 +110,11 @@ pub fn load_scene(path: &Path, units: UnitArg) -> Result<(PointCloud, LengthUnit
                 .collect();
             d.sort_unstable_by(f64::total_cmp);
             let median = d.get(d.len() / 2).copied().unwrap_or(0.0);
-            if median > 20.0 { LengthUnit::Mm } else { LengthUnit::M }
+            if median > 20.0 {
+                LengthUnit::Mm
+            } else {
+                LengthUnit::M
+            }
         }
     };
     cloud.scale(unit.to_metres());
@@ -114,7 +122,11 @@ pub fn load_scene(path: &Path, units: UnitArg) -> Result<(PointCloud, LengthUnit
         "scene {}: {} points, unit {unit} ({})",
         path.display(),
         cloud.len(),
-        if units == UnitArg::Auto { "detected" } else { "given" }
+        if units == UnitArg::Auto {
+            "detected"
+        } else {
+            "given"
+        }
     );
     Ok((cloud, unit))
 }

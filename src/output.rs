@@ -54,6 +54,7 @@ pub struct CandidateJson {
     pub correspondences: usize,
     pub visible_points: usize,
     pub model_points: usize,
+    pub see_through: f64,
     pub pose: PoseJson,
 }
 
@@ -68,6 +69,7 @@ impl CandidateJson {
             correspondences: c.correspondences,
             visible_points: c.visible_points,
             model_points: c.model_points,
+            see_through: c.see_through,
             pose: PoseJson::new(&c.scene_from_model),
         }
     }

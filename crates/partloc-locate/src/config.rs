@@ -220,13 +220,19 @@ pub struct DecisionConfig {
     pub min_fitness: f64,
     /// Maximum inlier RMSE (metres).
     pub max_rmse: f64,
+    /// Maximum fraction of expected-visible model points in space the sensor saw through.
+    pub max_see_through: f64,
+    /// Minimum fraction of the self-visible model points not hidden by other objects.
+    pub min_unoccluded: f64,
 }
 
 impl Default for DecisionConfig {
     fn default() -> Self {
         DecisionConfig {
-            min_fitness: 0.85,
+            min_fitness: 0.92,
             max_rmse: 0.0025,
+            max_see_through: 0.05,
+            min_unoccluded: 0.3,
         }
     }
 }
@@ -250,8 +256,14 @@ impl LocateConfig {
         };
         pos("scene.max_range", self.scene.max_range)?;
         pos("plane.distance_threshold", self.plane.distance_threshold)?;
-        pos("features.normal_radius_factor", self.features.normal_radius_factor)?;
-        pos("features.fpfh_radius_factor", self.features.fpfh_radius_factor)?;
+        pos(
+            "features.normal_radius_factor",
+            self.features.normal_radius_factor,
+        )?;
+        pos(
+            "features.fpfh_radius_factor",
+            self.features.fpfh_radius_factor,
+        )?;
         if let AutoLength::Metres(v) = self.features.voxel_size {
             pos("features.voxel_size", v)?;
         }
@@ -271,7 +283,10 @@ impl LocateConfig {
         if self.global.hypotheses == 0 {
             return Err("global.hypotheses must be at least 1".into());
         }
-        pos("refine.coarse_distance_factor", self.refine.coarse_distance_factor)?;
+        pos(
+            "refine.coarse_distance_factor",
+            self.refine.coarse_distance_factor,
+        )?;
         pos("refine.fine_distance", self.refine.fine_distance)?;
         if !(0.0..=1.0).contains(&self.decision.min_fitness) {
             return Err("decision.min_fitness must be in [0, 1]".into());

@@ -33,7 +33,7 @@ mod config;
 mod model;
 mod pipeline;
 mod scene;
-mod visibility;
+pub mod visibility;
 
 pub use config::{
     AutoLength, DecisionConfig, FeatureConfig, GlobalConfig, LocateConfig, PlaneConfig,

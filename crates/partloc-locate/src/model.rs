@@ -151,10 +151,12 @@ impl Model {
         let voxel = config.features.voxel_for_diameter(diameter);
         let spacing = voxel / 3.0;
         let n = ((mesh.area() / (spacing * spacing)).ceil() as usize).clamp(1000, 200_000);
-        let cloud = partloc_cloud::sample_mesh_with_spacing(mesh, spacing, config.seed)
-            .map_err(|e| LocateError::BadModel {
-                name: name.into(),
-                reason: e.to_string(),
+        let cloud =
+            partloc_cloud::sample_mesh_with_spacing(mesh, spacing, config.seed).map_err(|e| {
+                LocateError::BadModel {
+                    name: name.into(),
+                    reason: e.to_string(),
+                }
             })?;
         let _ = n;
         Model::from_cloud(name, &cloud, ModelKind::Surface, config)

@@ -75,6 +75,9 @@ pub struct Candidate {
     pub visible_points: usize,
     /// Number of model points.
     pub model_points: usize,
+    /// Fraction of the expected-visible model points that lie in space the sensor saw through
+    /// (free-space violations).
+    pub see_through: f64,
     /// RANSAC iterations used.
     pub ransac_iterations: usize,
     /// True when the scores pass the decision thresholds.
@@ -287,8 +290,7 @@ fn align_model(
     for (ti, (_, target)) in targets.iter().enumerate() {
         let t_points: Vec<Point3f> = target.iter().map(|&i| scene.object_points[i]).collect();
         let t_normals: Vec<Vector3f> = target.iter().map(|&i| scene.object_normals[i]).collect();
-        let t_features: Vec<[f32; 33]> =
-            target.iter().map(|&i| scene.object_features[i]).collect();
+        let t_features: Vec<[f32; 33]> = target.iter().map(|&i| scene.object_features[i]).collect();
         let Ok(t_index) = KdTree::new(&t_points) else {
             continue;
         };
@@ -371,7 +373,11 @@ fn align_model(
         }
     }
     // Best coarse hypotheses first; drop near-duplicates (same pose within a voxel and 5 deg).
-    coarse.sort_by(|a, b| b.fitness.total_cmp(&a.fitness).then(a.rmse.total_cmp(&b.rmse)));
+    coarse.sort_by(|a, b| {
+        b.fitness
+            .total_cmp(&a.fitness)
+            .then(a.rmse.total_cmp(&b.rmse))
+    });
     let mut distinct: Vec<Coarse> = Vec::new();
     for c in coarse {
         let dup = distinct.iter().any(|d| {
@@ -404,8 +410,7 @@ fn align_model(
     best.ok_or_else(|| {
         LocateError::Other(format!(
             "global registration found no hypothesis for model '{}' ({} correspondences)",
-            model.name,
-            total_corr
+            model.name, total_corr
         ))
     })
 }
@@ -427,7 +432,13 @@ fn refine_and_score(
             let src: Vec<Point3f> = visible.iter().map(|&i| model.dense_points[i]).collect();
             let src_n: Vec<Vector3f> = visible
                 .iter()
-                .map(|&i| model.dense_normals.get(i).copied().unwrap_or_else(Vector3f::z))
+                .map(|&i| {
+                    model
+                        .dense_normals
+                        .get(i)
+                        .copied()
+                        .unwrap_or_else(Vector3f::z)
+                })
                 .collect();
             partloc_registration::icp(
                 &src,
@@ -436,16 +447,49 @@ fn refine_and_score(
                 Some(&local.normals),
                 local_index,
                 coarse,
-                &icp_config(config.refine.fine_distance * 1.5, config.refine.max_iterations),
+                &icp_config(
+                    config.refine.fine_distance * 1.5,
+                    config.refine.max_iterations,
+                ),
             )
             .map(|r| r.target_from_source)
             .unwrap_or(*coarse)
         }
         _ => *coarse,
     };
-    let visible = expected_visible(model, scene, &fine);
+    // Expected visible: facing the sensor, not hidden by the part itself, and not hidden by
+    // other things in the scene (a scene surface in front of the point on its viewing ray).
+    let self_visible = expected_visible(model, scene, &fine);
+    let t = fine.cast::<f32>();
+    let world: Vec<Point3f> = self_visible
+        .iter()
+        .map(|&i| t * model.dense_points[i])
+        .collect();
+    let dist = (fine.translation.vector - scene.viewpoint.coords)
+        .norm()
+        .max(0.05);
+    let rays = crate::visibility::ray_check(
+        &world,
+        &local.points,
+        &scene.viewpoint,
+        (model.voxel / 2.0 / dist) as f32,
+        (3.0 * config.refine.fine_distance) as f32,
+    );
+    use crate::visibility::RayCheck;
+    let see_through = rays.iter().filter(|&&r| r == RayCheck::SeeThrough).count() as f64
+        / rays.len().max(1) as f64;
+    let visible: Vec<usize> = self_visible
+        .iter()
+        .zip(&rays)
+        .filter(|(_, r)| **r != RayCheck::Occluded)
+        .map(|(&i, _)| i)
+        .collect();
+    let unoccluded = visible.len() as f64 / self_visible.len().max(1) as f64;
     let s = score(model, &local, &fine, config.refine.fine_distance, &visible);
-    let accepted = s.fitness >= config.decision.min_fitness && s.rmse <= config.decision.max_rmse;
+    let accepted = s.fitness >= config.decision.min_fitness
+        && s.rmse <= config.decision.max_rmse
+        && see_through <= config.decision.max_see_through
+        && unoccluded >= config.decision.min_unoccluded;
     Candidate {
         model_index,
         model_name: model.name.clone(),
@@ -456,6 +500,7 @@ fn refine_and_score(
         correspondences: s.inliers,
         visible_points: s.visible,
         model_points: model.dense_points.len(),
+        see_through,
         ransac_iterations,
         accepted,
     }

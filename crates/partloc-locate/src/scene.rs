@@ -126,9 +126,7 @@ impl Scene {
                     && p.z.is_finite()
                     && Some(**p) != invalid
                     && (*p - vp).norm_squared() <= r2
-                    && crop.is_none_or(|(lo, hi)| {
-                        (0..3).all(|k| p[k] >= lo[k] && p[k] <= hi[k])
-                    })
+                    && crop.is_none_or(|(lo, hi)| (0..3).all(|k| p[k] >= lo[k] && p[k] <= hi[k]))
             })
             .copied()
             .collect();
@@ -186,10 +184,8 @@ impl Scene {
                 object_points.len()
             )));
         }
-        let mut object_normals = estimate_normals(
-            &object_points,
-            voxel * config.features.normal_radius_factor,
-        );
+        let mut object_normals =
+            estimate_normals(&object_points, voxel * config.features.normal_radius_factor);
         for (p, n) in object_points.iter().zip(object_normals.iter_mut()) {
             if n.dot(&(vp - p)) < 0.0 {
                 *n = -*n;

@@ -24,13 +24,10 @@ pub fn visible_points(
     let t = scene_from_model.cast::<f32>();
     let vp = viewpoint.cast::<f32>();
     let world: Vec<Point3f> = points.iter().map(|p| t * p).collect();
-    let centre = world
-        .iter()
-        .fold(Vector3f::zeros(), |a, p| a + p.coords)
-        / world.len() as f32;
+    let centre = world.iter().fold(Vector3f::zeros(), |a, p| a + p.coords) / world.len() as f32;
     let axis = centre - vp.coords;
     let dist = axis.norm();
-    if !(dist > 1e-6) {
+    if dist.is_nan() || dist <= 1e-6 {
         return (0..points.len()).collect();
     }
     let z = axis / dist;
@@ -119,5 +116,133 @@ mod tests {
             0.002,
         );
         assert_eq!(vis, vec![0]);
+    }
+}
+
+/// Fraction of `points` (scene frame) that the sensor at `viewpoint` would have seen in front of
+/// the observed surface: along the point's viewing ray the scene holds a surface farther than the
+/// point by more than `tolerance`. A part at a right pose occludes what lies behind it, so such
+/// free-space violations are near zero; a wrong pose floats parts of the model in space the
+/// sensor saw through. Rays with no scene data say nothing (missing pixels are common at edges).
+///
+/// `scene` is binned on an angular grid of cell `cell_rad` around the direction to the points'
+/// centre; the nearest scene range of a cell is compared, so a violation needs every scene point
+/// of the cell to lie behind the model point.
+pub fn see_through_fraction(
+    points: &[Point3f],
+    scene: &[Point3f],
+    viewpoint: &nalgebra::Point3<f64>,
+    cell_rad: f32,
+    tolerance: f32,
+) -> f64 {
+    let c = ray_check(points, scene, viewpoint, cell_rad, tolerance);
+    let violations = c.iter().filter(|&&r| r == RayCheck::SeeThrough).count();
+    if points.is_empty() {
+        0.0
+    } else {
+        violations as f64 / points.len() as f64
+    }
+}
+
+/// What the sensor saw along a model point's viewing ray.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RayCheck {
+    /// No scene data on the ray.
+    Unknown,
+    /// The nearest scene surface is at the point's range (within the tolerance).
+    Consistent,
+    /// A scene surface lies in front of the point: it is occluded by something else.
+    Occluded,
+    /// The scene surface lies behind the point: the sensor saw through it.
+    SeeThrough,
+}
+
+/// Classifies each point's viewing ray against the scene (see [`see_through_fraction`]).
+pub fn ray_check(
+    points: &[Point3f],
+    scene: &[Point3f],
+    viewpoint: &nalgebra::Point3<f64>,
+    cell_rad: f32,
+    tolerance: f32,
+) -> Vec<RayCheck> {
+    if points.is_empty() {
+        return Vec::new();
+    }
+    let vp = viewpoint.cast::<f32>();
+    let centre = points.iter().fold(Vector3f::zeros(), |a, p| a + p.coords) / points.len() as f32;
+    let Some(z) = (centre - vp.coords).try_normalize(1e-9) else {
+        return vec![RayCheck::Unknown; points.len()];
+    };
+    let helper = if z.x.abs() < 0.9 {
+        Vector3f::x()
+    } else {
+        Vector3f::y()
+    };
+    let x = z.cross(&helper).normalize();
+    let y = z.cross(&x);
+    let key = |p: &Point3f| -> Option<((i64, i64), f32)> {
+        let d = p - vp;
+        let dz = d.dot(&z);
+        if dz <= 1e-6 {
+            return None;
+        }
+        let u = (d.dot(&x) / dz / cell_rad).floor() as i64;
+        let v = (d.dot(&y) / dz / cell_rad).floor() as i64;
+        Some(((u, v), d.norm()))
+    };
+    let mut cells: Vec<((i64, i64), f32)> = scene.iter().filter_map(key).collect();
+    cells.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    // Nearest scene range per cell.
+    cells.dedup_by(|b, a| a.0 == b.0);
+    points
+        .iter()
+        .map(|p| {
+            let Some((k, r)) = key(p) else {
+                return RayCheck::Unknown;
+            };
+            match cells.binary_search_by(|c| c.0.cmp(&k)) {
+                Err(_) => RayCheck::Unknown,
+                Ok(i) if cells[i].1 > r + tolerance => RayCheck::SeeThrough,
+                Ok(i) if cells[i].1 < r - tolerance => RayCheck::Occluded,
+                Ok(_) => RayCheck::Consistent,
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod see_through_tests {
+    use super::*;
+
+    #[test]
+    fn floating_sheet_in_front_of_a_wall_violates() {
+        let vp = nalgebra::Point3::origin();
+        let wall: Vec<Point3f> = (0..40)
+            .flat_map(|i| {
+                (0..40).map(move |j| {
+                    Point3f::new(-0.04 + i as f32 * 0.002, -0.04 + j as f32 * 0.002, 0.6)
+                })
+            })
+            .collect();
+        let on_wall: Vec<Point3f> = wall
+            .iter()
+            .step_by(7)
+            .map(|p| Point3f::new(p.x, p.y, 0.601))
+            .collect();
+        let floating: Vec<Point3f> = wall
+            .iter()
+            .step_by(7)
+            .map(|p| Point3f::new(p.x, p.y, 0.55))
+            .collect();
+        let behind: Vec<Point3f> = wall
+            .iter()
+            .step_by(7)
+            .map(|p| Point3f::new(p.x, p.y, 0.65))
+            .collect();
+        let cell = 0.004 / 0.6;
+        assert!(see_through_fraction(&on_wall, &wall, &vp, cell, 0.006) < 0.01);
+        // The outer ring of the nearer sheet projects past the wall: unknown, not a violation.
+        assert!(see_through_fraction(&floating, &wall, &vp, cell, 0.006) > 0.75);
+        assert!(see_through_fraction(&behind, &wall, &vp, cell, 0.006) < 0.01);
     }
 }

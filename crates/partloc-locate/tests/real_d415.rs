@@ -24,7 +24,13 @@ fn data_dir() -> Option<PathBuf> {
 fn template(data: &Path, k: usize, config: &LocateConfig) -> Model {
     let path = data.join(format!("clouds/d415_templates/template{k}.ply"));
     let cloud = partloc_io::ply::read_ply(&path).unwrap().cloud;
-    Model::from_cloud(&format!("template{k}"), &cloud, ModelKind::PartialView, config).unwrap()
+    Model::from_cloud(
+        &format!("template{k}"),
+        &cloud,
+        ModelKind::PartialView,
+        config,
+    )
+    .unwrap()
 }
 
 fn scene_cloud(data: &Path, rel: &str) -> PointCloud {
@@ -33,7 +39,10 @@ fn scene_cloud(data: &Path, rel: &str) -> PointCloud {
 
 fn run(data: &Path, scene: &str, templates: &[usize]) -> LocateResult {
     let config = LocateConfig::default();
-    let models: Vec<Model> = templates.iter().map(|&k| template(data, k, &config)).collect();
+    let models: Vec<Model> = templates
+        .iter()
+        .map(|&k| template(data, k, &config))
+        .collect();
     let voxel = models[0].voxel;
     let scene = Scene::prepare(&scene_cloud(data, scene), voxel, &config).unwrap();
     locate(&scene, &models, &config).unwrap()
@@ -47,8 +56,16 @@ fn angle_deg(a: &Isometry3<f64>, b: &Isometry3<f64>) -> f64 {
 fn template_offsets_are_exact() {
     let Some(data) = data_dir() else { return };
     for (k, scene, t) in [
-        (1, "d415_template_scenes/scene_0_base_link.pcd", [0.595, 0.027, 0.0]),
-        (2, "d415_template_scenes/scene_1_base_link.pcd", [0.595, 0.045, 0.0]),
+        (
+            1,
+            "d415_template_scenes/scene_0_base_link.pcd",
+            [0.595, 0.027, 0.0],
+        ),
+        (
+            2,
+            "d415_template_scenes/scene_1_base_link.pcd",
+            [0.595, 0.045, 0.0],
+        ),
     ] {
         let r = run(&data, scene, &[k]);
         let c = r.found.expect("template must be found in its own scene");
@@ -58,8 +75,17 @@ fn template_offsets_are_exact() {
         );
         let dt = (c.scene_from_model.translation.vector - truth.translation.vector).norm();
         let dr = angle_deg(&c.scene_from_model, &truth);
-        eprintln!("template{k} in {scene}: dt {:.3} mm, dr {:.3} deg, fitness {:.3}", dt * 1e3, dr, c.fitness);
-        assert!(dt < 0.002, "template{k}: translation error {:.2} mm", dt * 1e3);
+        eprintln!(
+            "template{k} in {scene}: dt {:.3} mm, dr {:.3} deg, fitness {:.3}",
+            dt * 1e3,
+            dr,
+            c.fitness
+        );
+        assert!(
+            dt < 0.002,
+            "template{k}: translation error {:.2} mm",
+            dt * 1e3
+        );
         assert!(dr < 1.0, "template{k}: rotation error {dr:.2} deg");
     }
 }
@@ -69,7 +95,11 @@ fn x_sweep_steps_are_20_mm() {
     let Some(data) = data_dir() else { return };
     let poses: Vec<Isometry3<f64>> = (0..4)
         .map(|i| {
-            let r = run(&data, &format!("d415_x_sweep/scene_{i}_base_link.pcd"), &[1]);
+            let r = run(
+                &data,
+                &format!("d415_x_sweep/scene_{i}_base_link.pcd"),
+                &[1],
+            );
             r.found
                 .unwrap_or_else(|| panic!("x sweep scene {i}: not found"))
                 .scene_from_model
@@ -109,27 +139,61 @@ fn multi_template_scenes_match_the_thesis_or_better() {
     let Some(data) = data_dir() else { return };
     // Thesis best fitness and RMSE (thesis_fitness_rmse.csv).
     for (scene, fit, rmse) in [
-        ("d415_multi_template/scene_08_base_link.pcd", 0.9939531368102796, 0.000951167372449293),
-        ("d415_multi_template/scene_10_base_link.pcd", 0.9523248969982343, 0.0011877343318289991),
+        (
+            "d415_multi_template/scene_08_base_link.pcd",
+            0.9939531368102796,
+            0.000951167372449293,
+        ),
+        (
+            "d415_multi_template/scene_10_base_link.pcd",
+            0.9523248969982343,
+            0.0011877343318289991,
+        ),
     ] {
         let r = run(&data, scene, &[1, 2, 3, 4]);
         let c = r.found.unwrap_or_else(|| panic!("{scene}: not found"));
         let k = c.model_index + 1;
         let (f5, r5) = thesis_scores(&data, scene, &c, k);
-        eprintln!("{scene}: template{k}, fitness {:.4} rmse {:.3} mm (5 mm threshold); ours {:.4} / {:.3} mm", f5, r5 * 1e3, c.fitness, c.rmse * 1e3);
-        assert!(f5 >= fit - 1e-9, "{scene}: fitness {f5:.4} < thesis {fit:.4}");
-        assert!(r5 <= rmse + 1e-9, "{scene}: rmse {:.3} mm > thesis {:.3} mm", r5 * 1e3, rmse * 1e3);
+        eprintln!(
+            "{scene}: template{k}, fitness {:.4} rmse {:.3} mm (5 mm threshold); ours {:.4} / {:.3} mm",
+            f5,
+            r5 * 1e3,
+            c.fitness,
+            c.rmse * 1e3
+        );
+        assert!(
+            f5 >= fit - 1e-9,
+            "{scene}: fitness {f5:.4} < thesis {fit:.4}"
+        );
+        assert!(
+            r5 <= rmse + 1e-9,
+            "{scene}: rmse {:.3} mm > thesis {:.3} mm",
+            r5 * 1e3,
+            rmse * 1e3
+        );
     }
 }
 
 #[test]
 fn part_on_its_end_is_not_a_confident_wrong_pose() {
     let Some(data) = data_dir() else { return };
-    let r = run(&data, "d415_multi_template/scene_13_base_link.pcd", &[1, 2, 3, 4]);
+    let r = run(
+        &data,
+        "d415_multi_template/scene_13_base_link.pcd",
+        &[1, 2, 3, 4],
+    );
     if let Some(b) = r.best() {
-        eprintln!("scene_13 best: {} fitness {:.3} rmse {:.3} mm", b.model_name, b.fitness, b.rmse * 1e3);
+        eprintln!(
+            "scene_13 best: {} fitness {:.3} rmse {:.3} mm",
+            b.model_name,
+            b.fitness,
+            b.rmse * 1e3
+        );
     }
-    assert!(r.found.is_none(), "scene_13: no template shows this placement, yet one was accepted");
+    assert!(
+        r.found.is_none(),
+        "scene_13: no template shows this placement, yet one was accepted"
+    );
 }
 
 #[test]

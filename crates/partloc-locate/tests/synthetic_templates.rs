@@ -22,12 +22,8 @@ fn template_view(
         &Isometry3::identity(),
     );
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    let noisy = partloc_synth::noise::apply_depth_noise(
-        &out.depth_m,
-        None,
-        &NoiseParams::d415(),
-        &mut rng,
-    );
+    let noisy =
+        partloc_synth::noise::apply_depth_noise(&out.depth_m, None, &NoiseParams::d415(), &mut rng);
     let model_from_camera = camera_from_model.inverse().cast::<f32>();
     let mut pts = Vec::new();
     for v in 0..noisy.height {
@@ -81,6 +77,12 @@ fn template_view_in_noisy_synthetic_scenes() {
             failures.push((k, dr.to_degrees(), dt * 1e3, img.gt_info[0].visib_fract));
         }
     }
-    eprintln!("{good} of {} within 1 deg / 2 mm; failures (image, deg, mm, visible): {failures:?}", images.len());
-    assert!(good >= 95, "{good} of 100 within 1 deg / 2 mm: {failures:?}");
+    eprintln!(
+        "{good} of {} within 1 deg / 2 mm; failures (image, deg, mm, visible): {failures:?}",
+        images.len()
+    );
+    assert!(
+        good >= 95,
+        "{good} of 100 within 1 deg / 2 mm: {failures:?}"
+    );
 }
