@@ -277,3 +277,51 @@ fn dispatcher_reads_every_cloud() {
         assert!(!partloc_io::read_cloud(p).unwrap().is_empty());
     }
 }
+
+#[test]
+fn pcd_values_match_a_naive_decoding() {
+    let Some(data) = data_dir() else { return };
+    // Binary: x y z F4 records straight after the DATA line.
+    let p = data.join("clouds/d415_x_sweep/scene_0_base_link.pcd");
+    let bytes = std::fs::read(&p).unwrap();
+    let start = bytes
+        .windows(12)
+        .position(|w| w == b"DATA binary\n")
+        .unwrap()
+        + 12;
+    let naive: Vec<[f32; 3]> = bytes[start..]
+        .chunks_exact(12)
+        .map(|r| {
+            let f = |o: usize| f32::from_le_bytes(r[o..o + 4].try_into().unwrap());
+            [f(0), f(4), f(8)]
+        })
+        .collect();
+    let c = partloc_io::pcd::read_pcd(&p).unwrap();
+    assert_eq!(c.len(), naive.len());
+    assert!(
+        c.points
+            .iter()
+            .zip(&naive)
+            .all(|(a, b)| [a.x, a.y, a.z] == *b)
+    );
+    // ASCII: the text of the lines after the DATA line.
+    let p = data.join("clouds/astra_scene/scene_1_object.pcd");
+    let text = std::fs::read_to_string(&p).unwrap();
+    let body = text.split("DATA ascii\n").nth(1).unwrap();
+    let naive: Vec<[f32; 3]> = body
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            let v: Vec<f32> = l.split_whitespace().map(|t| t.parse().unwrap()).collect();
+            [v[0], v[1], v[2]]
+        })
+        .collect();
+    let c = partloc_io::pcd::read_pcd(&p).unwrap();
+    assert_eq!(c.len(), naive.len());
+    assert!(
+        c.points
+            .iter()
+            .zip(&naive)
+            .all(|(a, b)| [a.x, a.y, a.z] == *b)
+    );
+}
