@@ -40,18 +40,26 @@ fn make_face(p: &[Point3<f64>], v: [usize; 3]) -> Face {
     }
 }
 
-/// Incremental convex hull (beneath-beyond insertion: the faces a new point sees are replaced by
-/// a cone from the point to their horizon). `O(n F)`; fine for part models of up to some 10^5 vertices. Returns `None` for
+/// SplitMix64: a stateless hash for the joggle.
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Convex hull by Quickhull (Barber, Dobkin & Huhdanpaa, ACM TOMS 22(4), 1996): each face keeps
+/// the points outside it; the farthest one replaces the faces it sees by a cone to their
+/// horizon. About `O(n log n)`. Returns `None` for
 /// fewer than 4 points or when all points are (nearly) coplanar.
 pub fn convex_hull(points: &[Point3<f64>]) -> Option<ConvexHull> {
     let n = points.len();
     if n < 4 {
         return None;
     }
-    let p = points;
-    let mut lo = p[0];
-    let mut hi = p[0];
-    for q in p {
+    let mut lo = points[0];
+    let mut hi = points[0];
+    for q in points {
         lo = lo.inf(q);
         hi = hi.sup(q);
     }
@@ -59,7 +67,28 @@ pub fn convex_hull(points: &[Point3<f64>]) -> Option<ConvexHull> {
     if scale.is_nan() || scale <= 0.0 || !scale.is_finite() {
         return None;
     }
-    let eps = 1e-9 * scale;
+    // Joggle (Barber et al., "The Quickhull algorithm for convex hulls", ACM TOMS 1996, option
+    // QJ): a tiny deterministic perturbation puts the points in general position, so that no
+    // point lies within the visibility tolerance of a face plane (CAD meshes and primitives are
+    // full of coplanar vertices, which otherwise break the horizon). The hull refers to the
+    // original points; they lie inside it within the joggle, 2e-6 of the bounding diagonal.
+    let joggle = 1e-6 * scale;
+    let p: Vec<Point3<f64>> = points
+        .iter()
+        .enumerate()
+        .map(|(i, q)| {
+            let h = |k: u64| {
+                let z = splitmix(i as u64 * 3 + k);
+                (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+            };
+            q + Vector3::new(h(0), h(1), h(2)) * joggle
+        })
+        .collect();
+    let p = &p[..];
+    // Visibility tolerance: far below the joggle, far above rounding.
+    let eps = 1e-13 * scale;
+    // Degenerate (flat or thin) input: extents below ten joggles.
+    let degenerate = 1e-5 * scale;
     // Initial tetrahedron: two extreme points along x, the farthest from their line, the
     // farthest from their plane.
     let i0 = (0..n).min_by(|&a, &b| p[a].x.total_cmp(&p[b].x))?;
@@ -74,13 +103,13 @@ pub fn convex_hull(points: &[Point3<f64>]) -> Option<ConvexHull> {
         (r - dir * r.dot(&dir)).norm()
     };
     let i2 = (0..n).max_by(|&a, &b| line_dist(&p[a]).total_cmp(&line_dist(&p[b])))?;
-    if line_dist(&p[i2]) < eps {
+    if line_dist(&p[i2]) < degenerate {
         return None;
     }
     let pn = (p[i1] - p[i0]).cross(&(p[i2] - p[i0])).normalize();
     let plane_dist = |q: &Point3<f64>| pn.dot(&(q - p[i0]));
     let i3 = (0..n).max_by(|&a, &b| plane_dist(&p[a]).abs().total_cmp(&plane_dist(&p[b]).abs()))?;
-    if plane_dist(&p[i3]).abs() < eps {
+    if plane_dist(&p[i3]).abs() < degenerate {
         return None;
     }
     let centre = Point3::from((p[i0].coords + p[i1].coords + p[i2].coords + p[i3].coords) / 4.0);
@@ -93,49 +122,104 @@ pub fn convex_hull(points: &[Point3<f64>]) -> Option<ConvexHull> {
         faces.push(f);
     }
     let seeds = [i0, i1, i2, i3];
-    let mut visible: Vec<usize> = Vec::new();
-    let mut edges: HashMap<(usize, usize), ()> = HashMap::new();
-    for (k, q) in p.iter().enumerate() {
+    let dist = |f: &Face, k: usize| f.n.dot(&p[k].coords) - f.d;
+    // Directed edge -> the face that contains it (twins give the neighbours).
+    let mut edge_face: HashMap<(usize, usize), usize> = HashMap::new();
+    for (fi, f) in faces.iter().enumerate() {
+        for e in 0..3 {
+            edge_face.insert((f.v[e], f.v[(e + 1) % 3]), fi);
+        }
+    }
+    // Quickhull outside sets (Barber et al. 1996): every point outside the current hull
+    // belongs to one face it sees; a point inside is dropped for good.
+    let mut outside: Vec<Vec<usize>> = vec![Vec::new(); 4];
+    for k in 0..n {
         if seeds.contains(&k) {
             continue;
         }
-        visible.clear();
-        for (fi, f) in faces.iter().enumerate() {
-            if f.alive && f.n.dot(&q.coords) - f.d > eps {
-                visible.push(fi);
-            }
+        if let Some(fi) = (0..4).find(|&fi| dist(&faces[fi], k) > eps) {
+            outside[fi].push(k);
         }
-        if visible.is_empty() {
+    }
+    let mut stack: Vec<usize> = (0..4).rev().collect();
+    // Per-face visibility of the current apex: (apex stamp, visible).
+    let mut seen: Vec<(usize, bool)> = vec![(usize::MAX, false); 4];
+    let mut visible: Vec<usize> = Vec::new();
+    let mut horizon: Vec<(usize, usize)> = Vec::new();
+    while let Some(f0) = stack.pop() {
+        if !faces[f0].alive || outside[f0].is_empty() {
             continue;
         }
-        edges.clear();
-        for &fi in &visible {
-            let v = faces[fi].v;
+        // The farthest outside point is certainly a hull vertex (lowest index on ties).
+        let apex = outside[f0]
+            .iter()
+            .copied()
+            .fold((usize::MAX, f64::NEG_INFINITY), |(bk, bd), k| {
+                let d = dist(&faces[f0], k);
+                if d > bd { (k, d) } else { (bk, bd) }
+            })
+            .0;
+        // Faces the apex sees: a connected cap around f0 (points are in general position).
+        visible.clear();
+        horizon.clear();
+        visible.push(f0);
+        seen[f0] = (apex, true);
+        let mut i = 0;
+        while i < visible.len() {
+            let fv = faces[visible[i]].v;
+            i += 1;
             for e in 0..3 {
-                edges.insert((v[e], v[(e + 1) % 3]), ());
-            }
-        }
-        // Horizon: directed edges of visible faces whose twin is not in a visible face, in
-        // visible-face order (deterministic).
-        let mut horizon = Vec::new();
-        for &fi in &visible {
-            let v = faces[fi].v;
-            for e in 0..3 {
-                let (a, b) = (v[e], v[(e + 1) % 3]);
-                if !edges.contains_key(&(b, a)) {
+                let (a, b) = (fv[e], fv[(e + 1) % 3]);
+                let Some(&g) = edge_face.get(&(b, a)) else {
+                    continue;
+                };
+                if seen[g].0 != apex {
+                    let vis = dist(&faces[g], apex) > eps;
+                    seen[g] = (apex, vis);
+                    if vis {
+                        visible.push(g);
+                    }
+                }
+                if !seen[g].1 {
                     horizon.push((a, b));
                 }
             }
         }
+        let mut orphans = Vec::new();
         for &fi in &visible {
             faces[fi].alive = false;
+            orphans.append(&mut outside[fi]);
+            let v = faces[fi].v;
+            for e in 0..3 {
+                let key = (v[e], v[(e + 1) % 3]);
+                if edge_face.get(&key) == Some(&fi) {
+                    edge_face.remove(&key);
+                }
+            }
         }
-        for (a, b) in horizon {
-            faces.push(make_face(p, [a, b, k]));
+        let first_new = faces.len();
+        for &(a, b) in &horizon {
+            let fi = faces.len();
+            let f = make_face(p, [a, b, apex]);
+            for e in 0..3 {
+                edge_face.insert((f.v[e], f.v[(e + 1) % 3]), fi);
+            }
+            faces.push(f);
+            outside.push(Vec::new());
+            seen.push((usize::MAX, false));
         }
-        // Compact now and then so the visibility scan stays proportional to the hull size.
-        if faces.len() > 64 && faces.iter().filter(|f| f.alive).count() * 2 < faces.len() {
-            faces.retain(|f| f.alive);
+        for k in orphans {
+            if k == apex {
+                continue;
+            }
+            if let Some(fi) = (first_new..faces.len()).find(|&fi| dist(&faces[fi], k) > eps) {
+                outside[fi].push(k);
+            }
+        }
+        for fi in (first_new..faces.len()).rev() {
+            if !outside[fi].is_empty() {
+                stack.push(fi);
+            }
         }
     }
     Some(ConvexHull {
@@ -198,33 +282,63 @@ pub fn stable_poses(mesh: &TriangleMesh) -> Vec<StablePose> {
     let Some(com) = centre_of_mass(mesh) else {
         return Vec::new();
     };
-    // Group hull triangles into facets by normal (on a convex hull one supporting plane per
-    // direction, so equal normals mean the same facet).
+    // Group hull triangles into facets: flood fill across shared edges between triangles with
+    // the same normal (the triangles of one flat face of a convex hull are edge-connected).
     struct Facet {
         normal_sum: Vector3<f64>,
-        n0: Vector3<f64>,
         tris: Vec<[usize; 3]>,
     }
+    let tris = &hull.triangles;
+    let normals: Vec<Option<(Vector3<f64>, Vector3<f64>)>> = tris
+        .iter()
+        .map(|t| {
+            let [a, b, c] = [pts[t[0]], pts[t[1]], pts[t[2]]];
+            let cr = (b - a).cross(&(c - a));
+            let len = cr.norm();
+            (len > 0.0).then(|| (cr / len, cr))
+        })
+        .collect();
+    let mut edge_tri: HashMap<(usize, usize), usize> = HashMap::with_capacity(3 * tris.len());
+    for (i, t) in tris.iter().enumerate() {
+        for e in 0..3 {
+            edge_tri.insert((t[e], t[(e + 1) % 3]), i);
+        }
+    }
+    let mut group = vec![usize::MAX; tris.len()];
     let mut facets: Vec<Facet> = Vec::new();
-    for t in &hull.triangles {
-        let [a, b, c] = [pts[t[0]], pts[t[1]], pts[t[2]]];
-        let cr = (b - a).cross(&(c - a));
-        let area2 = cr.norm();
-        if area2 <= 0.0 {
+    for seed in 0..tris.len() {
+        let Some((n0, _)) = normals[seed] else {
+            continue;
+        };
+        if group[seed] != usize::MAX {
             continue;
         }
-        let n = cr / area2;
-        match facets.iter_mut().find(|f| f.n0.dot(&n) > 1.0 - 1e-7) {
-            Some(f) => {
-                f.normal_sum += cr;
-                f.tris.push(*t);
+        let id = facets.len();
+        let mut facet = Facet {
+            normal_sum: Vector3::zeros(),
+            tris: Vec::new(),
+        };
+        let mut queue = vec![seed];
+        group[seed] = id;
+        while let Some(i) = queue.pop() {
+            let t = tris[i];
+            if let Some((_, cr)) = normals[i] {
+                facet.normal_sum += cr;
             }
-            None => facets.push(Facet {
-                normal_sum: cr,
-                n0: n,
-                tris: vec![*t],
-            }),
+            facet.tris.push(t);
+            for e in 0..3 {
+                let Some(&j) = edge_tri.get(&(t[(e + 1) % 3], t[e])) else {
+                    continue;
+                };
+                if group[j] == usize::MAX
+                    && normals[j].is_some_and(|(n, _)| n.dot(&n0) > 1.0 - 1e-6)
+                {
+                    group[j] = id;
+                    queue.push(j);
+                }
+            }
         }
+        facets.push(facet);
     }
     let mut poses = Vec::new();
     for f in &facets {
@@ -280,7 +394,12 @@ mod tests {
         pts.push(Point3::new(0.1, 0.2, -0.1));
         pts.push(Point3::new(0.0, 0.0, 0.5));
         let h = convex_hull(&pts).unwrap();
-        assert_eq!(h.triangles.len(), 12);
+        // The face-centre point may join the hull (it is on the face; the joggle decides).
+        assert!(
+            h.triangles.len() == 12 || h.triangles.len() == 14,
+            "{}",
+            h.triangles.len()
+        );
         m.triangles = h
             .triangles
             .iter()
@@ -290,6 +409,10 @@ mod tests {
         let (vol, closed) = crate::primitives::tests::volume_and_closed(&m);
         assert!(closed);
         assert!((vol - 1.0).abs() < 1e-9);
+        assert!(
+            !h.triangles.iter().flatten().any(|&i| i == 8),
+            "interior point on the hull"
+        );
     }
 
     #[test]
@@ -339,7 +462,8 @@ mod tests {
             for t in &h.triangles {
                 let f = make_face(&pts, *t);
                 for p in &pts {
-                    proptest::prop_assert!(f.n.dot(&p.coords) - f.d < 1e-7);
+                    // Inside within the joggle (2e-6 of the diagonal, about 3.5).
+                    proptest::prop_assert!(f.n.dot(&p.coords) - f.d < 1e-5);
                 }
             }
             let mesh = TriangleMesh {
@@ -371,6 +495,31 @@ mod tests {
                 proptest::prop_assert!(area(&w[0].facet_normal_model) >= area(&w[1].facet_normal_model) - 1e-12);
             }
         }
+    }
+
+    #[test]
+    fn hull_survives_many_coplanar_points() {
+        // A UV sphere: every latitude ring is a coplanar circle of 48 points (this broke the
+        // horizon before the joggle). All its vertices are on the hull.
+        let m = crate::primitives::sphere_mesh(0.05, 48, 24);
+        let pts: Vec<Point3<f64>> = m.vertices.iter().map(|v| v.cast()).collect();
+        let h = convex_hull(&pts).unwrap();
+        assert_eq!(h.triangles.len(), m.triangles.len());
+        let hm = TriangleMesh {
+            vertices: m.vertices.clone(),
+            triangles: h
+                .triangles
+                .iter()
+                .map(|t| [t[0] as u32, t[1] as u32, t[2] as u32])
+                .collect(),
+        };
+        let (vol, closed) = crate::primitives::tests::volume_and_closed(&hm);
+        let (mvol, _) = crate::primitives::tests::volume_and_closed(&m);
+        assert!(closed);
+        assert!((vol - mvol).abs() < 1e-12, "{vol} vs {mvol}");
+        // A long capsule rests on its side.
+        let poses = stable_poses(&crate::primitives::capsule_mesh(0.01, 0.1, 32, 8));
+        assert!(poses[0].facet_normal_model.z.abs() < 1e-6);
     }
 
     #[test]
