@@ -120,6 +120,11 @@ pub struct HandEyeOptions {
     pub compare_methods: bool,
     /// Compute the leave-one-out consistency figure (one extra solve per pose).
     pub leave_one_out: bool,
+    /// With corners: also estimate a correction of every robot pose under this noise model
+    /// ([`refine::refine_bundle`]); the estimate then weighs robot and corner noise and its
+    /// standard deviations include the robot noise. `None`: reprojection error only (as
+    /// OpenCV-style pipelines do).
+    pub noise_model: Option<refine::NoiseModel>,
     /// Drop poses whose residual under the closed-form solution is far off (a wrong robot
     /// pose, a target that slipped, a mis-ordered detection); `None` keeps every pose.
     pub outlier_rejection: Option<OutlierRejection>,
@@ -164,6 +169,7 @@ impl Default for HandEyeOptions {
             compare_methods: true,
             leave_one_out: true,
             outlier_rejection: Some(OutlierRejection::default()),
+            noise_model: None,
         }
     }
 }
@@ -258,7 +264,7 @@ pub struct Diagnostics {
 /// Summary of the joint refinement.
 #[derive(Debug, Clone, Serialize)]
 pub struct RefinementSummary {
-    /// `reprojection` or `pose`.
+    /// `reprojection`, `bundle` (reprojection + robot pose corrections) or `pose`.
     pub kind: &'static str,
     /// RMS at the start.
     pub initial_rms: f64,
@@ -445,7 +451,10 @@ fn solve_subset(
         _ => Fixed::None,
     };
     let r = match views {
-        Some(v) => refine::refine_reprojection(setup, camera, a, v, &x0, &z0, fixed),
+        Some(v) => match &options.noise_model {
+            Some(n) => refine::refine_bundle(setup, camera, a, v, &x0, &z0, fixed, n),
+            None => refine::refine_reprojection(setup, camera, a, v, &x0, &z0, fixed),
+        },
         None => refine::refine_poses(
             a,
             b,
@@ -849,10 +858,10 @@ pub fn calibrate_handeye(
     };
 
     let refinement = solve.refined.as_ref().map(|r| RefinementSummary {
-        kind: if views_opt.is_some() {
-            "reprojection"
-        } else {
-            "pose"
+        kind: match (views_opt.is_some(), options.noise_model.is_some()) {
+            (true, true) => "bundle",
+            (true, false) => "reprojection",
+            (false, _) => "pose",
         },
         initial_rms: r.initial_rms,
         final_rms: r.final_rms,

@@ -265,3 +265,219 @@ pub fn refine_poses(
         iterations: report.iterations,
     }
 }
+
+/// Noise model of [`refine_bundle`]: standard deviations of the corner pixels and of the robot
+/// pose (per axis, in the TCP frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseModel {
+    /// Corner noise per coordinate, pixels.
+    pub pixel_sigma: f64,
+    /// Robot rotation noise per axis, radians.
+    pub robot_rotation_rad: f64,
+    /// Robot translation noise per axis, metres.
+    pub robot_translation_m: f64,
+}
+
+/// `A * (translation(v) * exp(w))`: a robot pose corrected in its own (TCP) frame, the model
+/// of robot pose noise.
+fn corrected(a: &Isometry3, d: &[f64]) -> Isometry3 {
+    a * Isometry3::from_parts(
+        nalgebra::Translation3::new(d[3], d[4], d[5]),
+        nalgebra::UnitQuaternion::from_scaled_axis(nalgebra::Vector3::new(d[0], d[1], d[2])),
+    )
+}
+
+struct BundleProblem<'a> {
+    setup: Setup,
+    camera: &'a CameraModel,
+    robot: &'a [Isometry3],
+    views: &'a [CornerView],
+    params: Params,
+    noise: NoiseModel,
+}
+
+impl BundleProblem<'_> {
+    fn head(&self) -> usize {
+        7 * (self.params.num() / 6)
+    }
+}
+
+impl Problem for BundleProblem<'_> {
+    fn num_params(&self) -> usize {
+        self.params.num() + 6 * self.robot.len()
+    }
+    fn residuals(&self, v: &DVector<f64>, r: &mut Vec<f64>) {
+        r.clear();
+        let h = self.head();
+        let (x, z) = self
+            .params
+            .unpack(&DVector::from_column_slice(&v.as_slice()[..h]));
+        let deltas = &v.as_slice()[h..];
+        let mut px = Vec::new();
+        for (i, (a, view)) in self.robot.iter().zip(self.views).enumerate() {
+            let d = &deltas[6 * i..6 * i + 6];
+            let cft = predicted_camera_from_target(self.setup, &corrected(a, d), &x, &z);
+            px.clear();
+            push_reprojection(self.camera, &cft, &view.object, &view.image, &mut px);
+            r.extend(px.iter().map(|e| e / self.noise.pixel_sigma));
+            for k in 0..3 {
+                r.push(d[k] / self.noise.robot_rotation_rad);
+            }
+            for k in 3..6 {
+                r.push(d[k] / self.noise.robot_translation_m);
+            }
+        }
+    }
+    /// Central differences like the default, but a robot correction only moves its own image's
+    /// residuals and its own prior: those columns are differenced on that image alone (the
+    /// Jacobian is block sparse), which makes the cost linear instead of quadratic in the number
+    /// of poses.
+    fn jacobian(&self, v: &DVector<f64>, jac: &mut DMatrix<f64>) {
+        let np = self.params.num();
+        let n = self.num_params();
+        let mut rp = Vec::new();
+        let mut rm = Vec::new();
+        self.residuals(v, &mut rp);
+        let m = rp.len();
+        if jac.nrows() != m || jac.ncols() != n {
+            *jac = DMatrix::zeros(m, n);
+        } else {
+            jac.fill(0.0);
+        }
+        let step = 1e-6;
+        for k in 0..np {
+            let mut d = DVector::zeros(n);
+            d[k] = step;
+            self.residuals(&self.plus(v, &d), &mut rp);
+            d[k] = -step;
+            self.residuals(&self.plus(v, &d), &mut rm);
+            for i in 0..m {
+                jac[(i, k)] = (rp[i] - rm[i]) / (2.0 * step);
+            }
+        }
+        let h = self.head();
+        let (x, z) = self
+            .params
+            .unpack(&DVector::from_column_slice(&v.as_slice()[..h]));
+        let deltas = &v.as_slice()[h..];
+        let sig = [
+            self.noise.robot_rotation_rad,
+            self.noise.robot_rotation_rad,
+            self.noise.robot_rotation_rad,
+            self.noise.robot_translation_m,
+            self.noise.robot_translation_m,
+            self.noise.robot_translation_m,
+        ];
+        let mut row0 = 0;
+        for (i, (a, view)) in self.robot.iter().zip(self.views).enumerate() {
+            let rows = 2 * view.object.len();
+            for c in 0..6 {
+                let mut d: [f64; 6] = [0.0; 6];
+                d.copy_from_slice(&deltas[6 * i..6 * i + 6]);
+                d[c] += step;
+                let cft = predicted_camera_from_target(self.setup, &corrected(a, &d), &x, &z);
+                rp.clear();
+                push_reprojection(self.camera, &cft, &view.object, &view.image, &mut rp);
+                d[c] -= 2.0 * step;
+                let cft = predicted_camera_from_target(self.setup, &corrected(a, &d), &x, &z);
+                rm.clear();
+                push_reprojection(self.camera, &cft, &view.object, &view.image, &mut rm);
+                let col = np + 6 * i + c;
+                for r in 0..rows {
+                    jac[(row0 + r, col)] = (rp[r] - rm[r]) / (2.0 * step * self.noise.pixel_sigma);
+                }
+                jac[(row0 + rows + c, col)] = 1.0 / sig[c];
+            }
+            row0 += rows + 6;
+        }
+    }
+    fn plus(&self, v: &DVector<f64>, d: &DVector<f64>) -> DVector<f64> {
+        let h = self.head();
+        let np = self.params.num();
+        let head = self.params.plus(
+            &DVector::from_column_slice(&v.as_slice()[..h]),
+            &DVector::from_column_slice(&d.as_slice()[..np]),
+        );
+        let mut out: Vec<f64> = head.as_slice().to_vec();
+        out.extend(
+            v.as_slice()[h..]
+                .iter()
+                .zip(&d.as_slice()[np..])
+                .map(|(a, b)| a + b),
+        );
+        DVector::from_vec(out)
+    }
+}
+
+fn pixel_rms(
+    setup: Setup,
+    camera: &CameraModel,
+    robot: &[Isometry3],
+    views: &[CornerView],
+    x: &Isometry3,
+    z: &Isometry3,
+) -> f64 {
+    let mut r = Vec::new();
+    for (a, view) in robot.iter().zip(views) {
+        let cft = predicted_camera_from_target(setup, a, x, z);
+        push_reprojection(camera, &cft, &view.object, &view.image, &mut r);
+    }
+    (r.iter().map(|v| v * v).sum::<f64>() / (r.len() / 2).max(1) as f64).sqrt()
+}
+
+/// Bundle adjustment of `X`, `Z` and a correction of every robot pose: minimises the corner
+/// reprojection error (divided by `pixel_sigma`) plus the robot pose corrections (divided by
+/// the robot noise), the maximum-likelihood estimate when both the corners and the robot poses
+/// are noisy (Strobl & Hirzinger, "Optimal hand-eye calibration", IROS 2006, argue for such a
+/// joint noise model). The covariance of `X`, `Z` is the marginal of the full problem, so it
+/// includes the robot noise. RMS values are of the pixel residuals with the measured robot
+/// poses.
+pub fn refine_bundle(
+    setup: Setup,
+    camera: &CameraModel,
+    robot: &[Isometry3],
+    views: &[CornerView],
+    x0: &Isometry3,
+    z0: &Isometry3,
+    fixed: Fixed,
+    noise: &NoiseModel,
+) -> Refined {
+    let params = Params {
+        fixed,
+        x0: *x0,
+        z0: *z0,
+    };
+    let mut start = params.pack(x0, z0).as_slice().to_vec();
+    start.extend(std::iter::repeat_n(0.0, 6 * robot.len()));
+    let problem = BundleProblem {
+        setup,
+        camera,
+        robot,
+        views,
+        params,
+        noise: *noise,
+    };
+    // Relative cost tolerance 1e-10: the parameters are then within ~1e-5 standard deviations
+    // of the optimum, and the dense normal equations of this larger problem are not rebuilt
+    // dozens of times for nothing.
+    let opts = lm::Options {
+        cost_tolerance: 1e-10,
+        ..lm_options()
+    };
+    let report = lm::levenberg_marquardt(&problem, DVector::from_vec(start), &opts);
+    let h = problem.head();
+    let (x, z) = problem
+        .params
+        .unpack(&DVector::from_column_slice(&report.x.as_slice()[..h]));
+    let np = problem.params.num();
+    let covariance = lm::covariance(&problem, &report)
+        .map(|c| problem.params.expand(c.view((0, 0), (np, np)).into_owned()));
+    Refined {
+        x,
+        z,
+        covariance,
+        initial_rms: pixel_rms(setup, camera, robot, views, x0, z0),
+        final_rms: pixel_rms(setup, camera, robot, views, &x, &z),
+        iterations: report.iterations,
+    }
+}

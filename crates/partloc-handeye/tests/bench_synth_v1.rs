@@ -197,6 +197,31 @@ fn eye_to_hand_meets_the_accuracy_target() {
     let rms = res.diagnostics.reprojection_rms_px.unwrap();
     assert!(rms > 0.2 && rms < 0.45, "reprojection RMS {rms}");
     assert_eq!(res.diagnostics.used.len(), 20);
+
+    // With the robot noise modelled (the benchmark's stated 0.01 deg / 0.1 mm per axis).
+    let opts = HandEyeOptions {
+        noise_model: Some(partloc_handeye::refine::NoiseModel {
+            pixel_sigma: 0.2,
+            robot_rotation_rad: 0.01f64.to_radians(),
+            robot_translation_m: 1e-4,
+        }),
+        leave_one_out: false,
+        ..HandEyeOptions::default()
+    };
+    let res = calibrate_handeye(Setup::EyeToHand, &b.robot, &obs, &b.camera, &opts).unwrap();
+    let (r, t) = err(&res.camera_mount, &b.base_from_camera);
+    let s = res.camera_mount_std.unwrap();
+    let st = s.translation_m.iter().map(|v| v * v).sum::<f64>().sqrt() * 1e3;
+    let sr = s
+        .rotation_rad
+        .iter()
+        .map(|v| v * v)
+        .sum::<f64>()
+        .sqrt()
+        .to_degrees();
+    eprintln!("bundle: T_base_camera {r:.4} deg {t:.3} mm (std {sr:.4} deg {st:.3} mm)");
+    assert!(r < 0.05 && t < 0.5, "{r} deg {t} mm");
+    assert!(t < 3.0 * st && r < 3.0 * sr);
 }
 
 #[test]
@@ -317,5 +342,18 @@ fn from_images_with_the_partloc_detector() {
         let (r, t) = err(&e.camera_mount, &b.base_from_camera);
         eprintln!("  {:<12} {r:.4} deg {t:.3} mm", e.method.name());
     }
+    assert!(r < 0.05 && t < 0.5, "{r} deg {t} mm");
+    let opts = HandEyeOptions {
+        noise_model: Some(partloc_handeye::refine::NoiseModel {
+            pixel_sigma: 0.05,
+            robot_rotation_rad: 0.01f64.to_radians(),
+            robot_translation_m: 1e-4,
+        }),
+        leave_one_out: false,
+        ..HandEyeOptions::default()
+    };
+    let res = calibrate_handeye(Setup::EyeToHand, &b.robot, &obs, &b.camera, &opts).unwrap();
+    let (r, t) = err(&res.camera_mount, &b.base_from_camera);
+    eprintln!("from images, bundle: T_base_camera {r:.4} deg {t:.3} mm");
     assert!(r < 0.05 && t < 0.5, "{r} deg {t} mm");
 }

@@ -595,3 +595,63 @@ fn garbage_input_is_an_error_not_a_panic() {
     .unwrap_err();
     assert!(e.to_string().contains("camera: focal lengths"), "{e}");
 }
+
+#[test]
+fn bundle_with_robot_noise_beats_reprojection_only() {
+    // Robot noise dominates (0.02 deg / 0.2 mm per axis vs 0.05 px corners): estimating the
+    // robot pose corrections too halves the error, and its standard deviations match the
+    // actual errors while the reprojection-only ones are far too small.
+    use partloc_handeye::refine::NoiseModel;
+    let setup = Setup::EyeInHand;
+    let (mut e_plain, mut e_bundle, mut s_plain, mut s_bundle) = (0.0, 0.0, 0.0, 0.0);
+    let seeds = 4;
+    for seed in 0..seeds {
+        let d = generate(
+            setup,
+            &SyntheticOptions {
+                seed,
+                n: 12,
+                pixel_noise: 0.05,
+                robot_noise: (0.02, 2e-4),
+                ..SyntheticOptions::default()
+            },
+        );
+        let noise = NoiseModel {
+            pixel_sigma: 0.05,
+            robot_rotation_rad: 0.02f64.to_radians(),
+            robot_translation_m: 2e-4,
+        };
+        for (nm, e, s) in [
+            (None, &mut e_plain, &mut s_plain),
+            (Some(noise), &mut e_bundle, &mut s_bundle),
+        ] {
+            let o = HandEyeOptions {
+                leave_one_out: false,
+                compare_methods: false,
+                noise_model: nm,
+                ..HandEyeOptions::default()
+            };
+            let r = calibrate_handeye(setup, &d.base_from_tcp, &observations(&d), &d.camera, &o)
+                .unwrap();
+            let (_, t) = pose_distance(&r.camera_mount, &d.x);
+            *e += t * t / seeds as f64;
+            let st = r.camera_mount_std.unwrap().translation_m;
+            *s += st.iter().map(|v| v * v).sum::<f64>() / seeds as f64;
+            if nm.is_some() {
+                assert_eq!(r.method_label(), "shah+bundle");
+            }
+        }
+    }
+    let (e_plain, e_bundle, s_plain, s_bundle) = (
+        e_plain.sqrt() * 1e3,
+        e_bundle.sqrt() * 1e3,
+        s_plain.sqrt() * 1e3,
+        s_bundle.sqrt() * 1e3,
+    );
+    eprintln!(
+        "RMS error: reprojection {e_plain:.3} mm (std {s_plain:.3}), bundle {e_bundle:.3} mm (std {s_bundle:.3})"
+    );
+    assert!(e_bundle < 0.75 * e_plain);
+    assert!(s_bundle > 0.5 * e_bundle && s_bundle < 2.0 * e_bundle);
+    assert!(s_plain < 0.3 * e_plain);
+}
