@@ -115,6 +115,30 @@ fn seeds() -> Vec<(&'static str, String, Vec<u8>)> {
         "cube.obj".into(),
         partloc_io::obj::to_obj_bytes(&m).unwrap(),
     ));
+    let mut rgb = partloc_core::image::RgbImage::new(6, 5);
+    for (i, px) in rgb.data.iter_mut().enumerate() {
+        *px = [(i * 9) as u8, 255 - i as u8, 40];
+    }
+    let mut depth = partloc_core::image::DepthImage::new(4, 3);
+    for (i, d) in depth.data.iter_mut().enumerate() {
+        *d = (i * 3000) as u16;
+    }
+    use partloc_io::image::{encode_depth_png, encode_png_gray, encode_png_rgb};
+    out.push((
+        "fuzz_image",
+        "rgb.png".into(),
+        encode_png_rgb(&rgb).unwrap(),
+    ));
+    out.push((
+        "fuzz_image",
+        "gray.png".into(),
+        encode_png_gray(&rgb.to_gray()).unwrap(),
+    ));
+    out.push((
+        "fuzz_image",
+        "depth.png".into(),
+        encode_depth_png(&depth).unwrap(),
+    ));
     out.push((
         "fuzz_obj",
         "corners.obj".into(),
@@ -133,6 +157,7 @@ fn fuzz_seeds_parse_and_are_committed() {
             "fuzz_pcd" => drop(partloc_io::pcd::parse_pcd(&bytes).unwrap()),
             "fuzz_ply" => drop(partloc_io::ply::parse_ply(&bytes).unwrap()),
             "fuzz_stl" => drop(partloc_io::stl::parse_stl(&bytes).unwrap()),
+            "fuzz_image" => drop(partloc_io::image::decode_image(&bytes).unwrap()),
             _ => drop(partloc_io::obj::parse_obj(&bytes).unwrap()),
         }
         let path = root.join(target).join(&name);

@@ -269,3 +269,53 @@ proptest! {
         }
     }
 }
+
+/// A real JPEG from the shared data, when present (read, never copied into the repository).
+fn jpeg_seed() -> Option<Vec<u8>> {
+    let p = std::env::var_os("PARTLOC_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
+        })
+        .join("calib/astra_rgb_8x9_opencv/images/img-01.jpg");
+    std::fs::read(p).ok()
+}
+
+fn png_seeds() -> Vec<Vec<u8>> {
+    let mut rgb = partloc_core::image::RgbImage::new(9, 7);
+    for (i, px) in rgb.data.iter_mut().enumerate() {
+        *px = [i as u8, (i * 3) as u8, 200];
+    }
+    let mut depth = partloc_core::image::DepthImage::new(5, 4);
+    for (i, d) in depth.data.iter_mut().enumerate() {
+        *d = (i * 1000) as u16;
+    }
+    vec![
+        partloc_io::image::encode_png_rgb(&rgb).unwrap(),
+        partloc_io::image::encode_png_gray(&rgb.to_gray()).unwrap(),
+        partloc_io::image::encode_depth_png(&depth).unwrap(),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    #[test]
+    fn image_decoders_never_panic_on_mutated_files(
+        seed in 0usize..4,
+        ops in prop::collection::vec((any::<u8>(), any::<usize>(), any::<u8>()), 1..6)
+    ) {
+        let mut seeds = png_seeds();
+        if let Some(j) = jpeg_seed() {
+            seeds.push(j);
+        }
+        let bytes = &seeds[seed % seeds.len()];
+        // Mutations in the first kilobyte hit the headers, where size checks live.
+        let ops: Vec<(u8, usize, u8)> = ops
+            .into_iter()
+            .map(|(o, p, v)| (o, p % bytes.len().min(1024), v))
+            .collect();
+        let mutated = mutate(bytes.clone(), &ops);
+        let _ = partloc_io::image::decode_image(&mutated);
+    }
+}
