@@ -19,7 +19,10 @@
 //!   [`axxb::daniilidis`]; [`axzb`]: `AX = ZB` solvers [`axzb::shah`], [`axzb::li`];
 //!   [`chain`]: the thesis chain-and-average with a known mounting, and the repeatability
 //!   statistics [`chain::pose_statistics`] (thesis Tables 6.3-6.6).
-//! - [`refine::refine_reprojection`], [`refine::refine_poses`]: joint nonlinear refinement.
+//! - [`refine::refine_reprojection`] (corner reprojection error), [`refine::refine_bundle`]
+//!   (reprojection plus a correction of every robot pose under a [`refine::NoiseModel`]; enable
+//!   it with [`HandEyeOptions::noise_model`]) and [`refine::refine_poses`] (weighted pose
+//!   residuals): joint nonlinear refinement of both unknowns.
 //! - [`diagnostics::motion_summary`], [`diagnostics::check_motion`]: degenerate-motion checks.
 //! - [`frames::FrameGraph`] and the conversions in [`frames`] (matrix, quaternions in both
 //!   orders, Euler rpy / ZYX / XYZ, axis-angle).
@@ -44,9 +47,9 @@
 //!   (eye-in-hand); [`HandEyeResult::target_mount`] is `tcp_from_target` or `base_from_target`.
 //! - Pose perturbations (covariances, standard deviations) are `R' = exp(w) R`, `t' = t + v`:
 //!   rotation about the parent frame's axes, translation in the parent frame.
-//! - The refinement covariance models the corner noise only; the jackknife figure of
-//!   [`LeaveOneOut`] also contains the robot pose noise and is the more honest error bar on real
-//!   data.
+//! - The covariance of the reprojection-only refinement models the corner noise only and is
+//!   optimistic when the robot poses are noisy; the bundle refinement's covariance and the
+//!   jackknife figure of [`LeaveOneOut`] include the robot noise.
 //! - Quaternions are Hamilton; `wxyz` unless a name says `xyzw`.
 //! - Deterministic: no threads; RANSAC takes a seed.
 
