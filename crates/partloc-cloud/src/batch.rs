@@ -144,21 +144,39 @@ pub trait BatchNeighbors: NearestNeighbors + Sized {
     fn neighbor_lists(&self, queries: &[Point3f], search: Search) -> NeighborLists {
         lists_per_query(self, queries, search)
     }
+
+    /// The same neighbour *sets* as [`neighbor_lists`](Self::neighbor_lists), each in an
+    /// unspecified but deterministic order (a function of the index and the query point
+    /// only). Cheaper where the consumer sums over neighbours and needs no order (normals,
+    /// FPFH).
+    fn neighbor_sets(&self, queries: &[Point3f], search: Search) -> NeighborLists {
+        self.neighbor_lists(queries, search)
+    }
 }
 
 impl BatchNeighbors for BruteForce {}
 
-impl BatchNeighbors for KdTree {
-    fn neighbor_lists(&self, queries: &[Point3f], search: Search) -> NeighborLists {
+impl KdTree {
+    fn batch(&self, queries: &[Point3f], search: Search, sorted: bool) -> NeighborLists {
         let (radius, max_nn) = match search {
             Search::Radius(r) => (r, usize::MAX),
             Search::Hybrid { radius, max_nn } => (radius, max_nn),
             Search::Knn(_) => return lists_per_query(self, queries, search),
         };
         match CellGrid::new(self.finite_points(), radius) {
-            Some(grid) => grid.lists(self, queries, radius, max_nn),
+            Some(grid) => grid.lists(self, queries, radius, max_nn, sorted),
             None => lists_per_query(self, queries, search),
         }
+    }
+}
+
+impl BatchNeighbors for KdTree {
+    fn neighbor_lists(&self, queries: &[Point3f], search: Search) -> NeighborLists {
+        self.batch(queries, search, true)
+    }
+
+    fn neighbor_sets(&self, queries: &[Point3f], search: Search) -> NeighborLists {
+        self.batch(queries, search, false)
     }
 }
 
@@ -268,6 +286,7 @@ impl CellGrid {
         queries: &[Point3f],
         radius: f32,
         max_nn: usize,
+        sorted: bool,
     ) -> NeighborLists {
         let r2 = radius * radius;
         // Queries grouped by cell; non-finite queries have no neighbours (own group).
@@ -340,20 +359,25 @@ impl CellGrid {
                             counts.push(buf.len() as u32);
                             continue;
                         }
+                        // Branch-free filter: write every candidate, advance on a hit.
                         keys.clear();
+                        keys.resize(cand.len(), 0);
+                        let mut len = 0usize;
                         for (p, &i) in cand.iter().zip(&cand_idx) {
                             // The expression BruteForce uses, so distances match bit for bit.
                             let d2 = (p - q).norm_squared();
-                            if d2 <= r2 {
-                                // Non-negative floats order like their bit patterns.
-                                keys.push(((d2.to_bits() as u64) << 32) | i as u64);
-                            }
+                            // Non-negative floats order like their bit patterns.
+                            keys[len] = ((d2.to_bits() as u64) << 32) | i as u64;
+                            len += (d2 <= r2) as usize;
                         }
+                        keys.truncate(len);
                         if keys.len() > max_nn {
                             keys.select_nth_unstable(max_nn - 1);
                             keys.truncate(max_nn);
                         }
-                        keys.sort_unstable();
+                        if sorted {
+                            keys.sort_unstable();
+                        }
                         idx.extend(keys.iter().map(|&k| k as u32));
                         d2s.extend(keys.iter().map(|&k| f32::from_bits((k >> 32) as u32)));
                         counts.push(keys.len() as u32);
@@ -416,6 +440,18 @@ mod tests {
             // BruteForce directly on a subset to keep the test quick.
             let reference = lists_per_query(&tree, &queries, search);
             assert_eq!(fast, reference, "{search:?}");
+            let sets = tree.neighbor_sets(&queries, search);
+            for q in 0..queries.len() {
+                let (a, da) = fast.get(q);
+                let (b, db) = sets.get(q);
+                let mut x: Vec<(u32, u32)> =
+                    a.iter().zip(da).map(|(&i, d)| (i, d.to_bits())).collect();
+                let mut y: Vec<(u32, u32)> =
+                    b.iter().zip(db).map(|(&i, d)| (i, d.to_bits())).collect();
+                x.sort_unstable();
+                y.sort_unstable();
+                assert_eq!(x, y, "{search:?}");
+            }
             let sub: Vec<Point3f> = queries.iter().step_by(17).copied().collect();
             assert_eq!(
                 tree.neighbor_lists(&sub, search),

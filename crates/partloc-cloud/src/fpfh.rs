@@ -72,9 +72,6 @@ fn bin(x: f64) -> usize {
     ((x * FPFH_FEATURE_BINS as f64) as usize).min(FPFH_FEATURE_BINS - 1)
 }
 
-/// Bins of the all-zero feature that Open3D and PCL give degenerate pairs.
-const ZERO_BINS: [usize; 3] = [5, FPFH_FEATURE_BINS + 5, 2 * FPFH_FEATURE_BINS + 5];
-
 /// Cosines of the upper bin edges of `f1`: edge `k` (of 1..=10) lies at
 /// `-pi + 2 pi k / 11`; entries are `cos` of edges 6..=10 (in `(0, pi)`), which by symmetry
 /// are also the cosines of edges 5..=1 (in `(-pi, 0)`).
@@ -87,55 +84,87 @@ const F1_EDGE_COS: [f32; 5] = [
     -0.841_253_5,
 ];
 
-/// Bin of `f1 = atan2(y, x)` among 11 equal sectors of `[-pi, pi]` without evaluating the
-/// arctangent: on `y >= 0` the angle grows as `x / r` falls, on `y < 0` as it rises, so the bin
-/// is a count of edge cosines passed.
-#[inline]
-fn f1_bin(x: f32, y: f32) -> usize {
-    let r = (x * x + y * y).sqrt();
-    if r == 0.0 {
-        return 5; // atan2(0, 0) = 0
+/// Neighbours processed together by the pair-feature kernel (one AVX register of `f32`).
+const LANES: usize = 8;
+
+/// Histogram bins of the pair features of the centre `(p, n)` with `N` neighbours given as
+/// structure-of-arrays lanes: [`pair_feature`] in `f32`, with the arctangent replaced by a
+/// sector test and every branch by a select, so that the compiler vectorizes across lanes (the
+/// hot loop of FPFH). Only the bins matter, and `f32` rounding moves a value across a bin edge
+/// no more often than the `f32` storage of the points already does.
+#[inline(always)]
+fn pair_bins_lanes<const N: usize>(
+    p: [f32; 3],
+    n: [f32; 3],
+    q: &[[f32; N]; 3],
+    m: &[[f32; N]; 3],
+) -> [[u32; N]; 3] {
+    let mut out = [[0u32; N]; 3];
+    let bins = FPFH_FEATURE_BINS as f32;
+    let top = (FPFH_FEATURE_BINS - 1) as i32;
+    let e = &F1_EDGE_COS;
+    for l in 0..N {
+        let (mut dx, mut dy, mut dz) = (q[0][l] - p[0], q[1][l] - p[1], q[2][l] - p[2]);
+        let d2 = dx * dx + dy * dy + dz * dz;
+        // Source choice: compare |n . dp| (the common 1/d does not matter).
+        let a1 = n[0] * dx + n[1] * dy + n[2] * dz;
+        let a2 = m[0][l] * dx + m[1][l] * dy + m[2][l] * dz;
+        let swap = a1.abs() < a2.abs();
+        let (ux, uy, uz) = if swap {
+            (m[0][l], m[1][l], m[2][l])
+        } else {
+            (n[0], n[1], n[2])
+        };
+        let (tx, ty, tz) = if swap {
+            (n[0], n[1], n[2])
+        } else {
+            (m[0][l], m[1][l], m[2][l])
+        };
+        let sign = if swap { -1.0f32 } else { 1.0 };
+        dx *= sign;
+        dy *= sign;
+        dz *= sign;
+        let f3 = (if swap { -a2 } else { a1 }) / d2.sqrt();
+        // v = dp x u (unnormalised, length vn), w = u x v (length vn as well).
+        let (vx, vy, vz) = (dy * uz - dz * uy, dz * ux - dx * uz, dx * uy - dy * ux);
+        let vn = (vx * vx + vy * vy + vz * vz).sqrt();
+        let (wx, wy, wz) = (uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx);
+        let f2 = (vx * tx + vy * ty + vz * tz) / vn;
+        // f1 = atan2(w . nt, u . nt) with both scaled by vn: sector test on c = x / r, which
+        // increases the angle as it falls on y >= 0 and as it rises on y < 0.
+        let x = (ux * tx + uy * ty + uz * tz) * vn;
+        let y = wx * tx + wy * ty + wz * tz;
+        let c = x / (x * x + y * y).sqrt();
+        let below = (c <= e[0]) as i32
+            + (c <= e[1]) as i32
+            + (c <= e[2]) as i32
+            + (c <= e[3]) as i32
+            + (c <= e[4]) as i32;
+        let b0 = if y >= 0.0 { 5 + below } else { 5 - below };
+        let b1 = (((f2 + 1.0) * 0.5 * bins) as i32).clamp(0, top);
+        let b2 = (((f3 + 1.0) * 0.5 * bins) as i32).clamp(0, top);
+        // Coincident points or dp parallel to u: Open3D's all-zero feature, bins (5, 5, 5).
+        let degenerate = d2 == 0.0 || vn == 0.0;
+        out[0][l] = if degenerate { 5 } else { b0 as u32 };
+        out[1][l] = if degenerate { 5 } else { b1 as u32 };
+        out[2][l] = if degenerate { 5 } else { b2 as u32 };
     }
-    let c = x / r;
-    if y >= 0.0 {
-        5 + F1_EDGE_COS.iter().filter(|&&e| c <= e).count()
-    } else {
-        F1_EDGE_COS.iter().filter(|&&e| c >= e).count()
-    }
+    out
 }
 
-/// Histogram bins of the pair feature: [`pair_feature`] in `f32` with the arctangent replaced
-/// by a sector test (the hot loop of FPFH; only the bin matters, and `f32` rounding moves a
-/// value across a bin edge no more often than the `f32` storage of the points already does).
-#[inline]
+/// Histogram bins (0..11, 11..22, 22..33) of one pair: the one-lane kernel.
+#[cfg(test)]
 fn pair_bins(p1: &Point3f, n1: &Vector3f, p2: &Point3f, n2: &Vector3f) -> [usize; 3] {
-    let mut dp = p2 - p1;
-    let d = dp.norm();
-    if d == 0.0 {
-        return ZERO_BINS;
-    }
-    let a1 = n1.dot(&dp) / d;
-    let a2 = n2.dot(&dp) / d;
-    let (u, nt, f3) = if a1.abs() < a2.abs() {
-        dp = -dp;
-        (n2, n1, -a2)
-    } else {
-        (n1, n2, a1)
-    };
-    let v = dp.cross(u);
-    let vn = v.norm();
-    if vn == 0.0 {
-        return ZERO_BINS;
-    }
-    let v = v / vn;
-    let w = u.cross(&v);
-    let f2 = v.dot(nt);
-    let bins = FPFH_FEATURE_BINS as f32;
-    let b = |x: f32| ((x * bins) as usize).min(FPFH_FEATURE_BINS - 1);
+    let b = pair_bins_lanes::<1>(
+        [p1.x, p1.y, p1.z],
+        [n1.x, n1.y, n1.z],
+        &[[p2.x], [p2.y], [p2.z]],
+        &[[n2.x], [n2.y], [n2.z]],
+    );
     [
-        f1_bin(u.dot(nt), w.dot(nt)),
-        FPFH_FEATURE_BINS + b((f2 + 1.0) * 0.5),
-        2 * FPFH_FEATURE_BINS + b((f3 + 1.0) * 0.5),
+        b[0][0] as usize,
+        FPFH_FEATURE_BINS + b[1][0] as usize,
+        2 * FPFH_FEATURE_BINS + b[2][0] as usize,
     ]
 }
 
@@ -144,16 +173,38 @@ fn pair_bins(p1: &Point3f, n1: &Vector3f, p2: &Point3f, n2: &Vector3f) -> [usize
 fn spfh(points: &[Point3f], normals: &[Vector3f], centre: usize, neighbours: &[u32]) -> Fpfh {
     let mut counts = [0u32; FPFH_LEN];
     let (p, n) = (&points[centre], &normals[centre]);
+    let (p, n) = ([p.x, p.y, p.z], [n.x, n.y, n.z]);
+    let mut q = [[0f32; LANES]; 3];
+    let mut m = [[0f32; LANES]; 3];
+    let mut filled = 0usize;
     let mut pairs = 0u32;
+    let mut flush = |q: &[[f32; LANES]; 3], m: &[[f32; LANES]; 3], used: usize| {
+        let b = pair_bins_lanes::<LANES>(p, n, q, m);
+        for l in 0..used {
+            counts[b[0][l] as usize] += 1;
+            counts[FPFH_FEATURE_BINS + b[1][l] as usize] += 1;
+            counts[2 * FPFH_FEATURE_BINS + b[2][l] as usize] += 1;
+        }
+    };
     for &k in neighbours {
         let k = k as usize;
         if k == centre {
             continue;
         }
         pairs += 1;
-        for b in pair_bins(p, n, &points[k], &normals[k]) {
-            counts[b] += 1;
+        let (pk, nk) = (&points[k], &normals[k]);
+        for a in 0..3 {
+            q[a][filled] = pk[a];
+            m[a][filled] = nk[a];
         }
+        filled += 1;
+        if filled == LANES {
+            flush(&q, &m, LANES);
+            filled = 0;
+        }
+    }
+    if filled > 0 {
+        flush(&q, &m, filled);
     }
     if pairs == 0 {
         return [0.0; FPFH_LEN];
@@ -209,7 +260,7 @@ pub fn compute_fpfh_for(
     // Open3D's hybrid search counts the point itself among max_nn; so does ours.
     let search = Search::Hybrid { radius, max_nn };
     let gather = |c: &[usize]| -> Vec<Point3f> { c.iter().map(|&i| points[i]).collect() };
-    let query_lists = index.neighbor_lists(&gather(&centres), search);
+    let query_lists = index.neighbor_sets(&gather(&centres), search);
     let n_query_centres = centres.len();
     for q in 0..n_query_centres {
         for &k in query_lists.get(q).0 {
@@ -221,7 +272,7 @@ pub fn compute_fpfh_for(
         }
     }
     let extra_lists: NeighborLists = if centres.len() > n_query_centres {
-        index.neighbor_lists(&gather(&centres[n_query_centres..]), search)
+        index.neighbor_sets(&gather(&centres[n_query_centres..]), search)
     } else {
         NeighborLists::default()
     };
@@ -348,6 +399,44 @@ mod tests {
             checked += 1;
         }
         assert!(checked > 99_000);
+    }
+
+    #[test]
+    fn lane_kernel_equals_one_lane() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let pts: Vec<Point3f> = (0..23)
+            .map(|_| {
+                Point3f::new(
+                    rng.random_range(-0.01..0.01),
+                    rng.random_range(-0.01..0.01),
+                    rng.random_range(-0.01..0.01),
+                )
+            })
+            .collect();
+        let mut ns: Vec<Vector3f> = (0..23)
+            .map(|_| {
+                Vector3f::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                )
+                .normalize()
+            })
+            .collect();
+        ns[5] = ns[0]; // a parallel pair
+        let mut pts = pts;
+        pts[7] = pts[0]; // a duplicate
+        let nbrs: Vec<u32> = (0..23).collect(); // includes the centre itself
+        let h = spfh(&pts, &ns, 0, &nbrs);
+        let mut counts = [0u32; FPFH_LEN];
+        for k in 1..23 {
+            for b in pair_bins(&pts[0], &ns[0], &pts[k], &ns[k]) {
+                counts[b] += 1;
+            }
+        }
+        let expected = counts.map(|c| c as f32 * (100.0 / 22.0));
+        assert_eq!(h, expected);
     }
 
     #[test]

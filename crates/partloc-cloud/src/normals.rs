@@ -61,7 +61,7 @@ pub fn estimate_normals_with_curvature(
     search: NormalSearch,
 ) -> (Vec<Vector3f>, Vec<f32>) {
     let points = &cloud.points;
-    let lists = index.neighbor_lists(points, search);
+    let lists = index.neighbor_sets(points, search);
     let out: Vec<(Vector3f, f32)> = points
         .par_iter()
         .enumerate()
