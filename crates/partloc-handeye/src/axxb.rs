@@ -60,6 +60,14 @@ fn check_pairs(pairs: &[MotionPair], method: &'static str) -> Result<(), HandEye
             method,
         });
     }
+    if !pairs
+        .iter()
+        .all(|p| crate::geometry::is_finite_pose(&p.a) && crate::geometry::is_finite_pose(&p.b))
+    {
+        return Err(HandEyeError::InvalidInput(format!(
+            "{method}: motions with non-finite numbers"
+        )));
+    }
     Ok(())
 }
 

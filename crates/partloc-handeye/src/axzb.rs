@@ -30,6 +30,11 @@ fn check(a: &[Isometry3], b: &[Isometry3], method: &'static str) -> Result<(), H
             method,
         });
     }
+    if !a.iter().chain(b).all(crate::geometry::is_finite_pose) {
+        return Err(HandEyeError::InvalidInput(format!(
+            "{method}: poses with non-finite numbers"
+        )));
+    }
     Ok(())
 }
 

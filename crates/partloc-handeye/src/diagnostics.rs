@@ -40,7 +40,7 @@ pub fn motion_summary(base_from_tcp: &[Isometry3]) -> MotionSummary {
             pairs += 1;
         }
     }
-    let (spread, axis) = if pairs == 0 {
+    let (spread, axis) = if pairs == 0 || !scatter.iter().all(|v| v.is_finite()) {
         ([0.0; 3], Vector3::z())
     } else {
         let eig = (scatter / pairs as f64).symmetric_eigen();

@@ -10,8 +10,18 @@ pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 }
 
 /// Nearest rotation (Frobenius norm) to a 3x3 matrix, as a unit quaternion.
+/// Identity for a non-finite matrix (an SVD of NaNs need not terminate).
 pub fn nearest_rotation(m: &Matrix3<f64>) -> UnitQuaternion<f64> {
+    if !m.iter().all(|v| v.is_finite()) {
+        return UnitQuaternion::identity();
+    }
     UnitQuaternion::from_rotation_matrix(&project_to_rotation(m))
+}
+
+/// True when every number of a pose is finite.
+pub fn is_finite_pose(p: &Isometry3) -> bool {
+    p.translation.vector.iter().all(|v| v.is_finite())
+        && p.rotation.as_ref().coords.iter().all(|v| v.is_finite())
 }
 
 /// Chordal L2 mean of rotations: the rotation nearest to the sum of the rotation matrices

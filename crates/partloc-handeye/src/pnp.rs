@@ -128,6 +128,13 @@ pub fn project_points(
 /// A rigid frame in which the (nearly) planar points have `z = 0`, or `None` when the points are
 /// not coplanar. Returned as `target_from_plane`.
 fn plane_frame(points: &[Point3<f64>]) -> Option<Isometry3> {
+    if points.len() < 3
+        || !points
+            .iter()
+            .all(|p| p.coords.iter().all(|v| v.is_finite()))
+    {
+        return None;
+    }
     let n = points.len() as f64;
     let c = points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / n;
     let mut cov = Matrix3::zeros();
@@ -178,6 +185,13 @@ fn apply_h(h: &Matrix3<f64>, p: &Vector2<f64>) -> Vector2<f64> {
 /// Normalised DLT homography `dst ~ H src` (Hartley & Zisserman, 2nd ed., Alg. 4.2).
 pub fn homography_dlt(src: &[Vector2<f64>], dst: &[Vector2<f64>]) -> Option<Matrix3<f64>> {
     if src.len() < 4 || src.len() != dst.len() {
+        return None;
+    }
+    if !src
+        .iter()
+        .chain(dst)
+        .all(|v| v.x.is_finite() && v.y.is_finite())
+    {
         return None;
     }
     let ts = normalising_transform(src);
@@ -266,6 +280,15 @@ pub fn absolute_orientation(p: &[Vector3<f64>], q: &[Vector3<f64>]) -> Option<Is
 pub fn epnp(object_points: &[Point3<f64>], normalized: &[Vector2<f64>]) -> Option<Isometry3> {
     let n = object_points.len();
     if n < 6 || normalized.len() != n {
+        return None;
+    }
+    if !object_points
+        .iter()
+        .all(|p| p.coords.iter().all(|v| v.is_finite()))
+        || !normalized
+            .iter()
+            .all(|v| v.x.is_finite() && v.y.is_finite())
+    {
         return None;
     }
     let pts: Vec<Vector3<f64>> = object_points.iter().map(|p| p.coords).collect();

@@ -655,3 +655,28 @@ fn bundle_with_robot_noise_beats_reprojection_only() {
     assert!(s_bundle > 0.5 * e_bundle && s_bundle < 2.0 * e_bundle);
     assert!(s_plain < 0.3 * e_plain);
 }
+
+#[test]
+fn public_solvers_refuse_non_finite_input() {
+    use partloc_handeye::axxb::{self, MotionPair};
+    let d = noisy(Setup::EyeToHand, 2, Motion::General);
+    let mut a = d.base_from_tcp.clone();
+    a[1].translation.vector.y = f64::NAN;
+    let b = d.camera_from_target.clone();
+    let pairs: Vec<MotionPair> = axxb::motions_for_base_side(&a, &b);
+    for f in [axxb::tsai_lenz, axxb::park_martin, axxb::daniilidis] {
+        assert!(matches!(f(&pairs), Err(HandEyeError::InvalidInput(_))));
+    }
+    assert!(partloc_handeye::axzb::shah(&a, &b).is_err());
+    assert!(partloc_handeye::axzb::li(&a, &b).is_err());
+    let mut rot_nan = d.base_from_tcp.clone();
+    rot_nan[2].rotation =
+        nalgebra::UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(f64::NAN, 0.0, 0.0, 0.0));
+    let s = partloc_handeye::diagnostics::motion_summary(&rot_nan);
+    // Returns (no endless eigen-decomposition) with finite numbers.
+    assert!(s.rotation_spread_deg.iter().all(|v| v.is_finite()));
+    let nan = vec![Point3::new(f64::NAN, 0.0, 0.0); 8];
+    let img = vec![Point2::new(1.0, 2.0); 8];
+    assert!(partloc_handeye::pnp::epnp(&nan, &[nalgebra::Vector2::new(0.1, 0.2); 8]).is_none());
+    assert!(solve_pnp(&nan, &img, &d.camera, &PnpOptions::default()).is_err());
+}
