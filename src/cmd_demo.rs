@@ -67,15 +67,16 @@ pub fn run(args: DemoArgs) -> Result<()> {
         let scene = Scene::prepare(&cloud, model.voxel, &config)?;
         let result = locate(&scene, std::slice::from_ref(&model), &config)?;
         let ms = t.elapsed().as_secs_f64() * 1e3;
-        match (&result.found, result.best()) {
-            (Some(c), _) => {
+        let found = result.found.is_some();
+        match result.found.as_ref().or_else(|| result.best()) {
+            Some(c) => {
                 let (dr, dt) = pose_error(&c.scene_from_model, &gt.camera_from_model);
-                let good = dr.to_degrees() < 5.0 && dt < 0.005;
+                let good = found && dr.to_degrees() < 5.0 && dt < 0.005;
                 ok += usize::from(good);
                 println!(
                     "{:>5} {:>6} {:>9.3} {:>9.3} {:>8.3} {:>9.3} {:>8.1}",
                     img.im_id,
-                    "yes",
+                    if found { "yes" } else { "no" },
                     dr.to_degrees(),
                     dt * 1e3,
                     c.fitness,
@@ -83,15 +84,9 @@ pub fn run(args: DemoArgs) -> Result<()> {
                     ms
                 );
             }
-            (None, best) => println!(
-                "{:>5} {:>6} {:>9} {:>9} {:>8.3} {:>9} {:>8.1}",
-                img.im_id,
-                "no",
-                "-",
-                "-",
-                best.map_or(0.0, |b| b.fitness),
-                "-",
-                ms
+            None => println!(
+                "{:>5} {:>6} {:>9} {:>9} {:>8} {:>9} {:>8.1}",
+                img.im_id, "no", "-", "-", "-", "-", ms
             ),
         }
     }

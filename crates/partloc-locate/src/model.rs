@@ -107,6 +107,10 @@ impl Model {
         };
         let sparse = partloc_cloud::filter::voxel_downsample(&dense, voxel)
             .map_err(|e| LocateError::Other(e.to_string()))?;
+        // The dense level for the fine refinement and the scores: a grid of voxel / 2.5, about
+        // the sensor's own point spacing at working distance; more points add time, not accuracy.
+        let dense = partloc_cloud::filter::voxel_downsample(&dense, voxel / 2.5)
+            .map_err(|e| LocateError::Other(e.to_string()))?;
         let sparse_normals = sparse
             .normals
             .clone()

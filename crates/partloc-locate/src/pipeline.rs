@@ -180,8 +180,13 @@ fn expected_visible(model: &Model, scene: &Scene, scene_from_model: &Isometry3) 
     }
 }
 
-/// The dense scene points around the model at a pose, with normals towards the sensor.
+/// The dense scene points around the model at a pose: all of them within the model's bounding
+/// sphere (for the ray checks), and the shell near the model's surface with normals towards the
+/// sensor (for ICP and the scores).
 struct LocalScene {
+    /// Every dense scene point within the bounding sphere (plus margin).
+    around: Vec<Point3f>,
+    /// Those within `2 x voxel` of the model's surface at the pose.
     points: Vec<Point3f>,
     normals: Vec<Vector3f>,
     index: Option<KdTree>,
@@ -190,30 +195,37 @@ struct LocalScene {
 fn local_scene(
     scene: &Scene,
     model: &Model,
+    model_index: &KdTree,
     scene_from_model: &Isometry3,
-    with_normals: bool,
 ) -> LocalScene {
     let centre = model
-        .dense_points
+        .points
         .iter()
         .fold(Vector3f::zeros(), |a, p| a + p.coords)
-        / model.dense_points.len().max(1) as f32;
+        / model.points.len().max(1) as f32;
     let c = scene_from_model.cast::<f32>() * Point3f::from(centre);
     let radius = (model.diameter * 0.5 + 3.0 * model.voxel) as f32;
     let r2 = radius * radius;
     // A linear scan is cheaper than indexing the whole dense scene for one query.
-    let points: Vec<Point3f> = scene
+    let around: Vec<Point3f> = scene
         .dense_points
         .iter()
         .filter(|p| (*p - c).norm_squared() <= r2)
         .copied()
         .collect();
+    let model_from_scene = scene_from_model.inverse().cast::<f32>();
+    let shell2 = (2.0 * model.voxel as f32).powi(2);
+    let points: Vec<Point3f> = around
+        .iter()
+        .filter(|p| {
+            model_index
+                .nearest(&(model_from_scene * **p))
+                .is_some_and(|n| n.dist2 <= shell2)
+        })
+        .copied()
+        .collect();
     let vp = scene.viewpoint.cast::<f32>();
-    let mut normals = if with_normals {
-        crate::model::estimate_normals(&points, model.voxel)
-    } else {
-        Vec::new()
-    };
+    let mut normals = crate::model::estimate_normals(&points, model.voxel);
     for (p, n) in points.iter().zip(normals.iter_mut()) {
         if n.dot(&(vp - p)) < 0.0 {
             *n = -*n;
@@ -221,6 +233,7 @@ fn local_scene(
     }
     let index = KdTree::new(&points).ok();
     LocalScene {
+        around,
         points,
         normals,
         index,
@@ -280,9 +293,11 @@ fn align_model(
         .collect();
     targets.sort_by(|a, b| a.0.total_cmp(&b.0));
     targets.truncate(config.global.max_clusters);
+    // Everything off the table as the last target: a part touching something larger (the robot
+    // arm beside it, other parts in a bin) is in no cluster of its own size.
     let whole: Vec<usize> = (0..scene.object_points.len()).collect();
-    if targets.is_empty() {
-        targets.push((0.0, whole));
+    if targets.len() != 1 || targets[0].1.len() != whole.len() {
+        targets.push((f64::INFINITY, whole));
     }
     let per_target = config.global.hypotheses.div_ceil(targets.len()).max(2);
     let mut coarse: Vec<Coarse> = Vec::new();
@@ -388,9 +403,22 @@ fn align_model(
             distinct.push(c);
         }
     }
+    let model_tree = KdTree::new(&model.points).map_err(|e| LocateError::Other(e.to_string()))?;
     let mut best: Option<Candidate> = None;
     for c in distinct.iter().take(config.refine.fine_candidates) {
-        let cand = refine_and_score(model_index, model, scene, config, &c.pose, c.iterations);
+        // A hypothesis far behind the best one at the coarse level is not worth refining.
+        if c.fitness < 0.7 * distinct[0].fitness {
+            break;
+        }
+        let cand = refine_and_score(
+            model_index,
+            model,
+            &model_tree,
+            scene,
+            config,
+            &c.pose,
+            c.iterations,
+        );
         timings.push("refine", sw.lap());
         tracing::debug!(
             model = %model.name,
@@ -420,13 +448,14 @@ fn align_model(
 fn refine_and_score(
     model_index: usize,
     model: &Model,
+    model_tree: &KdTree,
     scene: &Scene,
     config: &LocateConfig,
     coarse: &Isometry3,
     ransac_iterations: usize,
 ) -> Candidate {
     let visible = expected_visible(model, scene, coarse);
-    let local = local_scene(scene, model, coarse, true);
+    let local = local_scene(scene, model, model_tree, coarse);
     let fine = match &local.index {
         Some(local_index) if !visible.is_empty() => {
             let src: Vec<Point3f> = visible.iter().map(|&i| model.dense_points[i]).collect();
@@ -470,7 +499,7 @@ fn refine_and_score(
         .max(0.05);
     let rays = crate::visibility::ray_check(
         &world,
-        &local.points,
+        &local.around,
         &scene.viewpoint,
         (model.voxel / 2.0 / dist) as f32,
         (3.0 * config.refine.fine_distance) as f32,
@@ -554,7 +583,10 @@ pub fn evaluate_pose(
     max_distance: f64,
 ) -> (f64, f64) {
     let all: Vec<usize> = (0..model.dense_points.len()).collect();
-    let local = local_scene(scene, model, scene_from_model, false);
+    let Ok(model_tree) = KdTree::new(&model.points) else {
+        return (0.0, f64::INFINITY);
+    };
+    let local = local_scene(scene, model, &model_tree, scene_from_model);
     let s = score(model, &local, scene_from_model, max_distance, &all);
     (s.fitness, s.rmse)
 }
