@@ -677,8 +677,19 @@ pub fn calibrate_handeye(
     } else {
         vec![options.method]
     };
+    // With the chain method the motion may be degenerate for the other methods: they are then
+    // reported as refused rather than with a meaningless estimate.
+    let degenerate = check_motion(&motion, options.min_rotation_deg).err();
     for m in methods {
-        match solve_linear(setup, m, &a, &b, options.known_target_mount.as_ref()) {
+        let solved = match (&degenerate, m) {
+            (Some(e), m) if m != Method::Chain => Err(HandEyeError::DegenerateMotion(
+                e.to_string()
+                    .trim_start_matches("degenerate robot motion: ")
+                    .to_string(),
+            )),
+            _ => solve_linear(setup, m, &a, &b, options.known_target_mount.as_ref()),
+        };
+        match solved {
             Ok((x, z)) => {
                 let (c, t) = mounts(setup, &x, &z);
                 estimates.push(MethodEstimate {

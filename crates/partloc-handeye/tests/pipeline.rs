@@ -135,6 +135,13 @@ fn pure_translation_is_refused_with_an_explanation() {
             tc
         );
         assert!(r.target_mount_std.is_none());
+        // The other methods are listed as refused, not with a meaningless estimate.
+        for e in &r.estimates {
+            match e.method {
+                Method::Chain => assert!(e.error.is_none()),
+                _ => assert!(e.error.as_deref().unwrap().contains("never rotates")),
+            }
+        }
     }
 }
 
