@@ -180,6 +180,26 @@ impl BatchNeighbors for KdTree {
     }
 }
 
+/// Sorts (key, index) pairs by key then index; keys are at most `max_key`. Packs both into one
+/// `u64` for a radix sort when they fit, else sorts the pairs (the result is the same).
+fn sort_pairs(pairs: &mut Vec<(u64, u32)>, max_key: u64) {
+    let index_bits = crate::radix::bits_for(pairs.len() as u64);
+    let key_bits = crate::radix::bits_for(max_key);
+    if key_bits + index_bits <= 64 {
+        let mut packed: Vec<u64> = pairs
+            .iter()
+            .map(|&(k, i)| (k << index_bits) | i as u64)
+            .collect();
+        crate::radix::radix_sort_u64(&mut packed, key_bits + index_bits);
+        let mask = (1u64 << index_bits) - 1;
+        for (dst, &k) in pairs.iter_mut().zip(&packed) {
+            *dst = (k >> index_bits, (k & mask) as u32);
+        }
+    } else {
+        pairs.par_sort_unstable();
+    }
+}
+
 /// Points bucketed into cubic cells of edge >= the search radius.
 struct CellGrid {
     /// Cell edge (slightly above the radius).
@@ -237,7 +257,7 @@ impl CellGrid {
             .with_min_len(4096)
             .map(|(i, p)| (key(coord(p)), i as u32))
             .collect();
-        keyed.par_sort_unstable();
+        sort_pairs(&mut keyed, cells as u64);
         let mut keys = Vec::new();
         let mut starts = Vec::new();
         for (i, &(k, _)) in keyed.iter().enumerate() {
@@ -290,20 +310,37 @@ impl CellGrid {
     ) -> NeighborLists {
         let r2 = radius * radius;
         // Queries grouped by cell; non-finite queries have no neighbours (own group).
-        let mut order: Vec<([i64; 3], u32)> = queries
+        // Query cells are clamped to [-2, dims + 1] per axis; shifted by 2 they pack into a
+        // key like the points' cells. Non-finite queries get the key past the end.
+        let qd = [self.dims[0] + 4, self.dims[1] + 4, self.dims[2] + 4];
+        let invalid = (qd[0] * qd[1] * qd[2]) as u64;
+        let mut keyed: Vec<(u64, u32)> = queries
             .par_iter()
             .enumerate()
             .with_min_len(4096)
             .map(|(i, q)| {
-                let c = if q.x.is_finite() && q.y.is_finite() && q.z.is_finite() {
-                    self.coord(q)
+                let k = if q.x.is_finite() && q.y.is_finite() && q.z.is_finite() {
+                    let c = self.coord(q);
+                    (((c[0] + 2) * qd[1] + c[1] + 2) * qd[2] + c[2] + 2) as u64
                 } else {
-                    [i64::MIN; 3]
+                    invalid
                 };
-                (c, i as u32)
+                (k, i as u32)
             })
             .collect();
-        order.par_sort_unstable();
+        sort_pairs(&mut keyed, invalid);
+        let decode = |k: u64| -> [i64; 3] {
+            if k == invalid {
+                return [i64::MIN; 3];
+            }
+            let k = k as i64;
+            [
+                k / (qd[1] * qd[2]) - 2,
+                (k / qd[2]) % qd[1] - 2,
+                k % qd[2] - 2,
+            ]
+        };
+        let order: Vec<([i64; 3], u32)> = keyed.iter().map(|&(k, i)| (decode(k), i)).collect();
         // Group boundaries.
         let mut groups: Vec<usize> = Vec::new();
         for i in 0..order.len() {

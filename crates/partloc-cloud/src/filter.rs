@@ -145,29 +145,56 @@ pub fn voxel_downsample(cloud: &PointCloud, voxel_size: f64) -> Result<PointClou
         shift_y: bz,
     };
     let key_of = |p: &Point3f| -> u64 {
-        // `voxel_size` divides as in Open3D: (p - min_bound) / voxel_size.
+        // `voxel_size` divides as in Open3D: (p - min_bound) / voxel_size. The quotient is
+        // >= 0.5 for finite points, so truncation is the floor.
         let r = (p.coords.cast::<f64>() - min_bound) / voxel_size;
-        let ix = r.x.floor().max(0.0) as u64;
-        let iy = r.y.floor().max(0.0) as u64;
-        let iz = r.z.floor().max(0.0) as u64;
+        let ix = r.x as u64;
+        let iy = r.y as u64;
+        let iz = r.z as u64;
         (ix << layout.shift_x) | (iy << layout.shift_y) | iz
     };
 
-    // (key, index) pairs are unique, so even an unstable parallel sort has one result.
-    let mut keyed: Vec<(u64, u32)> = cloud
-        .points
-        .par_chunks(CHUNK)
-        .enumerate()
-        .flat_map_iter(|(c, chunk)| {
-            let base = c * CHUNK;
-            chunk
-                .iter()
-                .enumerate()
-                .filter(|(_, p)| finite(p))
-                .map(move |(i, p)| (key_of(p), (base + i) as u32))
-        })
-        .collect();
-    keyed.par_sort_unstable();
+    // (key, index) pairs, sorted by key then index: packed into one u64 and radix-sorted when
+    // they fit (the common case), else a comparison sort. Either way the order is unique.
+    let key_bits = bx + by + bz;
+    let index_bits = crate::radix::bits_for(cloud.len() as u64);
+    let keyed: Vec<(u64, u32)> = if key_bits + index_bits <= 64 {
+        let mut packed: Vec<u64> = cloud
+            .points
+            .par_chunks(CHUNK)
+            .enumerate()
+            .flat_map_iter(|(c, chunk)| {
+                let base = c * CHUNK;
+                chunk
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, p)| finite(p))
+                    .map(move |(i, p)| (key_of(p) << index_bits) | (base + i) as u64)
+            })
+            .collect();
+        crate::radix::radix_sort_u64(&mut packed, key_bits + index_bits);
+        let mask = (1u64 << index_bits) - 1;
+        packed
+            .iter()
+            .map(|&k| (k >> index_bits, (k & mask) as u32))
+            .collect()
+    } else {
+        let mut keyed: Vec<(u64, u32)> = cloud
+            .points
+            .par_chunks(CHUNK)
+            .enumerate()
+            .flat_map_iter(|(c, chunk)| {
+                let base = c * CHUNK;
+                chunk
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, p)| finite(p))
+                    .map(move |(i, p)| (key_of(p), (base + i) as u32))
+            })
+            .collect();
+        keyed.par_sort_unstable();
+        keyed
+    };
 
     // Run boundaries: start of each voxel's run in `keyed`.
     let mut starts: Vec<usize> = Vec::with_capacity(keyed.len() / 4 + 1);

@@ -21,6 +21,7 @@ pub mod fpfh;
 pub mod kdtree;
 pub mod normals;
 pub mod plane;
+mod radix;
 pub mod sample;
 
 pub use batch::{BatchNeighbors, NeighborLists, Search};
