@@ -182,7 +182,7 @@ impl BatchNeighbors for KdTree {
 
 /// Sorts (key, index) pairs by key then index; keys are at most `max_key`. Packs both into one
 /// `u64` for a radix sort when they fit, else sorts the pairs (the result is the same).
-fn sort_pairs(pairs: &mut Vec<(u64, u32)>, max_key: u64) {
+fn sort_pairs(pairs: &mut [(u64, u32)], max_key: u64) {
     let index_bits = crate::radix::bits_for(pairs.len() as u64);
     let key_bits = crate::radix::bits_for(max_key);
     if key_bits + index_bits <= 64 {

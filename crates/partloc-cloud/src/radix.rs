@@ -18,7 +18,7 @@ pub(crate) fn radix_sort_u64(keys: &mut Vec<u64>, bits: u32) {
         for &k in keys.iter() {
             count[((k >> shift) & 0xff) as usize] += 1;
         }
-        if count.iter().any(|&c| c == n) {
+        if count.contains(&n) {
             continue; // every key has the same digit here
         }
         let mut pos = [0usize; 256];
@@ -54,7 +54,8 @@ mod tests {
                 (s >> 23) & ((1 << 41) - 1)
             })
             .collect();
-        v.extend_from_slice(&v[..100].to_vec());
+        let head: Vec<u64> = v[..100].to_vec();
+        v.extend_from_slice(&head);
         let mut expected = v.clone();
         expected.sort_unstable();
         radix_sort_u64(&mut v, 41);
