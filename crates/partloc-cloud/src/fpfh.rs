@@ -36,7 +36,7 @@ const FPFH_CHUNK: usize = 256;
 
 /// The pair feature `(f1, f2, f3, d)` of two oriented points (see the module doc), `None` when
 /// the points coincide or the line joining them is parallel to the source normal (Open3D and
-/// PCL then return all zeros, which is what [`spfh`] bins).
+/// PCL then return all zeros, which FPFH bins as such).
 pub fn pair_feature(p1: &Point3f, n1: &Vector3f, p2: &Point3f, n2: &Vector3f) -> Option<[f64; 4]> {
     let mut dp = (p2 - p1).cast::<f64>();
     let d = dp.norm();

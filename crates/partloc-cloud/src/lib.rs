@@ -1,18 +1,54 @@
 //! # partloc-cloud
 //!
-//! Point cloud processing: kd-tree, crop, voxel grid, outlier removal, plane segmentation,
-//! normals, FPFH, mesh sampling.
+//! Point cloud processing for part localization: kd-tree, crop box, voxel grid, outlier
+//! removal, RANSAC plane segmentation, normals, FPFH features and mesh sampling.
 //!
 //! ## Entry points
-//! - [`KdTree`]: kiddo-backed index implementing [`partloc_core::knn::NearestNeighbors`]
-//!   with results identical to [`partloc_core::knn::BruteForce`] (ties included).
+//! - [`KdTree::new`]`(&[Point3f]) -> Result<KdTree, CloudError>`: kiddo 6 immutable tree
+//!   implementing [`partloc_core::knn::NearestNeighbors`] (`nearest`, `knn`, `within_radius`,
+//!   `hybrid`) with results *identical* to [`partloc_core::knn::BruteForce`], ties included;
+//!   non-finite points are skipped; it also implements [`BatchNeighbors`] (a cell-list engine
+//!   for many radius / hybrid queries at once, same results).
+//! - [`filter::crop_box`]`(cloud, min, max) -> PointCloud` (inclusive limits; PCL
+//!   `PassThrough` on x, y, z) and [`filter::crop_box_indices`];
+//!   [`filter::remove_points_at`]`(cloud, p, tol)` (drops the D415 invalid points at the camera
+//!   origin); [`filter::voxel_downsample`]`(cloud, voxel) -> Result<PointCloud, _>` (Open3D
+//!   `voxel_down_sample`, output sorted by voxel);
+//!   [`filter::statistical_outlier_removal`] and [`filter::radius_outlier_removal`]
+//!   `-> Result<(PointCloud, Vec<usize>), _>` (PCL semantics).
+//! - [`segment_plane`]`(cloud, threshold, ransac_n, max_iterations, seed) -> Option<PlaneFit>`
+//!   and [`segment_plane_with`]`(cloud, &PlaneOptions)` (early stop, axis constraint):
+//!   RANSAC + least-squares refinement; [`Plane`] `{ normal, d }`, [`PlaneFit`]
+//!   `{ plane, inliers }`.
+//! - [`estimate_normals`]`(cloud, index, NormalSearch) -> Vec<Vector3f>`,
+//!   [`estimate_normals_with_curvature`], [`orient_normals_towards`]`(points, normals,
+//!   viewpoint)`; [`NormalSearch`] is [`Search`]: `Knn(k)`, `Radius(r)`,
+//!   `Hybrid { radius, max_nn }`.
+//! - [`compute_fpfh`]`(points, normals, index, radius, max_nn) -> Vec<[f32; 33]>` and
+//!   [`compute_fpfh_for`] (a subset of query points, neighbourhoods from the full cloud).
+//! - [`sample_mesh_uniform`]`(mesh, n, seed)`, [`sample_mesh_poisson_disk`]`(mesh, n, seed)`,
+//!   [`sample_mesh_with_spacing`]`(mesh, spacing, seed)` `-> Result<PointCloud, _>`, with
+//!   triangle normals.
+//!
+//! A typical scene pipeline: `crop_box` -> `remove_points_at` -> `voxel_downsample` ->
+//! `KdTree::new` -> `segment_plane` (remove the table) -> `estimate_normals` +
+//! `orient_normals_towards(camera)` -> `compute_fpfh`.
 //!
 //! ## Conventions
-//! - Units: metres (and radians) everywhere; squared distances are in square metres.
-//! - Non-finite points are never returned by a search and are dropped by every filter.
-//! - Deterministic: the same input (and seed) gives bit-identical output on any thread count.
-//!   Parallel stages work on fixed-size chunks whose results are combined in chunk order.
-//! - Neighbour lists are sorted by (squared distance, index), like `BruteForce`.
+//! - Units: metres (and radians) everywhere; squared distances in square metres. Points are
+//!   `f32`; estimation (centroids, covariances, planes) is done in `f64`.
+//! - Non-finite points are never returned by a search and are dropped by every filter; outputs
+//!   of filters are unorganized clouds keeping all attributes.
+//! - Deterministic: the same input and seed give bit-identical output on any thread count.
+//!   Parallel stages work on fixed-size chunks whose results are combined in chunk order; no
+//!   parallel float reductions. RANSAC draws its hypotheses from `rand_pcg::Pcg64` seeded by
+//!   the caller, in fixed batches.
+//! - Neighbour lists are sorted by (squared distance, index), exactly like `BruteForce`;
+//!   the point itself is part of its own neighbourhood (as in PCL and Open3D) unless a
+//!   function says otherwise (FPFH and the outlier filters exclude it).
+//! - Semantics follow PCL / Open3D; every function documents its reference and any
+//!   difference (ordering is always deterministic here, where the libraries' is not).
+//! - Errors are [`CloudError`]; invalid input never panics.
 
 pub mod batch;
 mod eigen3;
