@@ -7,6 +7,7 @@ use partloc_core::{Point3f, PointCloud, Vector3f};
 use rayon::prelude::*;
 
 use crate::CloudError;
+use crate::batch::{BatchNeighbors, Search};
 
 /// Points per parallel work item of the per-point passes (fixed, so results never depend on
 /// the thread count).
@@ -373,7 +374,7 @@ pub fn statistical_outlier_removal(
 /// from `cloud.points`. Returns the filtered cloud and the kept indices (ascending).
 pub fn radius_outlier_removal(
     cloud: &PointCloud,
-    index: &impl NearestNeighbors,
+    index: &impl BatchNeighbors,
     radius: f32,
     min_neighbors: usize,
 ) -> Result<(PointCloud, Vec<usize>), CloudError> {
@@ -385,18 +386,20 @@ pub fn radius_outlier_removal(
             reason: "must be non-negative and finite",
         });
     }
-    let keep: Vec<bool> = cloud
-        .points
-        .par_iter()
-        .enumerate()
+    // A hybrid search stops counting once enough neighbours are found; batched.
+    let lists = index.neighbor_sets(
+        &cloud.points,
+        Search::Hybrid {
+            radius,
+            max_nn: min_neighbors + 1,
+        },
+    );
+    let keep: Vec<bool> = (0..cloud.len())
+        .into_par_iter()
         .with_min_len(1024)
-        .map_init(Vec::<Neighbor>::new, |buf, (i, p)| {
-            if !finite(p) {
-                return false;
-            }
-            // A hybrid search stops early once enough neighbours are found.
-            index.hybrid(p, radius, min_neighbors + 1, buf);
-            buf.iter().filter(|n| n.index != i).count() >= min_neighbors
+        .map(|i| {
+            finite(&cloud.points[i])
+                && lists.get(i).0.iter().filter(|&&n| n as usize != i).count() >= min_neighbors
         })
         .collect();
     let kept: Vec<usize> = (0..keep.len()).filter(|&i| keep[i]).collect();

@@ -51,7 +51,7 @@ pub struct PlaneOptions {
     pub seed: u64,
     /// Stop once the probability of having drawn at least one all-inlier sample reaches this
     /// value, given the best inlier ratio so far (`1.0` disables early stopping). Checked after
-    /// each batch of [`BATCH`] hypotheses.
+    /// each batch of hypotheses (8, 16, 32, then [`BATCH`]).
     pub probability: f64,
     /// Only accept planes whose normal is within `max_angle` (radians) of `axis` (either
     /// direction), e.g. a table is perpendicular to gravity. The returned normal then points
@@ -202,7 +202,7 @@ fn collect_inliers(soa: &Soa, plane: &Plane, threshold: f64) -> Vec<usize> {
 /// RANSAC plane segmentation, then least-squares refinement.
 ///
 /// 1. Hypotheses: `ransac_n` distinct finite points drawn with `rand_pcg::Pcg64` seeded by
-///    `seed`, in batches of [`BATCH`]; each sample is fitted (exactly for 3 points, by PCA for
+///    `seed`, in batches of 8, 16, 32 and then [`BATCH`]; each sample is fitted (exactly for 3 points, by PCA for
 ///    more), degenerate (collinear) samples and, with `axis`, planes too far from the axis are
 ///    skipped (they still count as iterations, as in Open3D).
 /// 2. Each batch is scored in parallel: the number of points with `|n.p + d| <= threshold`
@@ -250,9 +250,16 @@ pub fn segment_plane_with(cloud: &PointCloud, options: &PlaneOptions) -> Option<
     let mut rng = rand_pcg::Pcg64::seed_from_u64(options.seed);
     let mut best: Option<(usize, Plane)> = None;
     let mut done = 0usize;
+    let mut batches = 0u32;
     let mut sample = Vec::with_capacity(ransac_n);
     while done < options.max_iterations {
-        let batch = BATCH.min(options.max_iterations - done);
+        // Batches grow 8, 16, 32, then BATCH: an easy plane (a dominant table) stops after a
+        // few dozen hypotheses instead of a full batch. The schedule is fixed, so the result
+        // does not depend on threads.
+        let batch = (8usize << batches.min(3))
+            .min(BATCH)
+            .min(options.max_iterations - done);
+        batches += 1;
         // Draw and fit sequentially (cheap, and keeps the RNG stream independent of threads).
         let mut hypotheses: Vec<Plane> = Vec::with_capacity(batch);
         for _ in 0..batch {
