@@ -56,19 +56,21 @@ pub fn concatenate(parts: &[TriangleMesh]) -> TriangleMesh {
     out
 }
 
-/// The demo part, in metres: a DIN-rail relay-like housing, 18 x 92 x 64 mm like the thesis
-/// relay, with a raised terminal block, a front step and a rail clip, so that no rotation maps
-/// it onto itself. Origin at the corner of the main body, z up when resting on its back.
+/// The demo part, in metres: a DIN-rail relay-like housing of 18 x 92 x 64 mm like the thesis
+/// relay, with a raised label step at one end, a terminal block sticking out of one side and a
+/// rail clip below the other end, so that no rotation maps it onto itself (a 180 degree flip of
+/// a plain box would fit the same partial view). Origin at the corner of the main body; 26 x 92 x
+/// 70 mm overall.
 pub fn demo_part() -> TriangleMesh {
     concatenate(&[
         // main body
         cuboid([0.0, 0.0, 0.0], [0.018, 0.092, 0.045]),
-        // front step (the label face), off-centre along y
-        cuboid([0.0, 0.020, 0.045], [0.018, 0.062, 0.064]),
-        // terminal block at one end
-        cuboid([0.002, 0.0, 0.045], [0.016, 0.012, 0.055]),
-        // rail clip at the other end, sticking out below
-        cuboid([0.004, 0.070, -0.006], [0.014, 0.088, 0.0]),
+        // label step at the far end
+        cuboid([0.0, 0.056, 0.045], [0.018, 0.092, 0.064]),
+        // terminal block out of the +x side, near end
+        cuboid([0.018, 0.004, 0.010], [0.026, 0.026, 0.036]),
+        // rail clip below the far end
+        cuboid([0.004, 0.066, -0.006], [0.014, 0.088, 0.0]),
     ])
 }
 
@@ -94,7 +96,7 @@ mod tests {
     fn demo_part_size() {
         let b = demo_part().bounds().unwrap();
         let e = b.extent();
-        assert!((e.x - 0.018).abs() < 1e-6 && (e.y - 0.092).abs() < 1e-6);
+        assert!((e.x - 0.026).abs() < 1e-6 && (e.y - 0.092).abs() < 1e-6);
         assert!((e.z - 0.070).abs() < 1e-6);
     }
 }
