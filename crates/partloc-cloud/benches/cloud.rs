@@ -206,6 +206,34 @@ mod d415_scene {
         b.bench(|| segment_plane(&s.cropped, 0.01, 3, 1000, 0));
     }
 
+    /// The whole scene preparation: crop + origin removal (300k points), voxel 4 mm, kd-tree,
+    /// table removal by RANSAC (10 mm), normals (12 mm / 30) oriented to the camera, FPFH
+    /// (20 mm / 100) of the remaining points.
+    #[divan::bench]
+    fn pipeline_crop_to_fpfh(b: Bencher) {
+        let Some(s) = scene() else { return };
+        b.bench(|| {
+            let crop = remove_points_at(&crop_box(&s.full, CROP_MIN, CROP_MAX), D415_ORIGIN, 0.0);
+            let v = voxel_downsample(&crop, VOXEL).unwrap_or_else(|e| panic!("{e}"));
+            let plane = segment_plane(&v, 0.01, 3, 1000, 0);
+            let keep: Vec<usize> = match &plane {
+                Some(fit) => {
+                    let mut inlier = vec![false; v.len()];
+                    for &i in &fit.inliers {
+                        inlier[i] = true;
+                    }
+                    (0..v.len()).filter(|&i| !inlier[i]).collect()
+                }
+                None => (0..v.len()).collect(),
+            };
+            let objects = v.select(&keep);
+            let tree = KdTree::new(&objects.points).unwrap_or_else(|e| panic!("{e}"));
+            let mut normals = estimate_normals(&objects, &tree, NORMALS);
+            partloc_cloud::orient_normals_towards(&objects.points, &mut normals, D415_ORIGIN);
+            compute_fpfh(&objects.points, &normals, &tree, 0.02, 100)
+        });
+    }
+
     #[divan::bench]
     fn plane_ransac_voxels_10mm(b: Bencher) {
         let Some(s) = scene() else { return };

@@ -18,6 +18,20 @@ fn finite(p: &Point3f) -> bool {
     p.x.is_finite() && p.y.is_finite() && p.z.is_finite()
 }
 
+/// `cloud.select(indices)` that never panics: attributes whose length does not match the
+/// points (an invalid cloud) are dropped instead of indexed.
+pub(crate) fn select_valid(cloud: &PointCloud, indices: &[usize]) -> PointCloud {
+    let n = cloud.len();
+    if cloud.validate().is_ok() {
+        return cloud.select(indices);
+    }
+    let mut c = PointCloud::from_points(cloud.points.clone());
+    c.normals = cloud.normals.clone().filter(|v| v.len() == n);
+    c.colors = cloud.colors.clone().filter(|v| v.len() == n);
+    c.intensity = cloud.intensity.clone().filter(|v| v.len() == n);
+    c.select(indices)
+}
+
 /// Indices (ascending) of the points for which `keep` is true, computed in parallel chunks.
 fn indices_where(points: &[Point3f], keep: impl Fn(&Point3f) -> bool + Sync) -> Vec<usize> {
     let parts: Vec<Vec<usize>> = points
@@ -60,9 +74,10 @@ pub fn crop_box_indices(cloud: &PointCloud, min: Point3f, max: Point3f) -> Vec<u
 }
 
 /// The finite points inside the inclusive box `[min, max]`, attributes kept, original order
-/// kept; the result is unorganized. See [`crop_box_indices`].
+/// kept; the result is unorganized. See [`crop_box_indices`]. (An attribute whose length
+/// does not match the points is dropped rather than trusted.)
 pub fn crop_box(cloud: &PointCloud, min: Point3f, max: Point3f) -> PointCloud {
-    cloud.select(&crop_box_indices(cloud, min, max))
+    select_valid(cloud, &crop_box_indices(cloud, min, max))
 }
 
 /// Indices (ascending) of the finite points farther than `tolerance` from `p`.
@@ -79,7 +94,7 @@ pub fn remove_points_at_indices(cloud: &PointCloud, p: Point3f, tolerance: f32) 
 /// frame and so all sit exactly at the camera origin in the base frame. PCL and Open3D have no
 /// direct equivalent (they rely on NaN); `tolerance = 0` removes exact copies only.
 pub fn remove_points_at(cloud: &PointCloud, p: Point3f, tolerance: f32) -> PointCloud {
-    cloud.select(&remove_points_at_indices(cloud, p, tolerance))
+    select_valid(cloud, &remove_points_at_indices(cloud, p, tolerance))
 }
 
 /// Per-axis voxel index bit widths packed into one `u64` key, x most significant, so that
@@ -273,6 +288,7 @@ pub fn voxel_downsample(cloud: &PointCloud, voxel_size: f64) -> Result<PointClou
 }
 
 fn check_index(cloud: &PointCloud, index: &impl NearestNeighbors) -> Result<(), CloudError> {
+    cloud.validate().map_err(CloudError::InvalidCloud)?;
     if index.len() != cloud.len() {
         return Err(CloudError::InvalidParameter {
             name: "index",
@@ -443,6 +459,18 @@ mod tests {
             Point3f::new(f32::INFINITY, f32::INFINITY, f32::INFINITY),
         );
         assert_eq!(all.len(), 100);
+    }
+
+    #[test]
+    fn invalid_attributes_never_panic() {
+        let mut c = grid_cloud();
+        c.normals = Some(vec![Vector3f::z(); 3]); // wrong length
+        let out = crop_box(&c, Point3f::new(0.0, 0.0, 0.0), Point3f::new(1.0, 1.0, 1.0));
+        assert_eq!(out.len(), 100);
+        assert!(out.normals.is_none());
+        let tree = KdTree::new(&c.points).unwrap();
+        assert!(statistical_outlier_removal(&c, &tree, 4, 1.0).is_err());
+        assert!(voxel_downsample(&c, 0.01).is_err());
     }
 
     #[test]

@@ -54,13 +54,22 @@ pub fn pca_normal(points: &[Point3f], neighbors: &[u32]) -> Option<(Vector3<f64>
 /// Normals and curvatures of every point of `cloud` (see [`estimate_normals`]).
 ///
 /// Curvature is the surface variation `lambda_0 / sum(lambda)` in `[0, 1/3]`; 0 where the
-/// normal is the fallback. Non-finite points get NaN normals and curvature.
+/// normal is the fallback. Non-finite points get NaN normals and curvature, and so does every
+/// point when `index` does not hold exactly `cloud.len()` points (it must be built from
+/// `cloud.points`).
 pub fn estimate_normals_with_curvature(
     cloud: &PointCloud,
     index: &impl BatchNeighbors,
     search: NormalSearch,
 ) -> (Vec<Vector3f>, Vec<f32>) {
     let points = &cloud.points;
+    if index.len() != points.len() {
+        // An index over other points would refer to the wrong (or missing) points.
+        return (
+            vec![Vector3f::repeat(f32::NAN); points.len()],
+            vec![f32::NAN; points.len()],
+        );
+    }
     let lists = index.neighbor_sets(points, search);
     let out: Vec<(Vector3f, f32)> = points
         .par_iter()
