@@ -59,7 +59,7 @@ pub struct DetectOptions {
 impl Default for DetectOptions {
     fn default() -> Self {
         DetectOptions {
-            response_sigmas: vec![1.5, 3.0, 2.2, 4.5],
+            response_sigmas: vec![1.5, 3.0, 1.0, 2.2, 4.5],
             min_contrast: 10.0,
             max_candidates: 3000,
             max_seeds: 80,
@@ -102,6 +102,16 @@ pub enum Rejection {
         width: usize,
         /// Height.
         height: usize,
+    },
+    /// The pixel buffer does not match the size.
+    #[error("image claims {width}x{height} pixels but holds {pixels}")]
+    InvalidImage {
+        /// Width.
+        width: usize,
+        /// Height.
+        height: usize,
+        /// Pixels in the buffer.
+        pixels: usize,
     },
     /// Fewer X-junctions than corners.
     #[error("only {found} X-junction candidates in the image, the board needs {needed}")]
@@ -165,7 +175,14 @@ pub fn detect_board(
         return Err(Rejection::InvalidBoard { cols, rows });
     }
     let (w, h) = (image.width, image.height);
-    if w < 16 || h < 16 || image.data.len() != w * h {
+    if image.data.len() != w * h {
+        return Err(Rejection::InvalidImage {
+            width: w,
+            height: h,
+            pixels: image.data.len(),
+        });
+    }
+    if w < 16 || h < 16 {
         return Err(Rejection::ImageTooSmall {
             width: w,
             height: h,
@@ -440,7 +457,7 @@ fn sample(m: &Maps, x: f32, y: f32) -> f32 {
 /// the "sum" response.
 fn point_symmetric(m: &Maps, p: Vector2<f32>) -> bool {
     const N: usize = 16;
-    let r = (2.7 * m.sigma).max(4.0);
+    let r = (2.7 * m.sigma).max(2.5);
     // cos and sin of k * 2 pi / 16.
     const C: [f32; N] = [
         1.0,
@@ -479,7 +496,7 @@ fn point_symmetric(m: &Maps, p: Vector2<f32>) -> bool {
 /// The two dominant gradient orientations around a pixel, as unit edge directions.
 fn edge_directions(m: &Maps, x: usize, y: usize) -> Option<[Vector2<f32>; 2]> {
     const BINS: usize = 36;
-    let rr = (2.7 * m.sigma).round().max(4.0) as i64;
+    let rr = (2.7 * m.sigma).round().max(3.0) as i64;
     let (w, h) = (m.w as i64, m.h as i64);
     let s = &m.smooth;
     let mut hist = [0.0f32; BINS];
@@ -558,6 +575,7 @@ fn edge_along(c: &Candidate, v: &Vector2<f32>, cos_tol: f32) -> bool {
 }
 
 const EDGE_COS: f32 = 0.94; // 20 degrees
+const GROW_EDGE_COS: f32 = 0.866; // 30 degrees
 
 /// Nearest valid edge neighbour of `from` along `dir`.
 fn neighbour_along(
@@ -691,10 +709,13 @@ fn grow(cands: &[Candidate], grid: &mut Vec<Vec<usize>>, max_dim: usize) {
                 let last = &cands[line[n - 1]];
                 let found = nearest_to(cands, pred, 0.35 * step.norm() * ratio, |k, c| {
                     let v = c.p - last.p;
+                    // The prediction already fixes the position; the edge test only has to
+                    // reject junctions of other structures, so it is looser than for seeds
+                    // (strong perspective bends the local edge estimate).
                     !in_grid[k]
                         && opposite(last, c)
-                        && edge_along(c, &v, EDGE_COS)
-                        && edge_along(last, &v, EDGE_COS)
+                        && edge_along(c, &v, GROW_EDGE_COS)
+                        && edge_along(last, &v, GROW_EDGE_COS)
                 });
                 match found {
                     Some(k) => new.push(k),
@@ -889,9 +910,16 @@ fn refine_corners(
     let offset = Vector2::new(cx0 as f64, cy0 as f64);
     for (k, c) in corners.iter_mut().enumerate() {
         let start = c.coords - offset;
-        let q = refine_corner(&grad, cw, ch, start, window_radius[k]);
+        let mut q = refine_corner(&grad, cw, ch, start, window_radius[k], false);
+        let limit = 0.35 * spacing[k];
+        let first = (q - start).norm();
+        if !first.is_finite() || first > limit {
+            // Pulled away by a strong straight edge that does not pass through the corner (a
+            // thin board margin against a dark mount): retry with the robust weights.
+            q = refine_corner(&grad, cw, ch, start, window_radius[k], true);
+        }
         let moved = (q - start).norm();
-        if !moved.is_finite() || moved > 0.35 * spacing[k] {
+        if !moved.is_finite() || moved > limit {
             return Err(Rejection::RefinementFailed {
                 index: k,
                 moved_px: moved,
@@ -920,6 +948,10 @@ fn gradients(img: &[f32], w: usize, h: usize) -> Vec<[f32; 2]> {
     g
 }
 
+/// Scale (pixels^-2) of the robust weight on the distance between a pixel's edge line and
+/// the corner estimate: `1 / (1 + d^2 / delta^2)` with `delta = 1 px`.
+const INV_DELTA2: f64 = 1.0;
+
 /// Förstner gradient-orthogonality corner refinement with a Gaussian window of radius `radius`.
 fn refine_corner(
     grad: &[[f32; 2]],
@@ -927,6 +959,7 @@ fn refine_corner(
     h: usize,
     start: Vector2<f64>,
     radius: f64,
+    robust: bool,
 ) -> Vector2<f64> {
     let sigma = radius / 2.0;
     let inv2s2 = 1.0 / (2.0 * sigma * sigma);
@@ -955,7 +988,17 @@ fn refine_corner(
                 }
                 let [gx, gy] = row[x as usize];
                 let (gx, gy) = (gx as f64, gy as f64);
-                let wgt = wx[k];
+                // Cauchy weight on the distance from q to this pixel's edge line: edges that do
+                // not pass through the corner (a board border, a neighbour's far edge) lose
+                // their pull (iteratively reweighted least squares).
+                let g2 = gx * gx + gy * gy;
+                let proj = gx * dx + gy * dy;
+                let dist2 = proj * proj / g2.max(1e-12);
+                let wgt = if robust {
+                    wx[k] / (1.0 + dist2 * INV_DELTA2)
+                } else {
+                    wx[k]
+                };
                 let (gxx, gxy, gyy) = (wgt * gx * gx, wgt * gx * gy, wgt * gy * gy);
                 sxx += gxx;
                 sxy += gxy;
@@ -1059,6 +1102,49 @@ mod tests {
     }
 
     #[test]
+    fn picks_the_requested_board_beside_a_board_of_another_size() {
+        // The real frames hold a 7x9 paper board (20 mm) beside the 8x9 one (10 mm): compose
+        // one image from two renders, the 8x9 board left, the 7x9 board right.
+        let cam = camera();
+        let b89 = BoardSpec::new(8, 9, 0.012);
+        let b79 = BoardSpec::new(7, 9, 0.015);
+        let p89 = board_pose(&b89, 0.5, Vector2::new(-0.075, 0.0), 0.3, 0.2, 0.15);
+        let p79 = board_pose(&b79, 0.55, Vector2::new(0.09, 0.01), -0.2, 0.3, -0.1);
+        let opts = RenderOptions {
+            clutter: 0,
+            ..Default::default()
+        };
+        let v89 = render_board(&cam, &b89, &p89, &opts);
+        let v79 = render_board(
+            &cam,
+            &b79,
+            &p79,
+            &RenderOptions {
+                seed: 5,
+                ..opts.clone()
+            },
+        );
+        assert!(v89.corners.iter().all(|p| p.x < 300.0) && v79.corners.iter().all(|p| p.x > 340.0));
+        let mut img = v89.image.clone();
+        for y in 0..img.height {
+            for x in 320..img.width {
+                img.set(x, y, v79.image.get(x, y));
+            }
+        }
+        let d = detect_board(&img, &b89, &DetectOptions::default()).unwrap();
+        let e = errors(&d, &v89.corners);
+        assert!(e[e.len() - 1] < 0.3, "8x9: max error {}", e[e.len() - 1]);
+        let d = detect_board(&img, &b79, &DetectOptions::default()).unwrap();
+        assert_eq!(d.corners.len(), 63);
+        assert!(!d.origin_from_colour);
+        // A 6x9 board is in neither place: both grids are reported.
+        match detect_board(&img, &BoardSpec::new(6, 9, 0.01), &DetectOptions::default()) {
+            Err(Rejection::WrongSize { found, .. }) => assert!(found.len() >= 2, "{found:?}"),
+            other => panic!("expected WrongSize, got {other:?}"),
+        }
+    }
+
+    #[test]
     fn blank_and_tiny_images_are_rejected_with_reasons() {
         let board = BoardSpec::new(8, 9, 0.02);
         let blank = GrayImage {
@@ -1078,6 +1164,15 @@ mod tests {
         assert!(matches!(
             detect_board(&tiny, &board, &DetectOptions::default()),
             Err(Rejection::ImageTooSmall { .. })
+        ));
+        let broken = GrayImage {
+            width: 64,
+            height: 48,
+            data: vec![0; 10],
+        };
+        assert!(matches!(
+            detect_board(&broken, &board, &DetectOptions::default()),
+            Err(Rejection::InvalidImage { .. })
         ));
         let bad = BoardSpec::new(1, 9, 0.02);
         assert!(matches!(
