@@ -3,7 +3,7 @@
 //! method against `ground_truth.json`.
 //!
 //! ```text
-//! cargo run --release -p partloc-handeye --example handeye_eval -- DIR [--poses] [--out FILE]
+//! cargo run --release -p partloc-handeye --example handeye_eval -- DIR [--poses] [--out FILE] [--bundle SIGMA_PX ROT_DEG TRANS_M]
 //! ```
 //! DIR holds `robot_poses.csv`, `ground_truth.json` (camera, board, truth) and either
 //! `corners.json` (corner pixels; default) or, with `--poses`, `target_in_camera.csv`
@@ -104,22 +104,33 @@ fn main() {
     };
     let truth = matrix(&gt["T_base_camera"]);
     let truth_tt = matrix(&gt["T_tcp_target"]);
+    // --bundle SIGMA_PX ROT_DEG TRANS_M: also estimate robot pose corrections.
+    let noise_model = args.iter().position(|a| a == "--bundle").map(|k| {
+        let v = |i: usize| {
+            args[k + i]
+                .parse::<f64>()
+                .expect("--bundle SIGMA_PX ROT_DEG TRANS_M")
+        };
+        partloc_handeye::refine::NoiseModel {
+            pixel_sigma: v(1),
+            robot_rotation_rad: v(2).to_radians(),
+            robot_translation_m: v(3),
+        }
+    });
+    let full = HandEyeOptions {
+        noise_model,
+        ..HandEyeOptions::default()
+    };
     let t0 = std::time::Instant::now();
     let quick = HandEyeOptions {
         leave_one_out: false,
         compare_methods: false,
-        ..HandEyeOptions::default()
+        ..full.clone()
     };
     let _ = calibrate_handeye(Setup::EyeToHand, &robot, &obs, &camera, &quick);
     let quick_ms = t0.elapsed().as_secs_f64() * 1e3;
     let t0 = std::time::Instant::now();
-    let r = match calibrate_handeye(
-        Setup::EyeToHand,
-        &robot,
-        &obs,
-        &camera,
-        &HandEyeOptions::default(),
-    ) {
+    let r = match calibrate_handeye(Setup::EyeToHand, &robot, &obs, &camera, &full) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("calibration refused: {e}");
@@ -137,7 +148,7 @@ fn main() {
     for e in &r.estimates {
         let (a, t) = pose_distance(&e.camera_mount, &truth);
         println!(
-            "  {:<12} rot {:.4} deg  trans {:.3} mm",
+            "  {:<20} rot {:.4} deg  trans {:.3} mm",
             e.method.name(),
             a.to_degrees(),
             t * 1e3
@@ -146,12 +157,8 @@ fn main() {
     let (a, t) = pose_distance(&r.camera_mount, &truth);
     let (at, tt) = pose_distance(&r.target_mount, &truth_tt);
     println!(
-        "  {:<12} rot {:.4} deg  trans {:.3} mm  tcp_target: {:.4} deg {:.3} mm  (pipeline incl. PnP: {quick_ms:.1} ms; with all methods and LOO: {ms:.1} ms)",
-        if use_poses {
-            "refined_pose"
-        } else {
-            "refined_rep"
-        },
+        "  {:<20} rot {:.4} deg  trans {:.3} mm  tcp_target: {:.4} deg {:.3} mm  (pipeline incl. PnP: {quick_ms:.1} ms; with all methods and LOO: {ms:.1} ms)",
+        r.method_label(),
         a.to_degrees(),
         t * 1e3,
         at.to_degrees(),

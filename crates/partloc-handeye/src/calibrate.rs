@@ -427,6 +427,7 @@ fn solve_subset(
     views: Option<&[CornerView]>,
     options: &HandEyeOptions,
     start: Option<(Isometry3, Isometry3)>,
+    start_corrections: Option<&[[f64; 6]]>,
 ) -> Result<Solve, HandEyeError> {
     let (x0, z0) = match start {
         Some(s) => s,
@@ -452,7 +453,9 @@ fn solve_subset(
     };
     let r = match views {
         Some(v) => match &options.noise_model {
-            Some(n) => refine::refine_bundle(setup, camera, a, v, &x0, &z0, fixed, n),
+            Some(n) => {
+                refine::refine_bundle(setup, camera, a, v, &x0, &z0, fixed, n, start_corrections)
+            }
             None => refine::refine_reprojection(setup, camera, a, v, &x0, &z0, fixed),
         },
         None => refine::refine_poses(
@@ -710,7 +713,7 @@ pub fn calibrate_handeye(
         }
     }
 
-    let solve = solve_subset(setup, camera, &a, &b, views_opt, options, None)?;
+    let solve = solve_subset(setup, camera, &a, &b, views_opt, options, None, None)?;
     let (x, z) = (solve.x, solve.z);
     let (camera_mount, target_mount) = mounts(setup, &x, &z);
 
@@ -818,7 +821,27 @@ pub fn calibrate_handeye(
             // Start from the full solution: the refinement then converges in a few steps, and
             // with refinement off the closed form is recomputed.
             let start = options.refine.then_some((x, z));
-            let Ok(s) = solve_subset(setup, camera, &ak, &bk, vk.as_deref(), options, start) else {
+            // Bundle: warm-start the robot corrections of the kept poses too.
+            let corrections: Option<Vec<[f64; 6]>> = solve.refined.as_ref().and_then(|r| {
+                (r.robot_corrections.len() == a.len()).then(|| {
+                    r.robot_corrections
+                        .iter()
+                        .enumerate()
+                        .filter(|(i, _)| *i != k)
+                        .map(|(_, c)| *c)
+                        .collect()
+                })
+            });
+            let Ok(s) = solve_subset(
+                setup,
+                camera,
+                &ak,
+                &bk,
+                vk.as_deref(),
+                options,
+                start,
+                corrections.as_deref(),
+            ) else {
                 continue;
             };
             let (cm, _) = mounts(setup, &s.x, &s.z);

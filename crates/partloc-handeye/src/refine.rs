@@ -50,6 +50,9 @@ pub struct Refined {
     pub final_rms: f64,
     /// LM iterations.
     pub iterations: usize,
+    /// Bundle refinement only: the estimated correction of every robot pose,
+    /// `[rotation vector (rad), translation (m)]` in the TCP frame (empty otherwise).
+    pub robot_corrections: Vec<[f64; 6]>,
 }
 
 /// The predicted `camera_from_target` of a robot pose `a = base_from_tcp`.
@@ -224,6 +227,7 @@ pub fn refine_reprojection(
         initial_rms: per_point(report.initial_cost),
         final_rms: per_point(report.cost),
         iterations: report.iterations,
+        robot_corrections: Vec::new(),
     }
 }
 
@@ -263,6 +267,7 @@ pub fn refine_poses(
         initial_rms: rms(report.initial_cost),
         final_rms: rms(report.cost),
         iterations: report.iterations,
+        robot_corrections: Vec::new(),
     }
 }
 
@@ -431,7 +436,8 @@ fn pixel_rms(
 /// are noisy (Strobl & Hirzinger, "Optimal hand-eye calibration", IROS 2006, argue for such a
 /// joint noise model). The covariance of `X`, `Z` is the marginal of the full problem, so it
 /// includes the robot noise. RMS values are of the pixel residuals with the measured robot
-/// poses.
+/// poses. `start_corrections` warm-starts the robot corrections (e.g. from a previous solve on
+/// more poses); `None` starts them at zero.
 pub fn refine_bundle(
     setup: Setup,
     camera: &CameraModel,
@@ -441,6 +447,7 @@ pub fn refine_bundle(
     z0: &Isometry3,
     fixed: Fixed,
     noise: &NoiseModel,
+    start_corrections: Option<&[[f64; 6]]>,
 ) -> Refined {
     let params = Params {
         fixed,
@@ -448,7 +455,10 @@ pub fn refine_bundle(
         z0: *z0,
     };
     let mut start = params.pack(x0, z0).as_slice().to_vec();
-    start.extend(std::iter::repeat_n(0.0, 6 * robot.len()));
+    match start_corrections {
+        Some(c) if c.len() == robot.len() => start.extend(c.iter().flatten()),
+        _ => start.extend(std::iter::repeat_n(0.0, 6 * robot.len())),
+    }
     let problem = BundleProblem {
         setup,
         camera,
@@ -479,5 +489,9 @@ pub fn refine_bundle(
         initial_rms: pixel_rms(setup, camera, robot, views, x0, z0),
         final_rms: pixel_rms(setup, camera, robot, views, &x, &z),
         iterations: report.iterations,
+        robot_corrections: report.x.as_slice()[h..]
+            .chunks_exact(6)
+            .map(|c| [c[0], c[1], c[2], c[3], c[4], c[5]])
+            .collect(),
     }
 }
