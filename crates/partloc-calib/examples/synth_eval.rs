@@ -18,6 +18,7 @@ fn main() {
     );
     let opts = DetectOptions::default();
     let (mut errs, mut times, mut views) = (vec![], vec![], vec![]);
+    let mut bias = (0.0, 0.0, 0.0);
     let (mut found, mut visible, mut reversed, mut wrong) = (0, 0, 0, 0);
     for im in gt["images"].as_array().unwrap() {
         let f = im["file"].as_str().unwrap();
@@ -63,6 +64,11 @@ fn main() {
                     wrong += 1;
                     println!("{f}: WRONG median {}", s[s.len() / 2]);
                 } else {
+                    for (a, b) in d.corners.iter().zip(&tc) {
+                        bias.0 += a.x - b.0;
+                        bias.1 += a.y - b.1;
+                        bias.2 += 1.0;
+                    }
                     errs.extend(e);
                     views.push(View::from_detection(f, &board, &d));
                 }
@@ -80,6 +86,7 @@ fn main() {
         errs.get(n * 95 / 100).unwrap_or(&f64::NAN),
         times[times.len() / 2]
     );
+    println!("mean corner offset (detected - true): {:+.4} {:+.4} px", bias.0 / bias.2, bias.1 / bias.2);
     let k = &gt["K"];
     let (fx, fy, cx, cy) = (
         k[0][0].as_f64().unwrap(),

@@ -146,7 +146,14 @@ fn every_real_set_matches_reference_and_beats_opencv() {
             c.cy - s.opencv_c.1
         );
         eprintln!("{line}");
-        let ok = found >= s.opencv_found
+        // Corner numbering is never mirrored: the board's z axis points away from the camera
+        // in every view (a mirrored numbering would put it towards the camera).
+        let facing =
+            cal.camera_from_board.iter().flatten().all(|p| {
+                (p.rotation * nalgebra::Vector3::z()).z > 0.0 && p.translation.vector.z > 0.0
+            });
+        let ok = facing
+            && found >= s.opencv_found
             && cal.report.rms_px <= s.opencv_rms
             && ((c.fx - r.fx) / r.fx).abs() < 0.005
             && ((c.fy - r.fy) / r.fy).abs() < 0.005
