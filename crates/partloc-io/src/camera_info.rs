@@ -213,8 +213,22 @@ pub fn parse_camera_json(text: &str) -> std::result::Result<CameraModel, FormatE
 /// The ROS camera_info YAML of a camera (the layout `camera_calibration` writes).
 ///
 /// The rectification matrix is the identity (monocular camera) and the projection matrix is
-/// `[K | 0]`: the rectified image is the undistorted image with the same intrinsics.
+/// `[K | 0]`: the rectified image is the undistorted image with the same intrinsics. Use
+/// [`ros_camera_info_yaml_with_projection`] to write the matrix ROS itself writes
+/// (`partloc_calib::ros_projection_matrix`, alpha = 0).
 pub fn ros_camera_info_yaml(camera: &CameraModel, camera_name: &str) -> String {
+    let p = [
+        camera.fx, 0.0, camera.cx, 0.0, 0.0, camera.fy, camera.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
+    ];
+    ros_camera_info_yaml_with_projection(camera, camera_name, &p)
+}
+
+/// The ROS camera_info YAML with a given 3x4 row-major projection matrix.
+pub fn ros_camera_info_yaml_with_projection(
+    camera: &CameraModel,
+    camera_name: &str,
+    projection: &[f64; 12],
+) -> String {
     let fmt = |v: &[f64]| {
         v.iter()
             .map(|x| format!("{x:.9}"))
@@ -223,9 +237,6 @@ pub fn ros_camera_info_yaml(camera: &CameraModel, camera_name: &str) -> String {
     };
     let k = [
         camera.fx, 0.0, camera.cx, 0.0, camera.fy, camera.cy, 0.0, 0.0, 1.0,
-    ];
-    let p = [
-        camera.fx, 0.0, camera.cx, 0.0, 0.0, camera.fy, camera.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
     ];
     let (model, dist) = match camera.model {
         DistortionModel::None => ("plumb_bob", vec![0.0; 5]),
@@ -249,7 +260,7 @@ pub fn ros_camera_info_yaml(camera: &CameraModel, camera_name: &str) -> String {
         model,
         dist.len(),
         fmt(&dist),
-        fmt(&p)
+        fmt(projection)
     )
 }
 
@@ -262,6 +273,19 @@ pub fn write_ros_camera_info(
     write_file(
         path.as_ref(),
         ros_camera_info_yaml(camera, camera_name).as_bytes(),
+    )
+}
+
+/// Writes a ROS camera_info YAML file with a given projection matrix.
+pub fn write_ros_camera_info_with_projection(
+    path: impl AsRef<Path>,
+    camera: &CameraModel,
+    camera_name: &str,
+    projection: &[f64; 12],
+) -> Result<()> {
+    write_file(
+        path.as_ref(),
+        ros_camera_info_yaml_with_projection(camera, camera_name, projection).as_bytes(),
     )
 }
 
@@ -471,6 +495,16 @@ mod tests {
         assert_eq!(back.model, DistortionModel::RationalPolynomial);
         assert_eq!(back.distortion.len(), 8);
         assert!((back.distortion[7] - 0.005).abs() < 1e-12);
+    }
+
+    #[test]
+    fn projection_matrix_is_written_as_given() {
+        let p = [1.0, 0.0, 2.0, 0.0, 0.0, 3.0, 4.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+        let text = ros_camera_info_yaml_with_projection(&cam(), "c", &p);
+        let doc: Value = serde_saphyr::from_str(&text).unwrap();
+        let data = numbers(&doc["projection_matrix"]["data"]).unwrap();
+        assert_eq!(data, p.to_vec());
+        assert_eq!(parse_camera(&text).unwrap(), cam());
     }
 
     #[test]
