@@ -86,7 +86,11 @@ fn main() {
         errs.get(n * 95 / 100).unwrap_or(&f64::NAN),
         times[times.len() / 2]
     );
-    println!("mean corner offset (detected - true): {:+.4} {:+.4} px", bias.0 / bias.2, bias.1 / bias.2);
+    println!(
+        "mean corner offset (detected - true): {:+.4} {:+.4} px",
+        bias.0 / bias.2,
+        bias.1 / bias.2
+    );
     let k = &gt["K"];
     let (fx, fy, cx, cy) = (
         k[0][0].as_f64().unwrap(),

@@ -19,6 +19,8 @@
 //!   parameters with standard deviations, overall RMS, distortion fold warning. Its `camera`
 //!   key is what `partloc-io` reads back from partloc's JSON report.
 //! - [`draw_detection`], [`calibration_coverage`] / [`coverage_picture`]: `RgbImage` pictures.
+//! - [`ros_projection_matrix`]: the rectified projection matrix ROS writes (alpha = 0), for
+//!   `partloc_io::camera_info::ros_camera_info_yaml_with_projection`.
 //! - [`synthetic::render_board`]: rendered board images with exact corners, for tests.
 //! - [`zhang`]: homographies, Zhang's closed form, poses from homographies.
 //!
@@ -50,6 +52,7 @@ mod bundle;
 pub mod calibrate;
 pub mod detect;
 pub mod pictures;
+pub mod rectify;
 pub mod synthetic;
 pub mod zhang;
 
@@ -60,3 +63,4 @@ pub use calibrate::{
 };
 pub use detect::{BoardDetection, DetectOptions, Rejection, detect_board};
 pub use pictures::{calibration_coverage, coverage_picture, draw_detection};
+pub use rectify::ros_projection_matrix;
