@@ -148,7 +148,7 @@ pub struct EvalReport {
 }
 
 /// Match counts of one group of targets.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 struct Counts {
     targets: usize,
     mssd: Vec<usize>,
@@ -159,13 +159,23 @@ struct Counts {
     records: Vec<TargetRecord>,
 }
 
-impl Counts {
-    fn new() -> Self {
+impl Default for Counts {
+    fn default() -> Self {
         Counts {
+            targets: 0,
             mssd: vec![0; 10],
             mspd: vec![0; 10],
-            ..Default::default()
+            add: 0,
+            adds: 0,
+            rt: [0; 3],
+            records: Vec::new(),
         }
+    }
+}
+
+impl Counts {
+    fn new() -> Self {
+        Self::default()
     }
 
     fn add_group(&mut self, g: &GroupResult) {
@@ -495,10 +505,7 @@ pub fn evaluate_with_models(
     for g in group_results {
         let g = g?;
         overall.add_group(&g);
-        per_obj
-            .entry(g.obj_id)
-            .or_insert_with(Counts::new)
-            .add_group(&g);
+        per_obj.entry(g.obj_id).or_default().add_group(&g);
     }
     let timed: Vec<f64> = times.values().copied().filter(|&t| t >= 0.0).collect();
     Ok(EvalReport {

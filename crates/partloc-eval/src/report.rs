@@ -167,7 +167,7 @@ mod tests {
         let c2 = blue_in_column(60);
         let c3 = blue_in_column(85);
         assert_eq!(c0, 45);
-        assert!(c1 >= 22 && c1 <= 23, "{c1}");
+        assert!((22..=23).contains(&c1), "{c1}");
         assert_eq!(c2, 0);
         assert_eq!(c3, c1);
         assert_eq!(img.get(x_of(0.1, 0.4, 100), 10), [220, 30, 30]);
