@@ -64,6 +64,31 @@ mod kdtree_100k {
     }
 
     #[divan::bench]
+    fn nearest_10000_queries(b: Bencher) {
+        let pts = uniform_points(N, 1);
+        let q = uniform_points(10_000, 2);
+        let tree = KdTree::new(&pts).unwrap_or_else(|e| panic!("{e}"));
+        b.bench_local(|| q.iter().filter_map(|p| tree.nearest(p)).count());
+    }
+
+    /// ICP-style correspondences: a reusable cell list (built outside the loop).
+    #[divan::bench]
+    fn radius_grid_nearest_within_5mm_10000_queries(b: Bencher) {
+        let pts = uniform_points(N, 1);
+        let q = uniform_points(10_000, 2);
+        let tree = KdTree::new(&pts).unwrap_or_else(|e| panic!("{e}"));
+        let grid = tree.radius_grid(0.005);
+        b.bench_local(|| grid.nearest_within(&q, 0.005));
+    }
+
+    #[divan::bench]
+    fn radius_grid_build_5mm(b: Bencher) {
+        let pts = uniform_points(N, 1);
+        let tree = KdTree::new(&pts).unwrap_or_else(|e| panic!("{e}"));
+        b.bench_local(|| tree.radius_grid(0.005));
+    }
+
+    #[divan::bench]
     fn within_radius_5mm_1000_queries(b: Bencher) {
         let pts = uniform_points(N, 1);
         let q = uniform_points(QUERIES, 2);

@@ -170,6 +170,65 @@ impl KdTree {
     }
 }
 
+/// A cell list over a [`KdTree`]'s points, built once for a maximum radius and reused for many
+/// batches (e.g. the correspondences of every ICP iteration). Answers exactly what the tree's
+/// per-query `within_radius` / `hybrid` / `nearest`-within-radius would.
+pub struct RadiusGrid<'a> {
+    tree: &'a KdTree,
+    grid: Option<CellGrid>,
+    max_radius: f32,
+}
+
+impl std::fmt::Debug for RadiusGrid<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RadiusGrid")
+            .field("max_radius", &self.max_radius)
+            .field("cells", &self.grid.as_ref().map_or(0, |g| g.keys.len()))
+            .finish()
+    }
+}
+
+impl KdTree {
+    /// A reusable cell list for radius queries up to `max_radius` (metres). Build cost is about
+    /// one sort of the points; unusable radii (not positive and finite, or tiny against the
+    /// extent) make every query fall back to the tree.
+    pub fn radius_grid(&self, max_radius: f32) -> RadiusGrid<'_> {
+        RadiusGrid {
+            tree: self,
+            grid: CellGrid::new(self.finite_points(), max_radius),
+            max_radius,
+        }
+    }
+}
+
+impl RadiusGrid<'_> {
+    /// Hybrid search (at most `max_nn` nearest within `radius`, sorted) for every query;
+    /// `radius > max_radius` falls back to per-query tree searches.
+    pub fn neighbor_lists(&self, queries: &[Point3f], radius: f32, max_nn: usize) -> NeighborLists {
+        match &self.grid {
+            Some(g) if radius <= self.max_radius => {
+                g.lists(self.tree, queries, radius, max_nn, true)
+            }
+            _ => lists_per_query(self.tree, queries, Search::Hybrid { radius, max_nn }),
+        }
+    }
+
+    /// The nearest point within `radius` (inclusive) of each query, `None` where there is none
+    /// (ties to the smaller index, like `BruteForce`).
+    pub fn nearest_within(&self, queries: &[Point3f], radius: f32) -> Vec<Option<Neighbor>> {
+        let lists = self.neighbor_lists(queries, radius, 1);
+        (0..queries.len())
+            .map(|q| {
+                let (i, d) = lists.get(q);
+                i.first().map(|&index| Neighbor {
+                    index: index as usize,
+                    dist2: d[0],
+                })
+            })
+            .collect()
+    }
+}
+
 impl BatchNeighbors for KdTree {
     fn neighbor_lists(&self, queries: &[Point3f], search: Search) -> NeighborLists {
         self.batch(queries, search, true)
@@ -211,6 +270,9 @@ struct CellGrid {
     /// Occupied cell keys, ascending, and the start of each cell's run in `points`.
     keys: Vec<u64>,
     starts: Vec<u32>,
+    /// Start of every cell's run by key (all cells, occupied or not) when the grid is small
+    /// against the point count: O(1) lookups instead of binary searches.
+    dense: Option<Vec<u32>>,
     /// Points sorted by cell (then by index), with their compact tree indices.
     points: Vec<Point3f>,
     compact: Vec<u32>,
@@ -267,12 +329,29 @@ impl CellGrid {
             }
         }
         starts.push(keyed.len() as u32);
+        let dense = (cells <= (4 * points.len() + 65_536) as f64).then(|| {
+            let total = cells as usize;
+            let mut dense = vec![0u32; total + 1];
+            // dense[k] = number of points in cells < k.
+            let mut next = 0usize;
+            for (c, &k) in keys.iter().enumerate() {
+                for slot in &mut dense[next..=k as usize] {
+                    *slot = starts[c];
+                }
+                next = k as usize + 1;
+            }
+            for slot in &mut dense[next..] {
+                *slot = keyed.len() as u32;
+            }
+            dense
+        });
         Some(CellGrid {
             cell,
             origin: lo,
             dims,
             keys,
             starts,
+            dense,
             points: keyed.iter().map(|&(_, i)| points[i as usize]).collect(),
             compact: keyed.iter().map(|&(_, i)| i).collect(),
         })
@@ -296,6 +375,10 @@ impl CellGrid {
             }
         }
         let key = ((c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]) as u64;
+        if let Some(d) = &self.dense {
+            let r = d[key as usize] as usize..d[key as usize + 1] as usize;
+            return (!r.is_empty()).then_some(r);
+        }
         let i = self.keys.binary_search(&key).ok()?;
         Some(self.starts[i] as usize..self.starts[i + 1] as usize)
     }
@@ -437,6 +520,50 @@ mod tests {
     use rand::{RngExt, SeedableRng};
 
     #[test]
+    fn radius_grid_nearest_within() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+        let pts: Vec<Point3f> = (0..3000)
+            .map(|_| {
+                Point3f::new(
+                    rng.random_range(0.0..0.1),
+                    rng.random_range(0.0..0.1),
+                    rng.random_range(0.0..0.02),
+                )
+            })
+            .collect();
+        let queries: Vec<Point3f> = (0..500)
+            .map(|_| {
+                Point3f::new(
+                    rng.random_range(-0.01..0.11),
+                    rng.random_range(-0.01..0.11),
+                    rng.random_range(-0.01..0.03),
+                )
+            })
+            .collect();
+        let tree = KdTree::new(&pts).unwrap();
+        let grid = tree.radius_grid(0.005);
+        for r in [0.002f32, 0.005, 0.02] {
+            let got = grid.nearest_within(&queries, r);
+            for (q, g) in queries.iter().zip(&got) {
+                let expected = tree.nearest(q).filter(|n| n.dist2 <= r * r);
+                assert_eq!(*g, expected);
+            }
+            let lists = grid.neighbor_lists(&queries, r, 7);
+            assert_eq!(
+                lists,
+                lists_per_query(
+                    &tree,
+                    &queries,
+                    Search::Hybrid {
+                        radius: r,
+                        max_nn: 7
+                    }
+                )
+            );
+        }
+    }
+
+    #[test]
     fn cell_list_equals_per_query_search() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
         let mut pts: Vec<Point3f> = (0..4000)
@@ -450,51 +577,57 @@ mod tests {
             .collect();
         pts.push(Point3f::new(f32::NAN, 0.0, 0.0));
         pts.extend(pts[..50].to_vec()); // duplicates
-        let tree = KdTree::new(&pts).unwrap();
-        let bf = BruteForce::new(&pts);
-        let mut queries = pts.clone();
-        queries.push(Point3f::new(5.0, 5.0, 5.0)); // far outside
-        queries.push(Point3f::new(-0.004, 0.05, 0.0)); // just outside
-        for search in [
-            Search::Radius(0.004),
-            Search::Radius(0.01),
-            Search::Hybrid {
-                radius: 0.006,
-                max_nn: 10,
-            },
-            Search::Hybrid {
-                radius: 0.02,
-                max_nn: 30,
-            },
-            Search::Hybrid {
-                radius: 0.5,
-                max_nn: 12,
-            },
-            Search::Knn(7),
-        ] {
-            let fast = tree.neighbor_lists(&queries, search);
-            // The kd-tree's own per-query answers equal BruteForce (property-tested); check
-            // BruteForce directly on a subset to keep the test quick.
-            let reference = lists_per_query(&tree, &queries, search);
-            assert_eq!(fast, reference, "{search:?}");
-            let sets = tree.neighbor_sets(&queries, search);
-            for q in 0..queries.len() {
-                let (a, da) = fast.get(q);
-                let (b, db) = sets.get(q);
-                let mut x: Vec<(u32, u32)> =
-                    a.iter().zip(da).map(|(&i, d)| (i, d.to_bits())).collect();
-                let mut y: Vec<(u32, u32)> =
-                    b.iter().zip(db).map(|(&i, d)| (i, d.to_bits())).collect();
-                x.sort_unstable();
-                y.sort_unstable();
-                assert_eq!(x, y, "{search:?}");
+        for far in [false, true] {
+            if far {
+                // A far outlier blows up the grid extent: sparse (binary-search) cell lookup.
+                pts.push(Point3f::new(5.0, 5.0, 5.0));
             }
-            let sub: Vec<Point3f> = queries.iter().step_by(17).copied().collect();
-            assert_eq!(
-                tree.neighbor_lists(&sub, search),
-                bf.neighbor_lists(&sub, search),
-                "{search:?}"
-            );
+            let tree = KdTree::new(&pts).unwrap();
+            let bf = BruteForce::new(&pts);
+            let mut queries = pts.clone();
+            queries.push(Point3f::new(5.0, 5.0, 5.0)); // far outside
+            queries.push(Point3f::new(-0.004, 0.05, 0.0)); // just outside
+            for search in [
+                Search::Radius(0.004),
+                Search::Radius(0.01),
+                Search::Hybrid {
+                    radius: 0.006,
+                    max_nn: 10,
+                },
+                Search::Hybrid {
+                    radius: 0.02,
+                    max_nn: 30,
+                },
+                Search::Hybrid {
+                    radius: 0.5,
+                    max_nn: 12,
+                },
+                Search::Knn(7),
+            ] {
+                let fast = tree.neighbor_lists(&queries, search);
+                // The kd-tree's own per-query answers equal BruteForce (property-tested); check
+                // BruteForce directly on a subset to keep the test quick.
+                let reference = lists_per_query(&tree, &queries, search);
+                assert_eq!(fast, reference, "{search:?}");
+                let sets = tree.neighbor_sets(&queries, search);
+                for q in 0..queries.len() {
+                    let (a, da) = fast.get(q);
+                    let (b, db) = sets.get(q);
+                    let mut x: Vec<(u32, u32)> =
+                        a.iter().zip(da).map(|(&i, d)| (i, d.to_bits())).collect();
+                    let mut y: Vec<(u32, u32)> =
+                        b.iter().zip(db).map(|(&i, d)| (i, d.to_bits())).collect();
+                    x.sort_unstable();
+                    y.sort_unstable();
+                    assert_eq!(x, y, "{search:?}");
+                }
+                let sub: Vec<Point3f> = queries.iter().step_by(17).copied().collect();
+                assert_eq!(
+                    tree.neighbor_lists(&sub, search),
+                    bf.neighbor_lists(&sub, search),
+                    "{search:?}"
+                );
+            }
         }
     }
 }

@@ -8,7 +8,9 @@
 //!   implementing [`partloc_core::knn::NearestNeighbors`] (`nearest`, `knn`, `within_radius`,
 //!   `hybrid`) with results *identical* to [`partloc_core::knn::BruteForce`], ties included;
 //!   non-finite points are skipped; it also implements [`BatchNeighbors`] (a cell-list engine
-//!   for many radius / hybrid queries at once, same results).
+//!   for many radius / hybrid queries at once, same results); [`KdTree::radius_grid`] keeps
+//!   such a cell list for repeated batches ([`RadiusGrid::nearest_within`] for ICP
+//!   correspondences).
 //! - [`filter::crop_box`]`(cloud, min, max) -> PointCloud` (inclusive limits; PCL
 //!   `PassThrough` on x, y, z) and [`filter::crop_box_indices`];
 //!   [`filter::remove_points_at`]`(cloud, p, tol)` (drops the D415 invalid points at the camera
@@ -60,7 +62,7 @@ pub mod plane;
 mod radix;
 pub mod sample;
 
-pub use batch::{BatchNeighbors, NeighborLists, Search};
+pub use batch::{BatchNeighbors, NeighborLists, RadiusGrid, Search};
 pub use fpfh::{Fpfh, compute_fpfh, compute_fpfh_for};
 pub use kdtree::KdTree;
 pub use normals::{
