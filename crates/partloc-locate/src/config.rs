@@ -224,6 +224,8 @@ pub struct DecisionConfig {
     pub max_see_through: f64,
     /// Minimum fraction of the self-visible model points not hidden by other objects.
     pub min_unoccluded: f64,
+    /// Stop searching further clusters once an accepted pose reaches this fitness.
+    pub early_accept_fitness: f64,
 }
 
 impl Default for DecisionConfig {
@@ -233,6 +235,7 @@ impl Default for DecisionConfig {
             max_rmse: 0.0025,
             max_see_through: 0.05,
             min_unoccluded: 0.3,
+            early_accept_fitness: 0.97,
         }
     }
 }

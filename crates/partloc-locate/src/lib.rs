@@ -30,6 +30,7 @@
 
 mod cluster;
 mod config;
+mod matching;
 mod model;
 mod pipeline;
 mod scene;

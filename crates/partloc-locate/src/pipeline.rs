@@ -293,40 +293,40 @@ fn align_model(
         .collect();
     targets.sort_by(|a, b| a.0.total_cmp(&b.0));
     targets.truncate(config.global.max_clusters);
-    // Everything off the table as the last target: a part touching something larger (the robot
-    // arm beside it, other parts in a bin) is in no cluster of its own size.
-    let whole: Vec<usize> = (0..scene.object_points.len()).collect();
-    if targets.len() != 1 || targets[0].1.len() != whole.len() {
-        targets.push((f64::INFINITY, whole));
+    // Everything off the table when no cluster has the part's size (a part touching something
+    // larger: other parts in a bin).
+    if targets.is_empty() {
+        targets.push((f64::INFINITY, (0..scene.object_points.len()).collect()));
     }
     let per_target = config.global.hypotheses.div_ceil(targets.len()).max(2);
+    let mut needed = vec![false; scene.object_points.len()];
+    for (_, t) in &targets {
+        for &i in t {
+            needed[i] = true;
+        }
+    }
+    let distances =
+        crate::matching::DescriptorDistances::new(&model.features, &scene.object_features, &needed);
+    timings.push("feature_matching", sw.lap());
+    let model_tree = KdTree::new(&model.points).map_err(|e| LocateError::Other(e.to_string()))?;
     let mut coarse: Vec<Coarse> = Vec::new();
+    let mut raw: Vec<Isometry3> = Vec::new();
+    let mut refined: Vec<(Isometry3, Candidate)> = Vec::new();
     let mut total_corr = 0;
     for (ti, (_, target)) in targets.iter().enumerate() {
         let t_points: Vec<Point3f> = target.iter().map(|&i| scene.object_points[i]).collect();
         let t_normals: Vec<Vector3f> = target.iter().map(|&i| scene.object_normals[i]).collect();
-        let t_features: Vec<[f32; 33]> = target.iter().map(|&i| scene.object_features[i]).collect();
         let Ok(t_index) = KdTree::new(&t_points) else {
             continue;
         };
         // Two correspondence sets: mutual nearest descriptors (few, mostly right) and every
         // model point's nearest descriptor (more, noisier); attempts alternate between them.
-        let mut sets = Vec::new();
-        for mutual in [true, false] {
-            let corr = partloc_registration::features::match_features(
-                &model.features,
-                &t_features,
-                &partloc_registration::features::FeatureMatchConfig {
-                    top_k: config.global.top_k,
-                    mutual_filter: mutual,
-                },
-            )
-            .map_err(|e| {
-                LocateError::Other(format!("feature matching for '{}': {e}", model.name))
-            })?;
-            total_corr += corr.len();
-            sets.push(corr);
-        }
+        let min_mutual = 3 * config.global.ransac_n;
+        let sets = [
+            distances.correspondences(target, true, min_mutual),
+            distances.correspondences(target, false, min_mutual),
+        ];
+        total_corr += sets[0].len() + sets[1].len();
         timings.push("feature_matching", sw.lap());
         for attempt in 0..per_target {
             let corr = &sets[attempt % 2];
@@ -366,6 +366,15 @@ fn align_model(
             if global.num_inliers < config.global.ransac_n {
                 continue;
             }
+            // Runs often return the same pose: refine each distinct one once.
+            let seen = raw.iter().any(|p| {
+                let (dr, dt) = partloc_core::transform::pose_error(&global.target_from_source, p);
+                dr < 5f64.to_radians() && dt < voxel
+            });
+            if seen {
+                continue;
+            }
+            raw.push(global.target_from_source);
             // Coarse ICP against everything off the table: the part may reach past its cluster.
             let refined = partloc_registration::icp(
                 &model.points,
@@ -386,8 +395,33 @@ fn align_model(
                 });
             }
         }
+        // Early exit: the best hypothesis so far, refined, is a clear match.
+        if let Some(c) = coarse.iter().max_by(|a, b| {
+            a.fitness
+                .total_cmp(&b.fitness)
+                .then(b.rmse.total_cmp(&a.rmse))
+        }) && ti + 1 < targets.len()
+            && !refined.iter().any(|(p, _)| *p == c.pose)
+        {
+            let cand = refine_and_score(
+                model_index,
+                model,
+                &model_tree,
+                scene,
+                config,
+                &c.pose,
+                c.iterations,
+            );
+            timings.push("refine", sw.lap());
+            let clear = cand.accepted && cand.fitness >= config.decision.early_accept_fitness;
+            refined.push((c.pose, cand));
+            if clear {
+                break;
+            }
+        }
     }
     // Best coarse hypotheses first; drop near-duplicates (same pose within a voxel and 5 deg).
+    // (The early exit above may have refined the best one already.)
     coarse.sort_by(|a, b| {
         b.fitness
             .total_cmp(&a.fitness)
@@ -403,23 +437,28 @@ fn align_model(
             distinct.push(c);
         }
     }
-    let model_tree = KdTree::new(&model.points).map_err(|e| LocateError::Other(e.to_string()))?;
     let mut best: Option<Candidate> = None;
     for c in distinct.iter().take(config.refine.fine_candidates) {
         // A hypothesis far behind the best one at the coarse level is not worth refining.
         if c.fitness < 0.7 * distinct[0].fitness {
             break;
         }
-        let cand = refine_and_score(
-            model_index,
-            model,
-            &model_tree,
-            scene,
-            config,
-            &c.pose,
-            c.iterations,
-        );
-        timings.push("refine", sw.lap());
+        let cand = match refined.iter().find(|(p, _)| *p == c.pose) {
+            Some((_, done)) => done.clone(),
+            None => {
+                let cand = refine_and_score(
+                    model_index,
+                    model,
+                    &model_tree,
+                    scene,
+                    config,
+                    &c.pose,
+                    c.iterations,
+                );
+                timings.push("refine", sw.lap());
+                cand
+            }
+        };
         tracing::debug!(
             model = %model.name,
             coarse_fitness = c.fitness,
