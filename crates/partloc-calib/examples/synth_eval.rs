@@ -16,7 +16,10 @@ fn main() {
         b["rows"].as_u64().unwrap() as usize,
         b["square_m"].as_f64().unwrap(),
     );
-    let opts = DetectOptions::default();
+    let opts = DetectOptions {
+        allow_partial: std::env::var_os("PARTIAL").is_some(),
+        ..Default::default()
+    };
     let (mut errs, mut times, mut views) = (vec![], vec![], vec![]);
     let mut bias = (0.0, 0.0, 0.0);
     let (mut found, mut visible, mut reversed, mut wrong) = (0, 0, 0, 0);
@@ -40,11 +43,35 @@ fn main() {
         match r {
             Ok(d) => {
                 found += 1;
+                let vis: Vec<bool> = im
+                    .get("corner_visible")
+                    .and_then(|v| v.as_array())
+                    .map(|a| a.iter().map(|x| x.as_bool().unwrap_or(true)).collect())
+                    .unwrap_or(vec![true; tc.len()]);
+                let missed = d
+                    .visible
+                    .iter()
+                    .zip(&vis)
+                    .filter(|(a, b)| !**a && **b)
+                    .count();
+                let phantom = d
+                    .visible
+                    .iter()
+                    .zip(&vis)
+                    .filter(|(a, b)| **a && !**b)
+                    .count();
+                if missed + phantom > 0 {
+                    println!(
+                        "{f}: partial: {missed} visible corners missed, {phantom} occluded corners reported"
+                    );
+                }
                 let e: Vec<f64> = d
                     .corners
                     .iter()
                     .zip(&tc)
-                    .map(|(a, b)| ((a.x - b.0).powi(2) + (a.y - b.1).powi(2)).sqrt())
+                    .zip(d.visible.iter().zip(&vis))
+                    .filter(|(_, (a, b))| **a && **b)
+                    .map(|((a, b), _)| ((a.x - b.0).powi(2) + (a.y - b.1).powi(2)).sqrt())
                     .collect();
                 let er: Vec<f64> = d
                     .corners
@@ -64,7 +91,14 @@ fn main() {
                     wrong += 1;
                     println!("{f}: WRONG median {}", s[s.len() / 2]);
                 } else {
-                    for (a, b) in d.corners.iter().zip(&tc) {
+                    for (a, b) in d
+                        .corners
+                        .iter()
+                        .zip(&tc)
+                        .zip(&d.visible)
+                        .filter(|(_, v)| **v)
+                        .map(|(x, _)| x)
+                    {
                         bias.0 += a.x - b.0;
                         bias.1 += a.y - b.1;
                         bias.2 += 1.0;

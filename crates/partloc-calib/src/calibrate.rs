@@ -23,12 +23,21 @@ pub struct View {
 }
 
 impl View {
-    /// A view of every corner of `board`, from a detection.
+    /// A view of the measured corners of `board` in a detection (all of them unless the
+    /// detection is partial, see [`BoardDetection::visible`]).
     pub fn from_detection(name: impl Into<String>, board: &BoardSpec, d: &BoardDetection) -> View {
+        let (object_points, image_points) = board
+            .object_points()
+            .into_iter()
+            .zip(&d.corners)
+            .zip(&d.visible)
+            .filter(|(_, v)| **v)
+            .map(|((o, i), _)| (o, *i))
+            .unzip();
         View {
             name: name.into(),
-            object_points: board.object_points(),
-            image_points: d.corners.clone(),
+            object_points,
+            image_points,
         }
     }
 }

@@ -54,6 +54,10 @@ pub struct DetectOptions {
     pub window_fraction: f64,
     /// Refine corners to subpixel accuracy.
     pub refine: bool,
+    /// Accept boards with occluded corners: the grid may have holes, but its extent must be the
+    /// whole `cols x rows` board (so that every found corner is identified) and at least half
+    /// of the corners must be seen. Off by default, so that every returned corner is measured.
+    pub allow_partial: bool,
 }
 
 impl Default for DetectOptions {
@@ -65,6 +69,7 @@ impl Default for DetectOptions {
             max_seeds: 80,
             window_fraction: 0.7,
             refine: true,
+            allow_partial: false,
         }
     }
 }
@@ -78,6 +83,11 @@ pub struct BoardDetection {
     pub rows: usize,
     /// Corner pixels in board order (`r * cols + c`), pixel centres at integers.
     pub corners: Vec<Point2<f64>>,
+    /// Whether each corner was measured. Always all true unless
+    /// [`DetectOptions::allow_partial`] is set; then occluded corners are false and their
+    /// `corners` entry is only a homography prediction (never use it as a measurement;
+    /// [`crate::View::from_detection`] keeps the measured corners only).
+    pub visible: Vec<bool>,
     /// Subpixel window radius used for each corner (pixels).
     pub window_radius: Vec<f64>,
     /// True when corner 0 was fixed by the colour of the squares (always for `cols + rows` odd).
@@ -256,32 +266,56 @@ fn detect_at_scale(
         }
         let ni = grid.len();
         let nj = grid[0].len();
-        let grid = if nj == cols && ni == rows {
-            grid
-        } else if nj == rows && ni == cols {
-            transpose(&grid)
+        let full: Vec<Vec<Option<usize>>> = grid
+            .iter()
+            .map(|r| r.iter().map(|&i| Some(i)).collect())
+            .collect();
+        let partial = if (nj, ni) == (cols, rows) || (nj, ni) == (rows, cols) {
+            full
+        } else if opts.allow_partial {
+            match grow_partial(&cands, &grid, cols.max(rows), &mut used) {
+                Some(g) => g,
+                None => {
+                    found_sizes.push((nj, ni));
+                    continue;
+                }
+            }
         } else {
             found_sizes.push((nj, ni));
             continue;
         };
-        let pts: Vec<Vec<Vector2<f64>>> = grid
-            .iter()
-            .map(|r| r.iter().map(|&i| cands[i].p.cast::<f64>()).collect())
-            .collect();
+        let (pi, pj) = (partial.len(), partial[0].len());
+        let known_grid = if pj == cols && pi == rows {
+            partial
+        } else if pj == rows && pi == cols {
+            transpose(&partial)
+        } else {
+            found_sizes.push((pj, pi));
+            continue;
+        };
+        // Junctions next to a hole are partly covered by the occluder: their refined position
+        // is biased, so they count as occluded too.
+        let known_grid = erode_holes(&known_grid);
+        let Some(pts) = fill_missing(&known_grid, &cands) else {
+            found_sizes.push((nj, ni));
+            continue;
+        };
         let (ordered, from_colour) = order_grid(pts, board, &maps);
-        let mut corners: Vec<Point2<f64>> = ordered.iter().map(|p| Point2::from(*p)).collect();
+        let mut corners: Vec<Point2<f64>> = ordered.iter().map(|p| Point2::from(p.0)).collect();
+        let visible: Vec<bool> = ordered.iter().map(|p| p.1).collect();
         let spacing = local_spacing(&corners, cols, rows);
         let window_radius: Vec<f64> = spacing
             .iter()
             .map(|s| (s * opts.window_fraction).clamp(2.0, 20.0))
             .collect();
         if opts.refine {
-            refine_corners(raw, w, h, &mut corners, &window_radius, &spacing)?;
+            refine_corners(raw, w, h, &mut corners, &visible, &window_radius, &spacing)?;
         }
         return Ok(BoardDetection {
             cols,
             rows,
             corners,
+            visible,
             window_radius,
             origin_from_colour: from_colour,
         });
@@ -742,6 +776,150 @@ fn grow(cands: &[Candidate], grid: &mut Vec<Vec<usize>>, max_dim: usize) {
     }
 }
 
+/// Hole-tolerant growth for occluded boards: from every pair of neighbouring grid corners the
+/// next one along their line is predicted and accepted under the same tests as in [`grow`],
+/// until nothing changes. Returns the grid over its extent (`None` entries are holes) when the
+/// extent is at most `max_dim` in both directions and at least half of it was found.
+fn grow_partial(
+    cands: &[Candidate],
+    grid: &[Vec<usize>],
+    max_dim: usize,
+    used: &mut [bool],
+) -> Option<Vec<Vec<Option<usize>>>> {
+    use std::collections::BTreeMap;
+    let mut map: BTreeMap<(i64, i64), usize> = BTreeMap::new();
+    let mut in_grid = vec![false; cands.len()];
+    for (i, row) in grid.iter().enumerate() {
+        for (j, &k) in row.iter().enumerate() {
+            map.insert((i as i64, j as i64), k);
+            in_grid[k] = true;
+        }
+    }
+    let extent = |map: &BTreeMap<(i64, i64), usize>| {
+        let (mut i0, mut i1, mut j0, mut j1) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
+        for &(i, j) in map.keys() {
+            i0 = i0.min(i);
+            i1 = i1.max(i);
+            j0 = j0.min(j);
+            j1 = j1.max(j);
+        }
+        (i0, i1, j0, j1)
+    };
+    loop {
+        let mut added = false;
+        let keys: Vec<(i64, i64)> = map.keys().copied().collect();
+        for &(i, j) in &keys {
+            for (di, dj) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
+                let target = (i + di, j + dj);
+                if map.contains_key(&target) {
+                    continue;
+                }
+                let Some(&k0) = map.get(&(i - di, j - dj)) else {
+                    continue;
+                };
+                let k1 = map[&(i, j)];
+                let (p0, p1) = (cands[k0].p, cands[k1].p);
+                let step = p1 - p0;
+                let mut ratio = 1.0;
+                if let Some(&km) = map.get(&(i - 2 * di, j - 2 * dj)) {
+                    ratio = (step.norm() / (p0 - cands[km].p).norm().max(1e-6)).clamp(0.7, 1.4);
+                }
+                let pred = p1 + step * ratio;
+                let last = &cands[k1];
+                let found = nearest_to(cands, pred, 0.35 * step.norm() * ratio, |k, c| {
+                    let v = c.p - last.p;
+                    !in_grid[k]
+                        && opposite(last, c)
+                        && edge_along(c, &v, GROW_EDGE_COS)
+                        && edge_along(last, &v, GROW_EDGE_COS)
+                });
+                if let Some(k) = found {
+                    map.insert(target, k);
+                    in_grid[k] = true;
+                    added = true;
+                }
+            }
+        }
+        let (i0, i1, j0, j1) = extent(&map);
+        if (i1 - i0 + 1) as usize > max_dim || (j1 - j0 + 1) as usize > max_dim {
+            return None;
+        }
+        if !added {
+            break;
+        }
+    }
+    for &k in map.values() {
+        used[k] = true;
+    }
+    let (i0, i1, j0, j1) = extent(&map);
+    let (ni, nj) = ((i1 - i0 + 1) as usize, (j1 - j0 + 1) as usize);
+    if 2 * map.len() < ni * nj {
+        return None;
+    }
+    let mut out = vec![vec![None; nj]; ni];
+    for (&(i, j), &k) in &map {
+        out[(i - i0) as usize][(j - j0) as usize] = Some(k);
+    }
+    Some(out)
+}
+
+/// Removes the corners that have a missing 4-neighbour (inside the grid).
+fn erode_holes(g: &[Vec<Option<usize>>]) -> Vec<Vec<Option<usize>>> {
+    let (ni, nj) = (g.len(), g[0].len());
+    let mut out = g.to_vec();
+    for i in 0..ni {
+        for j in 0..nj {
+            let hole_next = (i > 0 && g[i - 1][j].is_none())
+                || (i + 1 < ni && g[i + 1][j].is_none())
+                || (j > 0 && g[i][j - 1].is_none())
+                || (j + 1 < nj && g[i][j + 1].is_none());
+            if hole_next {
+                out[i][j] = None;
+            }
+        }
+    }
+    out
+}
+
+/// Grid of measured corners with the holes predicted by a homography from the grid indices
+/// (fitted on the measured corners). `None` when the fit fails.
+fn fill_missing(g: &[Vec<Option<usize>>], cands: &[Candidate]) -> Option<Vec<Vec<GridPoint>>> {
+    let has_holes = g.iter().flatten().any(|k| k.is_none());
+    let h = if has_holes {
+        let mut plane = Vec::new();
+        let mut image = Vec::new();
+        for (i, row) in g.iter().enumerate() {
+            for (j, k) in row.iter().enumerate() {
+                if let Some(k) = k {
+                    plane.push(Point2::new(j as f64, i as f64));
+                    image.push(Point2::from(cands[*k].p.cast::<f64>()));
+                }
+            }
+        }
+        Some(crate::zhang::homography(&plane, &image)?)
+    } else {
+        None
+    };
+    Some(
+        g.iter()
+            .enumerate()
+            .map(|(i, row)| {
+                row.iter()
+                    .enumerate()
+                    .map(|(j, k)| match (k, &h) {
+                        (Some(k), _) => (cands[*k].p.cast::<f64>(), true),
+                        (None, Some(h)) => {
+                            let q = h * nalgebra::Vector3::new(j as f64, i as f64, 1.0);
+                            (Vector2::new(q.x / q.z, q.y / q.z), false)
+                        }
+                        (None, None) => (Vector2::zeros(), false),
+                    })
+                    .collect()
+            })
+            .collect(),
+    )
+}
+
 fn transpose<T: Copy>(g: &[Vec<T>]) -> Vec<Vec<T>> {
     let (ni, nj) = (g.len(), g[0].len());
     (0..nj)
@@ -772,64 +950,65 @@ fn mean_around(m: &Maps, p: Vector2<f64>, r: f64) -> f64 {
 }
 
 /// Chooses the corner numbering (see the module doc) and flattens the grid.
-fn order_grid(
-    mut g: Vec<Vec<Vector2<f64>>>,
-    board: &BoardSpec,
-    m: &Maps,
-) -> (Vec<Vector2<f64>>, bool) {
+fn order_grid(mut g: Vec<Vec<GridPoint>>, board: &BoardSpec, m: &Maps) -> (Vec<GridPoint>, bool) {
     let (cols, rows) = (board.cols, board.rows);
-    let handed = |g: &Vec<Vec<Vector2<f64>>>| {
+    // Only measured corners vote (occluded ones, in partial detections, are predictions).
+    let handed = |g: &Vec<Vec<GridPoint>>| {
         let mut s = 0.0;
         for r in 0..rows - 1 {
             for c in 0..cols - 1 {
-                let dx = g[r][c + 1] - g[r][c];
-                let dy = g[r + 1][c] - g[r][c];
+                if !(g[r][c].1 && g[r][c + 1].1 && g[r + 1][c].1) {
+                    continue;
+                }
+                let dx = g[r][c + 1].0 - g[r][c].0;
+                let dy = g[r + 1][c].0 - g[r][c].0;
                 s += dx.x * dy.y - dx.y * dy.x;
             }
         }
         s
     };
-    let flip_rows = |g: &mut Vec<Vec<Vector2<f64>>>| g.reverse();
-    let rot180 = |g: &mut Vec<Vec<Vector2<f64>>>| {
+    let flip_rows = |g: &mut Vec<Vec<GridPoint>>| g.reverse();
+    let rot180 = |g: &mut Vec<Vec<GridPoint>>| {
         g.reverse();
         g.iter_mut().for_each(|r| r.reverse());
     };
     if handed(&g) < 0.0 {
         flip_rows(&mut g);
     }
-    let cell_centre = |g: &Vec<Vec<Vector2<f64>>>, r: usize, c: usize| {
-        (g[r][c] + g[r][c + 1] + g[r + 1][c] + g[r + 1][c + 1]) * 0.25
-    };
-    let cell_radius = |g: &Vec<Vec<Vector2<f64>>>, r: usize, c: usize| {
-        0.2 * ((g[r][c] - g[r + 1][c + 1]).norm()).min((g[r][c + 1] - g[r + 1][c]).norm())
+    let cell = |g: &Vec<Vec<GridPoint>>, r: usize, c: usize| {
+        let q = [g[r][c], g[r][c + 1], g[r + 1][c], g[r + 1][c + 1]];
+        let known = q.iter().all(|p| p.1);
+        let centre = (q[0].0 + q[1].0 + q[2].0 + q[3].0) * 0.25;
+        let radius = 0.2 * ((q[0].0 - q[3].0).norm()).min((q[1].0 - q[2].0).norm());
+        (known, centre, radius)
     };
     if board.origin_from_colour() {
         // Dark cell (0,0) versus its bright neighbours (0,1) and (1,0), averaged over the board
-        // for robustness: compare the sum over all cells of the "even" and "odd" colour classes.
-        let mut even = 0.0;
-        let mut odd = 0.0;
+        // for robustness: compare the mean of the "even" and the "odd" colour classes.
+        let (mut even, mut odd, mut ne, mut no) = (0.0, 0.0, 0.0, 0.0);
         for r in 0..rows - 1 {
             for c in 0..cols - 1 {
-                let v = mean_around(m, cell_centre(&g, r, c), cell_radius(&g, r, c).max(1.0));
+                let (known, centre, radius) = cell(&g, r, c);
+                if !known {
+                    continue;
+                }
+                let v = mean_around(m, centre, radius.max(1.0));
                 if (r + c) % 2 == 0 {
                     even += v;
+                    ne += 1.0;
                 } else {
                     odd += v;
+                    no += 1.0;
                 }
             }
         }
-        let ne = (0..rows - 1)
-            .flat_map(|r| (0..cols - 1).map(move |c| (r + c) % 2 == 0))
-            .filter(|&e| e)
-            .count() as f64;
-        let no = ((rows - 1) * (cols - 1)) as f64 - ne;
-        if even / ne.max(1.0) > odd / no.max(1.0) {
+        if even / f64::max(ne, 1.0) > odd / f64::max(no, 1.0) {
             rot180(&mut g);
         }
         (g.into_iter().flatten().collect(), true)
     } else {
         let mut best = g.clone();
-        let score = |g: &Vec<Vec<Vector2<f64>>>| g[0][0].x + g[0][0].y;
+        let score = |g: &Vec<Vec<GridPoint>>| g[0][0].0.x + g[0][0].0.y;
         let mut alt = g.clone();
         rot180(&mut alt);
         if score(&alt) < score(&best) {
@@ -851,6 +1030,9 @@ fn order_grid(
         (best.into_iter().flatten().collect(), false)
     }
 }
+
+/// A grid corner: its pixel and whether it was measured (false: predicted behind an occluder).
+type GridPoint = (Vector2<f64>, bool);
 
 /// Distance of every corner to its nearest grid neighbour.
 fn local_spacing(c: &[Point2<f64>], cols: usize, rows: usize) -> Vec<f64> {
@@ -885,12 +1067,18 @@ fn refine_corners(
     w: usize,
     h: usize,
     corners: &mut [Point2<f64>],
+    visible: &[bool],
     window_radius: &[f64],
     spacing: &[f64],
 ) -> Result<(), Rejection> {
     let pad = window_radius.iter().fold(0.0f64, |a, &b| a.max(b)) + 6.0;
     let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-    for c in corners.iter() {
+    for c in corners
+        .iter()
+        .zip(visible)
+        .filter(|(_, v)| **v)
+        .map(|(c, _)| c)
+    {
         x0 = x0.min(c.x);
         y0 = y0.min(c.y);
         x1 = x1.max(c.x);
@@ -909,6 +1097,9 @@ fn refine_corners(
     let grad = gradients(&crop, cw, ch);
     let offset = Vector2::new(cx0 as f64, cy0 as f64);
     for (k, c) in corners.iter_mut().enumerate() {
+        if !visible[k] {
+            continue;
+        }
         let start = c.coords - offset;
         let mut q = refine_corner(&grad, cw, ch, start, window_radius[k], false);
         let limit = 0.35 * spacing[k];
@@ -1142,6 +1333,40 @@ mod tests {
             Err(Rejection::WrongSize { found, .. }) => assert!(found.len() >= 2, "{found:?}"),
             other => panic!("expected WrongSize, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn occluded_board_only_with_allow_partial() {
+        let board = BoardSpec::new(8, 9, 0.025);
+        let pose = board_pose(&board, 0.6, Vector2::zeros(), 0.3, -0.2, 0.1);
+        let view = render_board(&camera(), &board, &pose, &RenderOptions::default());
+        let mut img = view.image.clone();
+        // A grey occluder over two inner corners of the middle row.
+        let (a, b) = (view.corners[35], view.corners[37]);
+        let (x0, x1) = (a.x.min(b.x) - 4.0, a.x.max(b.x) + 4.0);
+        let (y0, y1) = (a.y.min(b.y) - 4.0, a.y.max(b.y) + 4.0);
+        for y in y0 as usize..=y1 as usize {
+            for x in x0 as usize..=x1 as usize {
+                img.set(x, y, 140);
+            }
+        }
+        assert!(detect_board(&img, &board, &DetectOptions::default()).is_err());
+        let opts = DetectOptions {
+            allow_partial: true,
+            ..Default::default()
+        };
+        let d = detect_board(&img, &board, &opts).unwrap();
+        let seen = d.visible.iter().filter(|&&v| v).count();
+        assert!(!d.visible[36] && (50..72).contains(&seen), "{seen} visible");
+        for k in 0..72 {
+            if d.visible[k] {
+                let e = (d.corners[k] - view.corners[k]).norm();
+                assert!(e < 0.3, "corner {k}: {e}");
+            }
+        }
+        // An unoccluded board comes out complete in partial mode too.
+        let d = detect_board(&view.image, &board, &opts).unwrap();
+        assert!(d.visible.iter().all(|&v| v));
     }
 
     #[test]
