@@ -158,16 +158,56 @@ impl BatchNeighbors for BruteForce {}
 
 impl KdTree {
     fn batch(&self, queries: &[Point3f], search: Search, sorted: bool) -> NeighborLists {
-        let (radius, max_nn) = match search {
-            Search::Radius(r) => (r, usize::MAX),
-            Search::Hybrid { radius, max_nn } => (radius, max_nn),
-            Search::Knn(_) => return lists_per_query(self, queries, search),
+        let (radius, mode) = match search {
+            Search::Radius(r) => (
+                r,
+                GridMode::Within {
+                    radius: r,
+                    max_nn: usize::MAX,
+                },
+            ),
+            Search::Hybrid { radius, max_nn } => (radius, GridMode::Within { radius, max_nn }),
+            Search::Knn(k) => match self.knn_cover_radius(k) {
+                Some(r) => (r, GridMode::Knn { k, covered2: r * r }),
+                None => return lists_per_query(self, queries, search),
+            },
         };
         match CellGrid::new(self.finite_points(), radius) {
-            Some(grid) => grid.lists(self, queries, radius, max_nn, sorted),
+            Some(grid) => grid.lists(self, queries, mode, sorted),
             None => lists_per_query(self, queries, search),
         }
     }
+
+    /// A radius that holds the `k` nearest neighbours of most points: 1.25 x the 90th
+    /// percentile of the k-th neighbour distance over up to 256 evenly spaced points. `None`
+    /// when a grid would not help (k = 0, k >= the point count, or a zero radius).
+    fn knn_cover_radius(&self, k: usize) -> Option<f32> {
+        let pts = self.finite_points();
+        if k == 0 || k >= pts.len() {
+            return None;
+        }
+        let samples = pts.len().min(256);
+        let mut buf = Vec::new();
+        let mut d: Vec<f32> = (0..samples)
+            .map(|s| {
+                self.knn(&pts[s * pts.len() / samples], k, &mut buf);
+                buf.last().map_or(0.0, |n| n.dist2.sqrt())
+            })
+            .collect();
+        d.sort_unstable_by(f32::total_cmp);
+        let r = d[(samples * 9 / 10).min(samples - 1)] * 1.25;
+        (r.is_finite() && r > 0.0).then_some(r)
+    }
+}
+
+/// What a cell-list batch computes.
+#[derive(Debug, Clone, Copy)]
+enum GridMode {
+    /// At most `max_nn` nearest within `radius` (`usize::MAX`: all).
+    Within { radius: f32, max_nn: usize },
+    /// The `k` nearest; exact from the grid when the k-th lies within `sqrt(covered2)` (the
+    /// radius the cells were built for), else from the tree.
+    Knn { k: usize, covered2: f32 },
 }
 
 /// A cell list over a [`KdTree`]'s points, built once for a maximum radius and reused for many
@@ -206,9 +246,12 @@ impl RadiusGrid<'_> {
     /// `radius > max_radius` falls back to per-query tree searches.
     pub fn neighbor_lists(&self, queries: &[Point3f], radius: f32, max_nn: usize) -> NeighborLists {
         match &self.grid {
-            Some(g) if radius <= self.max_radius => {
-                g.lists(self.tree, queries, radius, max_nn, true)
-            }
+            Some(g) if radius <= self.max_radius => g.lists(
+                self.tree,
+                queries,
+                GridMode::Within { radius, max_nn },
+                true,
+            ),
             _ => lists_per_query(self.tree, queries, Search::Hybrid { radius, max_nn }),
         }
     }
@@ -387,10 +430,13 @@ impl CellGrid {
         &self,
         tree: &KdTree,
         queries: &[Point3f],
-        radius: f32,
-        max_nn: usize,
+        mode: GridMode,
         sorted: bool,
     ) -> NeighborLists {
+        let (radius, max_nn) = match mode {
+            GridMode::Within { radius, max_nn } => (radius, max_nn),
+            GridMode::Knn { k, .. } => (f32::INFINITY, k),
+        };
         let r2 = radius * radius;
         // Queries grouped by cell; non-finite queries have no neighbours (own group).
         // Query cells are clamped to [-2, dims + 1] per axis; shifted by 2 they pack into a
@@ -469,11 +515,41 @@ impl CellGrid {
                             }
                         }
                     }
-                    let use_tree = max_nn != usize::MAX && cand.len() > candidate_limit;
+                    let use_tree = match mode {
+                        GridMode::Within { .. } => {
+                            max_nn != usize::MAX && cand.len() > candidate_limit
+                        }
+                        GridMode::Knn { k, .. } => cand.len() < k || cand.len() > candidate_limit,
+                    };
                     for &(_, qi) in members {
                         let q = &queries[qi as usize];
-                        if use_tree {
-                            tree.hybrid(q, radius, max_nn, &mut buf);
+                        if let GridMode::Knn { k, covered2 } = mode
+                            && !use_tree
+                        {
+                            // The k nearest candidates are the k nearest overall when the k-th
+                            // lies within the radius the 27 cells are guaranteed to cover.
+                            keys.clear();
+                            keys.extend(cand.iter().zip(&cand_idx).map(|(p, &i)| {
+                                ((((p - q).norm_squared()).to_bits() as u64) << 32) | i as u64
+                            }));
+                            keys.select_nth_unstable(k - 1);
+                            keys.truncate(k);
+                            let kth = keys.iter().copied().max().unwrap_or(0);
+                            if f32::from_bits((kth >> 32) as u32) <= covered2 {
+                                if sorted {
+                                    keys.sort_unstable();
+                                }
+                                idx.extend(keys.iter().map(|&k| k as u32));
+                                d2s.extend(keys.iter().map(|&k| f32::from_bits((k >> 32) as u32)));
+                                counts.push(keys.len() as u32);
+                                continue;
+                            }
+                        }
+                        if use_tree || matches!(mode, GridMode::Knn { .. }) {
+                            match mode {
+                                GridMode::Within { .. } => tree.hybrid(q, radius, max_nn, &mut buf),
+                                GridMode::Knn { k, .. } => tree.knn(q, k, &mut buf),
+                            }
                             idx.extend(buf.iter().map(|n| n.index as u32));
                             d2s.extend(buf.iter().map(|n| n.dist2));
                             counts.push(buf.len() as u32);

@@ -2,7 +2,7 @@
 //! down-sampling, statistical and radius outlier removal.
 
 use nalgebra::Vector3;
-use partloc_core::knn::{NearestNeighbors, Neighbor};
+use partloc_core::knn::NearestNeighbors;
 use partloc_core::{Point3f, PointCloud, Vector3f};
 use rayon::prelude::*;
 
@@ -313,7 +313,7 @@ fn check_index(cloud: &PointCloud, index: &impl NearestNeighbors) -> Result<(), 
 /// (ascending).
 pub fn statistical_outlier_removal(
     cloud: &PointCloud,
-    index: &impl NearestNeighbors,
+    index: &impl BatchNeighbors,
     k: usize,
     std_ratio: f64,
 ) -> Result<(PointCloud, Vec<usize>), CloudError> {
@@ -325,29 +325,29 @@ pub fn statistical_outlier_removal(
             reason: "need at least one neighbour",
         });
     }
-    // Mean neighbour distance per point; NaN for points that cannot be judged.
-    let mean_d: Vec<f64> = cloud
-        .points
-        .par_iter()
-        .enumerate()
+    // Mean neighbour distance per point; NaN for points that cannot be judged. The k + 1
+    // nearest (sorted) hold the point itself unless it has more than k exact duplicates.
+    let lists = index.neighbor_lists(&cloud.points, Search::Knn(k + 1));
+    let mean_d: Vec<f64> = (0..cloud.len())
+        .into_par_iter()
         .with_min_len(1024)
-        .map_init(Vec::<Neighbor>::new, |buf, (i, p)| {
-            if !finite(p) {
+        .map(|i| {
+            if !finite(&cloud.points[i]) {
                 return f64::NAN;
             }
-            index.knn(p, k + 1, buf);
+            let (idx, d2) = lists.get(i);
             let mut sum = 0.0f64;
             let mut used = 0usize;
             let mut skipped_self = false;
-            for n in buf.iter() {
-                if !skipped_self && n.index == i {
+            for (&j, &d) in idx.iter().zip(d2) {
+                if !skipped_self && j as usize == i {
                     skipped_self = true;
                     continue;
                 }
                 if used == k {
                     break;
                 }
-                sum += (n.dist2 as f64).sqrt();
+                sum += (d as f64).sqrt();
                 used += 1;
             }
             if used == 0 {
