@@ -15,7 +15,11 @@ fn main() {
     let mut found = 0;
     for f in &files {
         let img = partloc_io::image::read_gray(f).unwrap();
-        match detect_board(&img, &board, &DetectOptions::default()) {
+        let opts = DetectOptions {
+            allow_partial: std::env::var_os("PARTIAL").is_some(),
+            ..Default::default()
+        };
+        match detect_board(&img, &board, &opts) {
             Ok(_) => found += 1,
             Err(e) => println!("  {}: {e}", f.file_name().unwrap().to_string_lossy()),
         }

@@ -17,16 +17,16 @@ fn main() {
         .iter()
         .map(|f| partloc_io::image::read_gray(f).unwrap())
         .collect();
-    let dets = detect_all(
-        &imgs.iter().collect::<Vec<_>>(),
-        &board,
-        &DetectOptions::default(),
-    );
+    let dopts = DetectOptions {
+        allow_partial: std::env::var_os("PARTIAL").is_some(),
+        ..Default::default()
+    };
+    let dets = detect_all(&imgs.iter().collect::<Vec<_>>(), &board, &dopts);
     let first = dets.iter().position(|d| d.is_ok()).unwrap();
     let d = dets[first].as_ref().unwrap();
     partloc_io::image::write_png_rgb(
         format!("{}_detection.png", a[3]),
-        &draw_detection(&imgs[first], &d.corners, board.cols, board.rows),
+        &draw_board_detection(&imgs[first], d),
     )
     .unwrap();
     let views: Vec<View> = files
@@ -38,6 +38,9 @@ fn main() {
                 .map(|d| View::from_detection(f.display().to_string(), &board, d))
         })
         .collect();
+    if views.len() < 3 {
+        return;
+    }
     let cal = calibrate(
         &views,
         imgs[0].width as u32,

@@ -18,7 +18,7 @@
 //! - [`CalibrationReport`] (serde `Serialize`): per-view RMS, used/rejected views with reasons,
 //!   parameters with standard deviations, overall RMS, distortion fold warning. Its `camera`
 //!   key is what `partloc-io` reads back from partloc's JSON report.
-//! - [`draw_detection`], [`calibration_coverage`] / [`coverage_picture`]: `RgbImage` pictures.
+//! - [`draw_detection`] / [`draw_board_detection`], [`calibration_coverage`] / [`coverage_picture`]: `RgbImage` pictures.
 //! - [`ros_projection_matrix`]: the rectified projection matrix ROS writes (alpha = 0), for
 //!   `partloc_io::camera_info::ros_camera_info_yaml_with_projection`.
 //! - [`synthetic::render_board`]: rendered board images with exact corners, for tests.
@@ -62,5 +62,5 @@ pub use calibrate::{
     ParameterEstimate, View, ViewReport, calibrate, calibrate_images, detect_all,
 };
 pub use detect::{BoardDetection, DetectOptions, Rejection, detect_board};
-pub use pictures::{calibration_coverage, coverage_picture, draw_detection};
+pub use pictures::{calibration_coverage, coverage_picture, draw_board_detection, draw_detection};
 pub use rectify::ros_projection_matrix;

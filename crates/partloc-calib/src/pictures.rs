@@ -1,6 +1,7 @@
 //! Diagnostic pictures: detected corners with their order, and sensor coverage with residuals.
 
 use crate::calibrate::Calibration;
+use crate::detect::BoardDetection;
 use nalgebra::{Point2, Vector2};
 use partloc_core::image::{GrayImage, RgbImage};
 
@@ -181,6 +182,29 @@ pub fn draw_detection(
 
 /// The measured corners of one view and their residuals (projected - measured), pixels.
 pub type ViewResiduals = (Vec<Point2<f64>>, Vec<Vector2<f64>>);
+
+/// [`draw_detection`] of a [`BoardDetection`]; corners that were not measured (partial
+/// detections) are crossed out in grey at their predicted position.
+pub fn draw_board_detection(image: &GrayImage, d: &BoardDetection) -> RgbImage {
+    let mut img = draw_detection(image, &d.corners, d.cols, d.rows);
+    for (p, _) in d.corners.iter().zip(&d.visible).filter(|(_, v)| !**v) {
+        let grey = [160, 160, 160];
+        disc(&mut img, *p, 3.5, [0, 0, 0]);
+        line(
+            &mut img,
+            p + Vector2::new(-3.0, -3.0),
+            p + Vector2::new(3.0, 3.0),
+            grey,
+        );
+        line(
+            &mut img,
+            p + Vector2::new(-3.0, 3.0),
+            p + Vector2::new(3.0, -3.0),
+            grey,
+        );
+    }
+    img
+}
 
 /// Where the corners of all views fell on the sensor, one hue per view, with each corner's
 /// residual (projected - measured) drawn as a white line scaled by `residual_scale` (e.g. 50:
