@@ -117,9 +117,18 @@ impl ModelIndex {
         scratch: &mut Vec<partloc_core::knn::Neighbor>,
     ) -> f64 {
         let qf = q.cast::<f32>();
-        let Some(n) = self.tree.nearest(&qf) else {
+        self.tree.knn(&qf, 2, scratch);
+        let Some(&n) = scratch.first() else {
             return f64::INFINITY;
         };
+        // A clear winner in f32 (runner-up more than the 1 µm margin farther) is the f64
+        // nearest too; only near-ties need the ball.
+        if scratch
+            .get(1)
+            .is_none_or(|m| m.dist2.sqrt() > n.dist2.sqrt() + 1e-6)
+        {
+            return (self.points_m[n.index] - q).norm();
+        }
         let r = n.dist2.sqrt() + 1e-6;
         self.tree.within_radius(&qf, r, scratch);
         let mut best = (self.points_m[n.index] - q).norm_squared();
