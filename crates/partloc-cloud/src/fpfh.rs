@@ -215,9 +215,12 @@ fn spfh(points: &[Point3f], normals: &[Vector3f], centre: usize, neighbours: &[u
 
 /// FPFH descriptors of every point (see the module doc for the exact semantics).
 ///
-/// `index` must be built from `points`; `normals` must have one (unit) normal per point.
-/// Non-finite points get all-zero descriptors. Deterministic, parallel. Each point's
-/// neighbourhood is searched once and shared by its SPFH and FPFH stages.
+/// `index` must be built from `points` (a [`crate::KdTree`] answers the neighbourhoods with
+/// its batched cell list); `normals` must have one (unit) normal per point. Non-finite points
+/// get all-zero descriptors. Deterministic (bit-identical on any thread count), parallel. Each
+/// point's neighbourhood is searched once and shared by its SPFH and FPFH stages. The f32
+/// pair-feature kernel can put a pair whose feature lies within rounding of a bin edge into
+/// the neighbouring bin compared with Open3D's f64 code (about 1 pair in 10^5 here).
 pub fn compute_fpfh(
     points: &[Point3f],
     normals: &[Vector3f],
@@ -234,7 +237,7 @@ pub fn compute_fpfh(
 /// SPFHs of the queries and their neighbours are computed.
 ///
 /// Indices out of range get all-zero descriptors, as do non-finite points; a length mismatch
-/// between `points` and `normals` gives all-zero descriptors for every query.
+/// between `points`, `normals` and `index` gives all-zero descriptors for every query.
 pub fn compute_fpfh_for(
     points: &[Point3f],
     normals: &[Vector3f],

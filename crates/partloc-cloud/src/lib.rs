@@ -51,6 +51,13 @@
 //! - Semantics follow PCL / Open3D; every function documents its reference and any
 //!   difference (ordering is always deterministic here, where the libraries' is not).
 //! - Errors are [`CloudError`]; invalid input never panics.
+//!
+//! ## Performance
+//! `cargo bench -p partloc-cloud` (divan, `benches/cloud.rs`) times every stage on the real
+//! D415 scene `clouds/d415_template_scenes/scene_0_base_link.pcd` under `PARTLOC_DATA` and
+//! the kd-tree on 100k synthetic points. Per-point passes are parallel over fixed chunks;
+//! normals, FPFH, the outlier filters and [`BatchNeighbors`] queries use a cell list (grid of
+//! cells no smaller than the radius) whose results equal the kd-tree's per-query answers.
 
 pub mod batch;
 mod eigen3;
