@@ -1063,6 +1063,41 @@ mod tests {
         assert!(json.contains("\"camera\"") && json.contains("\"rms_px\""));
     }
 
+    #[test]
+    fn parallel_detection_is_bit_identical_on_any_thread_count() {
+        use crate::synthetic::{RenderOptions, render_board};
+        let cam = truth(DistortionModel::PlumbBob);
+        let board = BoardSpec::new(8, 9, 0.02);
+        let imgs: Vec<GrayImage> = (0..3)
+            .map(|i| {
+                let pose = board_pose(&board, 0.45, Vector2::zeros(), 0.3, -0.2 * i as f64, 0.2);
+                let opts = RenderOptions {
+                    seed: i,
+                    ..Default::default()
+                };
+                render_board(&cam, &board, &pose, &opts).image
+            })
+            .collect();
+        let refs: Vec<&GrayImage> = imgs.iter().collect();
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| detect_all(&refs, &board, &DetectOptions::default()))
+        };
+        let (a, b) = (run(1), run(3));
+        for (x, y) in a.iter().zip(&b) {
+            let (x, y) = (x.as_ref().unwrap(), y.as_ref().unwrap());
+            assert!(
+                x.corners
+                    .iter()
+                    .zip(&y.corners)
+                    .all(|(p, q)| p.x.to_bits() == q.x.to_bits() && p.y.to_bits() == q.y.to_bits())
+            );
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
         /// Pixel -> ray -> pixel through the models this crate estimates (plumb_bob with k3,

@@ -152,7 +152,11 @@ fn every_real_set_matches_reference_and_beats_opencv() {
             cal.camera_from_board.iter().flatten().all(|p| {
                 (p.rotation * nalgebra::Vector3::z()).z > 0.0 && p.translation.vector.z > 0.0
             });
+        // k1 k2 p1 p2 k3 on the D435 OpenCV set folds inside the image (as the reference does,
+        // data/README.md): the report must say so.
+        let fold_ok = s.name != "d435_rgb_8x9_opencv" || cal.report.fold_warning.is_some();
         let ok = facing
+            && fold_ok
             && found >= s.opencv_found
             && cal.report.rms_px <= s.opencv_rms
             && ((c.fx - r.fx) / r.fx).abs() < 0.005
