@@ -1,0 +1,130 @@
+//! The `partloc` binary end to end: `locate --json` on a real D415 scene, bit-identical output on
+//! one and two threads, clear errors for bad input, and the demo.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn data_dir() -> Option<PathBuf> {
+    let p = std::env::var_os("PARTLOC_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
+    if p.is_dir() {
+        return Some(p);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("PARTLOC_DATA folder {} missing", p.display());
+    }
+    eprintln!("skipping: shared data not found at {}", p.display());
+    None
+}
+
+fn partloc() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_partloc"))
+}
+
+#[test]
+fn locate_json_is_identical_on_one_and_two_threads() {
+    let Some(data) = data_dir() else { return };
+    let run = |threads: &str| {
+        let out = partloc()
+            .env("RAYON_NUM_THREADS", threads)
+            .args(["locate", "--json", "--no-timings", "--model"])
+            .arg(data.join("clouds/d415_templates/template1.ply"))
+            .arg("--scene")
+            .arg(data.join("clouds/d415_x_sweep/scene_2_base_link.pcd"))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        out.stdout
+    };
+    let one = run("1");
+    let two = run("2");
+    assert_eq!(one, two, "JSON differs between 1 and 2 threads");
+    let v: serde_json::Value = serde_json::from_slice(&one).unwrap();
+    assert_eq!(v["found"], true);
+    let t = v["pose"]["translation_m"].as_array().unwrap();
+    // The thesis's estimate for this scene (thesis_estimates.csv): 0.4334, -0.0121, -0.0031.
+    assert!((t[0].as_f64().unwrap() - 0.4334).abs() < 0.002, "{t:?}");
+    assert!(v["pose"]["matrix"].as_array().unwrap().len() == 4);
+    assert!(v["pose"]["quaternion_wxyz"].as_array().unwrap().len() == 4);
+    assert!(v["fitness"].as_f64().unwrap() > 0.9);
+    assert!(v.get("timings_ms").is_none());
+}
+
+#[test]
+fn locate_reports_timings_with_json() {
+    let Some(data) = data_dir() else { return };
+    let out = partloc()
+        .args(["locate", "--json", "--model"])
+        .arg(data.join("clouds/d415_templates/template2.ply"))
+        .arg("--scene")
+        .arg(data.join("clouds/d415_template_scenes/scene_1_base_link.pcd"))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["timings_ms"]["total"].as_f64().unwrap() > 0.0);
+    // Units are always reported on stderr.
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("unit m (detected"), "{err}");
+}
+
+#[test]
+fn unreadable_and_missing_files_are_clear_errors() {
+    let dir = std::env::temp_dir().join(format!("partloc-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.pcd");
+    std::fs::write(&bad, b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 5\nHEIGHT 1\nPOINTS 5\nDATA binary\n\x00\x01").unwrap();
+    let out = partloc()
+        .args(["locate", "--model"])
+        .arg(&bad)
+        .arg("--scene")
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.pcd"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let out = partloc()
+        .args([
+            "locate",
+            "--model",
+            "/nonexistent/model.ply",
+            "--scene",
+            "/nonexistent/s.pcd",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/s.pcd"));
+    let empty = dir.join("empty.ply");
+    std::fs::write(&empty, b"ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nend_header\n").unwrap();
+    let out = partloc()
+        .args(["locate", "--model"])
+        .arg(&empty)
+        .arg("--scene")
+        .arg(&empty)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn demo_runs_without_files() {
+    let out = partloc().args(["demo", "--images", "3"]).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("3 of 3 images localized"), "{text}");
+}
