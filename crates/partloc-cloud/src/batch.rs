@@ -487,12 +487,17 @@ impl CellGrid {
         let parts: Vec<(Vec<u32>, Vec<f32>, Vec<u32>)> = (0..n_groups.div_ceil(GROUP_CHUNK))
             .into_par_iter()
             .map(|chunk| {
-                let (mut idx, mut d2s, mut counts) = (Vec::new(), Vec::new(), Vec::new());
+                let g_end = ((chunk + 1) * GROUP_CHUNK).min(n_groups);
+                // Reserve once (growth would copy the lists repeatedly).
+                let n_queries = groups[g_end] - groups[chunk * GROUP_CHUNK];
+                let expect = n_queries * max_nn.min(48);
+                let mut idx: Vec<u32> = Vec::with_capacity(expect);
+                let mut d2s: Vec<f32> = Vec::with_capacity(expect);
+                let mut counts: Vec<u32> = Vec::with_capacity(n_queries);
                 let mut cand: Vec<Point3f> = Vec::new();
                 let mut cand_idx: Vec<u32> = Vec::new();
                 let mut keys: Vec<u64> = Vec::new();
                 let mut buf: Vec<Neighbor> = Vec::new();
-                let g_end = ((chunk + 1) * GROUP_CHUNK).min(n_groups);
                 for g in chunk * GROUP_CHUNK..g_end {
                     let members = &order[groups[g]..groups[g + 1]];
                     let c = members[0].0;
