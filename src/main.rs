@@ -4,7 +4,9 @@
 //! files through `partloc-io`, and reports. Errors are handled once, here, with a non-zero exit.
 
 mod cmd_bench;
+mod cmd_calibrate;
 mod cmd_demo;
+mod cmd_frames;
 mod cmd_locate;
 mod input;
 mod output;
@@ -31,6 +33,11 @@ enum Command {
     Locate(cmd_locate::LocateArgs),
     /// Time the localization stages over repeated runs and print medians.
     Bench(cmd_bench::BenchArgs),
+    /// Calibrate the camera: intrinsics from checkerboard images, or its pose against the robot
+    /// (hand-eye).
+    Calibrate(cmd_calibrate::CalibrateArgs),
+    /// Compose, invert and convert rigid transforms between named frames.
+    Frames(cmd_frames::FramesArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -52,6 +59,8 @@ fn main() -> std::process::ExitCode {
         Command::Demo(a) => cmd_demo::run(a),
         Command::Locate(a) => cmd_locate::run(a, cli.verbose),
         Command::Bench(a) => cmd_bench::run(a),
+        Command::Calibrate(a) => cmd_calibrate::run(a),
+        Command::Frames(a) => cmd_frames::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
