@@ -881,6 +881,20 @@ mod tests {
     }
 
     #[test]
+    fn pinhole_model_is_supported() {
+        let cam = truth(DistortionModel::None);
+        let v = views(&cam, 5);
+        let opts = CalibrationOptions {
+            model: DistortionModel::None,
+            ..CalibrationOptions::default()
+        };
+        let cal = calibrate(&v, 640, 480, &opts).unwrap();
+        assert!(cal.camera.distortion.is_empty());
+        assert_eq!(cal.report.parameters.len(), 4);
+        assert!(close(cal.camera.cx, cam.cx, 1e-6) && close(cal.camera.fy, cam.fy, 1e-6));
+    }
+
+    #[test]
     fn fixed_terms_stay_zero_and_report_says_so() {
         let mut cam = truth(DistortionModel::PlumbBob);
         cam.distortion = vec![0.1, -0.2, 0.0, 0.0, 0.0];
