@@ -2,6 +2,7 @@
 
 use crate::{LocateConfig, LocateError};
 use partloc_cloud::KdTree;
+use partloc_core::knn::NearestNeighbors;
 use partloc_core::{Point3f, PointCloud, TriangleMesh, Vector3f};
 
 /// Where a model came from; decides how visibility is judged.
@@ -96,21 +97,43 @@ impl Model {
             });
         }
         let voxel = config.features.voxel_for_diameter(diameter);
-        let dense = if cloud.normals.is_some() {
-            cloud
+        let (sparse, dense) = if cloud.normals.is_some() {
+            // A sampled surface: its normals are exact; average them on both grids.
+            let sparse = partloc_cloud::filter::voxel_downsample(&cloud, voxel)
+                .map_err(|e| LocateError::Other(e.to_string()))?;
+            let dense = partloc_cloud::filter::voxel_downsample(&cloud, voxel / 2.5)
+                .map_err(|e| LocateError::Other(e.to_string()))?;
+            (sparse, dense)
         } else {
-            let mut c = cloud;
-            let normals = estimate_normals(&c.points, voxel * config.features.normal_radius_factor);
-            c.normals = Some(normals);
-            orient_towards_estimated_viewpoint(&mut c, diameter);
-            c
+            // A recorded view: normals on the voxel grid, as for the scene (same scale, same
+            // noise averaging), then each dense point takes the normal of its nearest voxel point.
+            let mut sparse = partloc_cloud::filter::voxel_downsample(&cloud, voxel)
+                .map_err(|e| LocateError::Other(e.to_string()))?;
+            sparse.normals = Some(estimate_normals(
+                &sparse.points,
+                voxel * config.features.normal_radius_factor,
+            ));
+            orient_towards_estimated_viewpoint(&mut sparse, diameter);
+            let mut dense = partloc_cloud::filter::voxel_downsample(&cloud, voxel / 2.5)
+                .map_err(|e| LocateError::Other(e.to_string()))?;
+            let tree =
+                KdTree::new(&sparse.points).map_err(|e| LocateError::Other(e.to_string()))?;
+            let sn = sparse.normals.as_deref().unwrap_or_default();
+            dense.normals = Some(
+                dense
+                    .points
+                    .iter()
+                    .map(|p| {
+                        tree.nearest(p)
+                            .and_then(|n| sn.get(n.index).copied())
+                            .unwrap_or_else(Vector3f::z)
+                    })
+                    .collect(),
+            );
+            (sparse, dense)
         };
-        let sparse = partloc_cloud::filter::voxel_downsample(&dense, voxel)
-            .map_err(|e| LocateError::Other(e.to_string()))?;
-        // The dense level for the fine refinement and the scores: a grid of voxel / 2.5, about
-        // the sensor's own point spacing at working distance; more points add time, not accuracy.
-        let dense = partloc_cloud::filter::voxel_downsample(&dense, voxel / 2.5)
-            .map_err(|e| LocateError::Other(e.to_string()))?;
+        // The dense level (a grid of voxel / 2.5, about the sensor's own point spacing at working
+        // distance) is for the fine refinement and the scores; more points add time, not accuracy.
         let sparse_normals = sparse
             .normals
             .clone()

@@ -225,7 +225,16 @@ fn local_scene(
         .copied()
         .collect();
     let vp = scene.viewpoint.cast::<f32>();
-    let mut normals = crate::model::estimate_normals(&points, model.voxel);
+    // Normals from the 12 nearest shell points: a bounded search (a radius search would gather
+    // every point of the dense scan in the ball); enough for point-to-plane residuals.
+    let mut normals = match KdTree::new(&points) {
+        Ok(tree) => partloc_cloud::estimate_normals(
+            &partloc_core::PointCloud::from_points(points.clone()),
+            &tree,
+            partloc_cloud::NormalSearch::Knn(12),
+        ),
+        Err(_) => vec![Vector3f::z(); points.len()],
+    };
     for (p, n) in points.iter().zip(normals.iter_mut()) {
         if n.dot(&(vp - p)) < 0.0 {
             *n = -*n;
