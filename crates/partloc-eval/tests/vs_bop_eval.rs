@@ -14,6 +14,8 @@
 //! cargo run -p partloc-eval --example perturbed_csv -- $BENCH/relay_single_v1 test 11 relay_p11.csv
 //! python shared/peers/bop_eval.py --dataset $BENCH/relay_single_v1 --results relay_p11.csv --no-vsd --out relay_p11.json
 //! # likewise parts_single_v1 12 parts_p12, parts_sym 13 parts_sym_p13, parts_bin_v1 14 bin_p14
+//! # and the mesh vertices as model points:
+//! python shared/peers/bop_eval.py --dataset $BENCH/parts_single_v1 --results parts_p12.csv --no-vsd --points vertices --out parts_p12_vert.json
 //! ```
 //! and the JSON flattened to `overall.<key>` (the summary, without `per_object`/`results`) and
 //! `per_object.<obj>.<key>[.<threshold>]`. Every reference value must be reproduced to 1e-6.
@@ -25,7 +27,7 @@
 //! the origin.
 
 use partloc_eval::perturb::{PerturbParams, perturbed_results};
-use partloc_eval::{EvalOptions, EvalReport, evaluate};
+use partloc_eval::{EvalOptions, EvalReport, ModelPoints, evaluate};
 use partloc_io::bop::{BopDataset, format_results_csv, parse_results_csv};
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -79,10 +81,20 @@ fn flat_report(r: &EvalReport) -> BTreeMap<String, Value> {
 }
 
 fn check(ds: &BopDataset, seed: u64, n_estimates: usize, reference: &[(&str, f64)]) {
+    check_with(ds, seed, n_estimates, reference, &EvalOptions::default());
+}
+
+fn check_with(
+    ds: &BopDataset,
+    seed: u64,
+    n_estimates: usize,
+    reference: &[(&str, f64)],
+    options: &EvalOptions,
+) {
     let res = perturbed_results(ds, &PerturbParams::default(), seed);
     let res = parse_results_csv(&format_results_csv(&res)).unwrap();
     assert_eq!(res.len(), n_estimates, "the perturbation generator changed");
-    let report = evaluate(ds, &res, &EvalOptions::default()).unwrap();
+    let report = evaluate(ds, &res, options).unwrap();
     let ours = flat_report(&report);
     let mut worst = 0.0f64;
     for (key, want) in reference {
@@ -120,6 +132,34 @@ fn parts_single_matches_bop_eval() {
     let Some(b) = bench_dir() else { return };
     let ds = BopDataset::open(b.join("parts_single_v1"), "test").unwrap();
     check(&ds, 12, 61, PARTS);
+}
+
+#[test]
+fn parts_single_with_vertices_matches_bop_eval() {
+    let Some(b) = bench_dir() else { return };
+    let ds = BopDataset::open(b.join("parts_single_v1"), "test").unwrap();
+    let options = EvalOptions {
+        points: ModelPoints::Vertices,
+        ..EvalOptions::default()
+    };
+    check_with(&ds, 12, 61, PARTS_VERTICES, &options);
+}
+
+#[test]
+fn report_is_identical_on_one_and_two_threads() {
+    let Some(b) = bench_dir() else { return };
+    let ds = BopDataset::open(b.join("parts_bin_v1"), "test").unwrap();
+    let res = perturbed_results(&ds, &PerturbParams::default(), 5);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            serde_json::to_string(&evaluate(&ds, &res, &EvalOptions::default()).unwrap()).unwrap()
+        })
+    };
+    assert_eq!(run(1), run(2));
 }
 
 #[test]
@@ -721,4 +761,149 @@ const BIN: &[(&str, f64)] = &[
     ("per_object.3.median_adds_mm", 12.647640263826368),
     ("per_object.3.median_mssd_mm", 41.67704678768455),
     ("per_object.3.median_mspd_px", 30.733005241869886),
+];
+const PARTS_VERTICES: &[(&str, f64)] = &[
+    ("overall.targets", 60.0),
+    ("overall.estimated", 56.0),
+    ("overall.AR_MSSD", 0.7333333333333333),
+    ("overall.AR_MSPD", 0.7533333333333333),
+    ("overall.recall_ADD_0.1d", 0.7833333333333333),
+    ("overall.recall_ADDS_0.1d", 0.7833333333333333),
+    ("overall.recall_2deg_2mm", 0.1),
+    ("overall.recall_5deg_5mm", 0.5),
+    ("overall.recall_10deg_10mm", 0.7833333333333333),
+    ("overall.recall_MSSD_by_th.0.05d", 0.31666666666666665),
+    ("overall.recall_MSSD_by_th.0.10d", 0.75),
+    ("overall.recall_MSSD_by_th.0.15d", 0.7833333333333333),
+    ("overall.recall_MSSD_by_th.0.20d", 0.7833333333333333),
+    ("overall.recall_MSSD_by_th.0.25d", 0.7833333333333333),
+    ("overall.recall_MSSD_by_th.0.30d", 0.7833333333333333),
+    ("overall.recall_MSSD_by_th.0.35d", 0.7833333333333333),
+    ("overall.recall_MSSD_by_th.0.40d", 0.7833333333333333),
+    ("overall.recall_MSSD_by_th.0.45d", 0.7833333333333333),
+    ("overall.recall_MSSD_by_th.0.50d", 0.7833333333333333),
+    ("overall.recall_MSPD_by_th.5px", 0.5),
+    ("overall.recall_MSPD_by_th.10px", 0.7666666666666667),
+    ("overall.recall_MSPD_by_th.15px", 0.7833333333333333),
+    ("overall.recall_MSPD_by_th.20px", 0.7833333333333333),
+    ("overall.recall_MSPD_by_th.25px", 0.7833333333333333),
+    ("overall.recall_MSPD_by_th.30px", 0.7833333333333333),
+    ("overall.recall_MSPD_by_th.35px", 0.7833333333333333),
+    ("overall.recall_MSPD_by_th.40px", 0.7833333333333333),
+    ("overall.recall_MSPD_by_th.45px", 0.7833333333333333),
+    ("overall.recall_MSPD_by_th.50px", 0.7833333333333333),
+    ("overall.median_rot_deg", 2.8954692667415824),
+    ("overall.median_trans_mm", 3.921770979360224),
+    ("overall.median_add_mm", 4.223241632595055),
+    ("overall.median_adds_mm", 2.4777228977571237),
+    ("overall.median_mssd_mm", 5.645945894858812),
+    ("overall.median_mspd_px", 4.760885147491292),
+    ("overall.n_estimates_in_csv", 61.0),
+    ("overall.median_time_per_image_s", 0.8778481652874004),
+    ("overall.n_images_timed", 52.0),
+    ("per_object.1.targets", 20.0),
+    ("per_object.1.estimated", 19.0),
+    ("per_object.1.AR_MSSD", 0.765),
+    ("per_object.1.AR_MSPD", 0.77),
+    ("per_object.1.recall_ADD_0.1d", 0.8),
+    ("per_object.1.recall_ADDS_0.1d", 0.8),
+    ("per_object.1.recall_2deg_2mm", 0.05),
+    ("per_object.1.recall_5deg_5mm", 0.55),
+    ("per_object.1.recall_10deg_10mm", 0.8),
+    ("per_object.1.recall_MSSD_by_th.0.05d", 0.45),
+    ("per_object.1.recall_MSSD_by_th.0.10d", 0.8),
+    ("per_object.1.recall_MSSD_by_th.0.15d", 0.8),
+    ("per_object.1.recall_MSSD_by_th.0.20d", 0.8),
+    ("per_object.1.recall_MSSD_by_th.0.25d", 0.8),
+    ("per_object.1.recall_MSSD_by_th.0.30d", 0.8),
+    ("per_object.1.recall_MSSD_by_th.0.35d", 0.8),
+    ("per_object.1.recall_MSSD_by_th.0.40d", 0.8),
+    ("per_object.1.recall_MSSD_by_th.0.45d", 0.8),
+    ("per_object.1.recall_MSSD_by_th.0.50d", 0.8),
+    ("per_object.1.recall_MSPD_by_th.5px", 0.5),
+    ("per_object.1.recall_MSPD_by_th.10px", 0.8),
+    ("per_object.1.recall_MSPD_by_th.15px", 0.8),
+    ("per_object.1.recall_MSPD_by_th.20px", 0.8),
+    ("per_object.1.recall_MSPD_by_th.25px", 0.8),
+    ("per_object.1.recall_MSPD_by_th.30px", 0.8),
+    ("per_object.1.recall_MSPD_by_th.35px", 0.8),
+    ("per_object.1.recall_MSPD_by_th.40px", 0.8),
+    ("per_object.1.recall_MSPD_by_th.45px", 0.8),
+    ("per_object.1.recall_MSPD_by_th.50px", 0.8),
+    ("per_object.1.median_rot_deg", 3.7733485771195734),
+    ("per_object.1.median_trans_mm", 3.6277441880884034),
+    ("per_object.1.median_add_mm", 4.474149555883252),
+    ("per_object.1.median_adds_mm", 2.729487812737253),
+    ("per_object.1.median_mssd_mm", 5.66057581592005),
+    ("per_object.1.median_mspd_px", 4.729248667432374),
+    ("per_object.2.targets", 20.0),
+    ("per_object.2.estimated", 19.0),
+    ("per_object.2.AR_MSSD", 0.745),
+    ("per_object.2.AR_MSPD", 0.77),
+    ("per_object.2.recall_ADD_0.1d", 0.8),
+    ("per_object.2.recall_ADDS_0.1d", 0.8),
+    ("per_object.2.recall_2deg_2mm", 0.1),
+    ("per_object.2.recall_5deg_5mm", 0.45),
+    ("per_object.2.recall_10deg_10mm", 0.8),
+    ("per_object.2.recall_MSSD_by_th.0.05d", 0.25),
+    ("per_object.2.recall_MSSD_by_th.0.10d", 0.8),
+    ("per_object.2.recall_MSSD_by_th.0.15d", 0.8),
+    ("per_object.2.recall_MSSD_by_th.0.20d", 0.8),
+    ("per_object.2.recall_MSSD_by_th.0.25d", 0.8),
+    ("per_object.2.recall_MSSD_by_th.0.30d", 0.8),
+    ("per_object.2.recall_MSSD_by_th.0.35d", 0.8),
+    ("per_object.2.recall_MSSD_by_th.0.40d", 0.8),
+    ("per_object.2.recall_MSSD_by_th.0.45d", 0.8),
+    ("per_object.2.recall_MSSD_by_th.0.50d", 0.8),
+    ("per_object.2.recall_MSPD_by_th.5px", 0.5),
+    ("per_object.2.recall_MSPD_by_th.10px", 0.8),
+    ("per_object.2.recall_MSPD_by_th.15px", 0.8),
+    ("per_object.2.recall_MSPD_by_th.20px", 0.8),
+    ("per_object.2.recall_MSPD_by_th.25px", 0.8),
+    ("per_object.2.recall_MSPD_by_th.30px", 0.8),
+    ("per_object.2.recall_MSPD_by_th.35px", 0.8),
+    ("per_object.2.recall_MSPD_by_th.40px", 0.8),
+    ("per_object.2.recall_MSPD_by_th.45px", 0.8),
+    ("per_object.2.recall_MSPD_by_th.50px", 0.8),
+    ("per_object.2.median_rot_deg", 2.9873444043424855),
+    ("per_object.2.median_trans_mm", 3.941637591445364),
+    ("per_object.2.median_add_mm", 4.27099965475439),
+    ("per_object.2.median_adds_mm", 2.5795330842894226),
+    ("per_object.2.median_mssd_mm", 5.893454299649361),
+    ("per_object.2.median_mspd_px", 4.865022027780239),
+    ("per_object.3.targets", 20.0),
+    ("per_object.3.estimated", 18.0),
+    ("per_object.3.AR_MSSD", 0.6900000000000001),
+    ("per_object.3.AR_MSPD", 0.72),
+    ("per_object.3.recall_ADD_0.1d", 0.75),
+    ("per_object.3.recall_ADDS_0.1d", 0.75),
+    ("per_object.3.recall_2deg_2mm", 0.15),
+    ("per_object.3.recall_5deg_5mm", 0.5),
+    ("per_object.3.recall_10deg_10mm", 0.75),
+    ("per_object.3.recall_MSSD_by_th.0.05d", 0.25),
+    ("per_object.3.recall_MSSD_by_th.0.10d", 0.65),
+    ("per_object.3.recall_MSSD_by_th.0.15d", 0.75),
+    ("per_object.3.recall_MSSD_by_th.0.20d", 0.75),
+    ("per_object.3.recall_MSSD_by_th.0.25d", 0.75),
+    ("per_object.3.recall_MSSD_by_th.0.30d", 0.75),
+    ("per_object.3.recall_MSSD_by_th.0.35d", 0.75),
+    ("per_object.3.recall_MSSD_by_th.0.40d", 0.75),
+    ("per_object.3.recall_MSSD_by_th.0.45d", 0.75),
+    ("per_object.3.recall_MSSD_by_th.0.50d", 0.75),
+    ("per_object.3.recall_MSPD_by_th.5px", 0.5),
+    ("per_object.3.recall_MSPD_by_th.10px", 0.7),
+    ("per_object.3.recall_MSPD_by_th.15px", 0.75),
+    ("per_object.3.recall_MSPD_by_th.20px", 0.75),
+    ("per_object.3.recall_MSPD_by_th.25px", 0.75),
+    ("per_object.3.recall_MSPD_by_th.30px", 0.75),
+    ("per_object.3.recall_MSPD_by_th.35px", 0.75),
+    ("per_object.3.recall_MSPD_by_th.40px", 0.75),
+    ("per_object.3.recall_MSPD_by_th.45px", 0.75),
+    ("per_object.3.recall_MSPD_by_th.50px", 0.75),
+    ("per_object.3.median_rot_deg", 2.2931108088341725),
+    ("per_object.3.median_trans_mm", 3.8531189471385736),
+    ("per_object.3.median_add_mm", 4.150857301244685),
+    ("per_object.3.median_adds_mm", 2.3232911758768893),
+    ("per_object.3.median_mssd_mm", 5.519111649245273),
+    ("per_object.3.median_mspd_px", 4.760885147491292),
 ];
