@@ -265,7 +265,13 @@ pub fn compute_fpfh_for(
     let gather = |c: &[usize]| -> Vec<Point3f> { c.iter().map(|&i| points[i]).collect() };
     let query_lists = index.neighbor_sets(&gather(&centres), search);
     let n_query_centres = centres.len();
-    for q in 0..n_query_centres {
+    // With every point a query (compute_fpfh) all neighbours are centres already.
+    let scan = if n_query_centres == n {
+        0
+    } else {
+        n_query_centres
+    };
+    for q in 0..scan {
         for &k in query_lists.get(q).0 {
             let k = k as usize;
             if slot_of[k] == u32::MAX {
