@@ -28,6 +28,13 @@
 //!   reference's points; or the mesh vertices. Model geometry is read in `f64`.
 //! - Deterministic: target groups are evaluated in parallel but collected in order; sums run
 //!   sequentially in target order.
+//! - Where the inputs can differ from the reference's: `partloc_io` orthonormalises every
+//!   rotation it reads (results CSV, `scene_gt.json`), `bop_eval.py` uses them as written, so a
+//!   file with rotations rounded to `k` digits gives differences of about `10^-k` relative
+//!   (files written by partloc carry full precision). The targets file is
+//!   `SPLIT_targets_bop19.json` (`bop_eval.py`: always `test_targets_bop19.json`), and the
+//!   MSPD width comes from the first image's camera (`bop_eval.py`: `camera.json`, else 640);
+//!   both agree for BOP test splits with a `camera.json`.
 
 pub mod evaluate;
 pub mod metrics;
