@@ -5,7 +5,7 @@
 //! published and peer results.
 //!
 //! ## Entry points
-//! - [`evaluate`]`(dataset, results, options) -> EvalReport`: per-object and overall recalls
+//! - [`evaluate()`]`(dataset, results, options) -> EvalReport`: per-object and overall recalls
 //!   (ADD / ADD-S < 0.1 d, 2 deg 2 mm, 5 deg 5 mm, 10 deg 10 mm, AR MSSD, AR MSPD), medians and
 //!   time; [`evaluate_with_models`] with models built once ([`load_models`]).
 //! - [`metrics::pose_errors`]: rotation, translation, ADD, ADD-S, MSSD, MSPD of one estimate
@@ -22,7 +22,7 @@
 //! - Metric definitions, symmetry sampling (`ceil(pi / 0.01)` steps per continuous symmetry,
 //!   composed with every discrete one), target selection (`visib_fract >= 0.1`, top
 //!   `inst_count` estimates by score) and greedy matching follow `bop_eval.py`; see
-//!   [`evaluate`](crate::evaluate) module docs. VSD is not computed (it needs depth rendering of
+//!   [`evaluate`](mod@crate::evaluate) module docs. VSD is not computed (it needs depth rendering of
 //!   every estimate; `bop_eval.py` only computes it when open3d and OpenCV are installed).
 //! - Model points: by default 2000 surface samples with NumPy's generator, seed 0, exactly the
 //!   reference's points; or the mesh vertices. Model geometry is read in `f64`.
