@@ -677,7 +677,15 @@ fn handeye(a: HandeyeArgs) -> Result<()> {
         partloc_core::camera::CameraModel::pinhole(640, 480, 500.0, 500.0, 320.0, 240.0)
     });
     let result = partloc_handeye::calibrate_handeye(a.setup, &robot_tf, &observations, &cam, &opts)
-        .context("hand-eye calibration failed")?;
+        .map_err(|e| {
+            let hint = match e {
+                partloc_handeye::HandEyeError::DegenerateMotion(_) => {
+                    "\n(Method::Chain is `--method chain --target-mount SPEC` on the command line)"
+                }
+                _ => "",
+            };
+            anyhow::anyhow!("hand-eye calibration failed: {e}{hint}")
+        })?;
     let record = result.to_record();
     partloc_io::robot_poses::write_handeye_json(&a.out, &record)
         .with_context(|| format!("cannot write {}", a.out.display()))?;

@@ -260,13 +260,12 @@ fn handeye_on_the_synthetic_bench_meets_the_ground_truth() {
     std::fs::remove_dir_all(&tmp).unwrap();
 }
 
-/// Writes robot poses and exact target poses `camera_from_target = base_from_camera^-1 *
-/// base_from_tcp * tcp_from_target` of an eye-to-hand cell.
+/// Writes robot poses and the exact target poses `camera_from_target` that `target_of` gives
+/// for each robot pose.
 fn write_target_pose_set(
     dir: &Path,
     robot: &[Isometry3],
-    base_from_camera: &Isometry3,
-    tcp_from_target: &Isometry3,
+    target_of: impl Fn(&Isometry3) -> Isometry3,
 ) -> (PathBuf, PathBuf) {
     let pose = |i: usize, t: Isometry3| RobotPose {
         index: i,
@@ -277,13 +276,41 @@ fn write_target_pose_set(
     let c: Vec<RobotPose> = robot
         .iter()
         .enumerate()
-        .map(|(i, a)| pose(i, base_from_camera.inverse() * a * tcp_from_target))
+        .map(|(i, a)| pose(i, target_of(a)))
         .collect();
     let rp = dir.join("robot.csv");
     let tp = dir.join("targets.csv");
     std::fs::write(&rp, robot_poses_csv(&r, PoseFormat::T_MM_Q_WXYZ)).unwrap();
     std::fs::write(&tp, robot_poses_csv(&c, PoseFormat::T_M_Q_XYZW)).unwrap();
     (rp, tp)
+}
+
+/// Eye-to-hand: `camera_from_target = base_from_camera^-1 * base_from_tcp * tcp_from_target`.
+fn eye_to_hand_targets(
+    dir: &Path,
+    robot: &[Isometry3],
+    base_from_camera: &Isometry3,
+    tcp_from_target: &Isometry3,
+) -> (PathBuf, PathBuf) {
+    write_target_pose_set(dir, robot, |a| {
+        base_from_camera.inverse() * a * tcp_from_target
+    })
+}
+
+fn varied_robot_poses() -> Vec<Isometry3> {
+    (0..8)
+        .map(|i| {
+            let f = i as f64;
+            Isometry3::from_parts(
+                Vector3::new(0.4 + 0.03 * f, -0.1 + 0.02 * (f * 1.3).sin(), 0.35).into(),
+                UnitQuaternion::from_euler_angles(
+                    3.0 + 0.3 * (f * 0.9).sin(),
+                    0.25 * (f * 1.7).cos(),
+                    0.4 * (f * 0.6).sin(),
+                ),
+            )
+        })
+        .collect()
 }
 
 fn cell() -> (Isometry3, Isometry3) {
@@ -299,8 +326,12 @@ fn cell() -> (Isometry3, Isometry3) {
 }
 
 fn handeye_with_targets(robot: &Path, targets: &Path, out: &Path) -> Output {
+    handeye_with_targets_in(robot, targets, out, "eye-to-hand")
+}
+
+fn handeye_with_targets_in(robot: &Path, targets: &Path, out: &Path, setup: &str) -> Output {
     partloc()
-        .args(["calibrate", "handeye", "--setup", "eye-to-hand"])
+        .args(["calibrate", "handeye", "--setup", setup])
         .arg("--robot-poses")
         .arg(robot)
         .arg("--target-poses")
@@ -315,20 +346,8 @@ fn handeye_with_targets(robot: &Path, targets: &Path, out: &Path) -> Output {
 fn handeye_from_exact_target_poses_is_exact() {
     let tmp = temp_dir("handeye_targets");
     let (z, x) = cell();
-    let robot: Vec<Isometry3> = (0..8)
-        .map(|i| {
-            let f = i as f64;
-            Isometry3::from_parts(
-                Vector3::new(0.4 + 0.03 * f, -0.1 + 0.02 * (f * 1.3).sin(), 0.35).into(),
-                UnitQuaternion::from_euler_angles(
-                    3.0 + 0.3 * (f * 0.9).sin(),
-                    0.25 * (f * 1.7).cos(),
-                    0.4 * (f * 0.6).sin(),
-                ),
-            )
-        })
-        .collect();
-    let (rp, tp) = write_target_pose_set(&tmp, &robot, &z, &x);
+    let robot = varied_robot_poses();
+    let (rp, tp) = eye_to_hand_targets(&tmp, &robot, &z, &x);
     let json = tmp.join("he.json");
     let out = handeye_with_targets(&rp, &tp, &json);
     assert!(out.status.success(), "{}", text(&out));
@@ -345,6 +364,61 @@ fn handeye_from_exact_target_poses_is_exact() {
     assert!(
         e.contains("8 robot poses") && e.contains("7 target poses"),
         "{e}"
+    );
+    // Without an image column, poses and images pair in sorted order: the counts must agree.
+    if let Some(bench) = bench_dir() {
+        let set = bench.join("handeye_synth_v1");
+        let out = partloc()
+            .args(["calibrate", "handeye", "--setup", "eye-to-hand"])
+            .args(["--board", "8x9", "--square", "0.02", "--robot-poses"])
+            .arg(&rp)
+            .arg("--images")
+            .arg(set.join("images"))
+            .arg("--camera")
+            .arg(set.join("camera_info.yaml"))
+            .arg("--out")
+            .arg(&json)
+            .output()
+            .unwrap();
+        let e = failure_message(&out);
+        assert!(
+            e.contains("8 robot poses") && e.contains("20 images"),
+            "{e}"
+        );
+    }
+    std::fs::remove_dir_all(&tmp).unwrap();
+}
+
+#[test]
+fn eye_in_hand_from_exact_target_poses_is_exact() {
+    let tmp = temp_dir("eye_in_hand_targets");
+    let tcp_from_camera = Isometry3::from_parts(
+        Vector3::new(0.03, -0.05, 0.08).into(),
+        UnitQuaternion::from_euler_angles(0.1, -0.2, 1.6),
+    );
+    let base_from_target = Isometry3::from_parts(
+        Vector3::new(0.6, 0.1, 0.0).into(),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3),
+    );
+    let robot = varied_robot_poses();
+    let (rp, tp) = write_target_pose_set(&tmp, &robot, |a| {
+        (a * tcp_from_camera).inverse() * base_from_target
+    });
+    let json = tmp.join("he.json");
+    let out = handeye_with_targets_in(&rp, &tp, &json, "eye-in-hand");
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("T_tcp_camera"));
+    let f = partloc_io::robot_poses::read_handeye(&json).unwrap();
+    assert_eq!(f.setup, "eye_in_hand");
+    let (r, t) = pose_error(&f.camera_mount, &tcp_from_camera);
+    assert!(
+        r < 1e-5 && t < 1e-3,
+        "T_tcp_camera off by {r:e} deg, {t:e} mm"
+    );
+    let (r, t) = pose_error(&f.target_mount.unwrap(), &base_from_target);
+    assert!(
+        r < 1e-5 && t < 1e-3,
+        "T_base_target off by {r:e} deg, {t:e} mm"
     );
     std::fs::remove_dir_all(&tmp).unwrap();
 }
@@ -363,7 +437,7 @@ fn handeye_refuses_pure_translation() {
             )
         })
         .collect();
-    let (rp, tp) = write_target_pose_set(&tmp, &robot, &z, &x);
+    let (rp, tp) = eye_to_hand_targets(&tmp, &robot, &z, &x);
     let json = tmp.join("he.json");
     let e = failure_message(&handeye_with_targets(&rp, &tp, &json));
     assert!(e.contains("degenerate robot motion"), "{e}");
