@@ -444,3 +444,56 @@ fn handeye_refuses_pure_translation() {
     assert!(!json.exists(), "no result may be written");
     std::fs::remove_dir_all(&tmp).unwrap();
 }
+
+#[test]
+fn intrinsics_are_identical_on_one_and_two_threads() {
+    let Some(data) = data_dir() else { return };
+    let tmp = temp_dir("intrinsics_threads");
+    let src = data.join("calib/astra_rgb_8x9_ros_a/images");
+    let imgs = tmp.join("images");
+    std::fs::create_dir_all(&imgs).unwrap();
+    for k in [0, 5, 10, 15, 20, 25, 30, 35] {
+        let f = format!("left-{k:04}.png");
+        std::fs::copy(src.join(&f), imgs.join(&f)).unwrap();
+    }
+    let run = |threads: &str| {
+        let yaml = tmp.join(format!("camera_{threads}.yaml"));
+        let json = tmp.join(format!("report_{threads}.json"));
+        let out = partloc()
+            .env("RAYON_NUM_THREADS", threads)
+            .args([
+                "calibrate",
+                "intrinsics",
+                "--board",
+                "8x9",
+                "--square",
+                "0.010",
+            ])
+            .arg("--images")
+            .arg(&imgs)
+            .arg("--out")
+            .arg(&yaml)
+            .arg("--json")
+            .arg(&json)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", text(&out));
+        (
+            std::fs::read(&yaml).unwrap(),
+            std::fs::read_to_string(&json)
+                .unwrap()
+                .replace(&tmp.display().to_string(), ""),
+        )
+    };
+    let one = run("1");
+    let two = run("2");
+    assert!(
+        one.0 == two.0,
+        "camera YAML differs between 1 and 2 threads"
+    );
+    assert!(
+        one.1 == two.1,
+        "JSON report differs between 1 and 2 threads"
+    );
+    std::fs::remove_dir_all(&tmp).unwrap();
+}
