@@ -12,7 +12,7 @@ peers="$(realpath -m ../shared/peers)"
 py="${PEERS_PY:-$HOME/peers-venv/bin/python}"
 cargo build --release --quiet
 bin=target/release/partloc
-printf '%-40s %14s %14s %8s\n' "scene (template)" "partloc ms" "open3d ms" "ratio"
+printf '%-40s %12s %12s %12s %8s %8s\n' "scene (template)" "partloc ms" "+crop ms" "open3d ms" "ratio" "+crop"
 for pair in \
   "d415_template_scenes/scene_0:template1" \
   "d415_template_scenes/scene_1:template2" \
@@ -22,12 +22,17 @@ for pair in \
   model="$data/clouds/d415_templates/${pair##*:}.ply"
   ours=$("$bin" bench --model "$model" --scene "$scene" --runs "$runs" 2>/dev/null |
     awk '$1 == "total" {print $3}')
+  crop=$("$bin" bench --config config/d415_thesis_cell.toml --model "$model" --scene "$scene" \
+    --runs "$runs" 2>/dev/null | awk '$1 == "total" {print $3}')
   theirs=$("$py" "$peers/o3d_baseline.py" pair --scene "$scene" --model "$model" \
     --pass x 0.30 0.70 --pass y -0.10 0.35 --repeat "$runs" 2>/dev/null |
     sed -n 's/.*total pipeline \([0-9.]*\) s median.*/\1/p')
   ratio=$(awk -v a="$ours" -v b="$theirs" 'BEGIN { printf "%.1f", b * 1000 / a }')
+  ratio_crop=$(awk -v a="$crop" -v b="$theirs" 'BEGIN { printf "%.1f", b * 1000 / a }')
   theirs_ms=$(awk -v b="$theirs" 'BEGIN { printf "%.1f", b * 1000 }')
-  printf '%-40s %14s %14s %7sx\n' "${pair%%:*} (${pair##*:})" "$ours" "$theirs_ms" "$ratio"
+  printf '%-40s %12s %12s %12s %7sx %7sx\n' "${pair%%:*} (${pair##*:})" "$ours" "$crop" \
+    "$theirs_ms" "$ratio" "$ratio_crop"
 done
-echo "partloc: whole locate from the loaded scene cloud, template read and prepared every run, no crop box;"
+echo "partloc: whole locate from the loaded scene cloud, template read and prepared every run;"
+echo "  first column without a crop box, +crop with the thesis work area (config/d415_thesis_cell.toml);"
 echo "open3d: thesis pipeline (o3d_baseline.py pair, thesis preset) with the thesis pass-through crop, model preparation cached."
