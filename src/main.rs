@@ -6,8 +6,10 @@
 mod cmd_bench;
 mod cmd_calibrate;
 mod cmd_demo;
+mod cmd_eval;
 mod cmd_frames;
 mod cmd_locate;
+mod cmd_synth;
 mod input;
 mod output;
 
@@ -38,6 +40,10 @@ enum Command {
     Calibrate(cmd_calibrate::CalibrateArgs),
     /// Compose, invert and convert rigid transforms between named frames.
     Frames(cmd_frames::FramesArgs),
+    /// Render synthetic RGB-D scenes with ground truth and write them as a BOP dataset.
+    Synth(cmd_synth::SynthArgs),
+    /// Score a BOP results CSV against a BOP dataset's ground truth.
+    Eval(cmd_eval::EvalArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -61,6 +67,8 @@ fn main() -> std::process::ExitCode {
         Command::Bench(a) => cmd_bench::run(a),
         Command::Calibrate(a) => cmd_calibrate::run(a),
         Command::Frames(a) => cmd_frames::run(a),
+        Command::Synth(a) => cmd_synth::run(a),
+        Command::Eval(a) => cmd_eval::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
