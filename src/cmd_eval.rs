@@ -1,6 +1,6 @@
 //! `partloc eval`: score a BOP results CSV against a BOP dataset's ground truth with the
 //! metrics and rules of the reference `bop_eval.py` (ADD, ADD-S, MSSD, MSPD, rotation and
-//! translation recalls; no VSD).
+//! translation recalls; VSD and AR_BOP with `--vsd`).
 
 use anyhow::{Result, bail};
 use partloc_eval::{EvalOptions, ModelPoints, adds_histogram, evaluate, format_table};
@@ -28,6 +28,9 @@ pub struct EvalArgs {
     /// Model points: `vertices`, or a number of surface samples (bop_eval.py's default 2000).
     #[arg(long, default_value = "2000")]
     pub points: String,
+    /// Also compute VSD (renders every estimate, reads the depth images) and AR_BOP.
+    #[arg(long)]
+    pub vsd: bool,
     /// Minimum visible fraction of a ground-truth instance to count as a target.
     #[arg(long, default_value_t = 0.1)]
     pub min_visib: f64,
@@ -51,6 +54,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         points,
         min_visib: args.min_visib,
         width: None,
+        vsd: args.vsd,
     };
     let report = evaluate(&dataset, &results, &options)?;
     if let Some(p) = &args.histogram {

@@ -20,13 +20,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let opts = EvalOptions {
         points,
+        vsd: std::env::var_os("EVAL_VSD").is_some(),
         ..EvalOptions::default()
     };
     let t = std::time::Instant::now();
     let mut report = evaluate(&ds, &res, &opts)?;
     eprintln!("evaluated in {:.3} s", t.elapsed().as_secs_f64());
     eprint!("{}", partloc_eval::format_table(&report));
-    report.per_target.clear();
+    if std::env::var_os("EVAL_PER_TARGET").is_none() {
+        report.per_target.clear();
+    }
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
 }

@@ -46,6 +46,9 @@ pub struct EvalOptions {
     /// Image width for the MSPD threshold scale; `None`: the first image's camera width
     /// (`bop_eval.py` uses `camera.json`, else 640).
     pub width: Option<u32>,
+    /// Compute VSD (renders every estimate and ground truth, reads the depth images); adds
+    /// AR_VSD and AR_BOP.
+    pub vsd: bool,
 }
 
 impl Default for EvalOptions {
@@ -54,6 +57,7 @@ impl Default for EvalOptions {
             points: ModelPoints::default(),
             min_visib: 0.1,
             width: None,
+            vsd: false,
         }
     }
 }
@@ -78,6 +82,9 @@ pub struct TargetRecord {
     pub diameter_mm: f64,
     /// Time given for the image, s.
     pub time_s: f64,
+    /// VSD cost at tau = 0.2 (when VSD is computed).
+    #[serde(rename = "vsd_tau0.2", skip_serializing_if = "Option::is_none")]
+    pub vsd_tau02: Option<f64>,
 }
 
 /// Recall figures of a set of targets (one object or all).
@@ -93,6 +100,12 @@ pub struct Summary {
     /// Average recall of MSPD.
     #[serde(rename = "AR_MSPD")]
     pub ar_mspd: Option<f64>,
+    /// Average recall of VSD over tau and theta (when computed).
+    #[serde(rename = "AR_VSD", skip_serializing_if = "Option::is_none")]
+    pub ar_vsd: Option<f64>,
+    /// Mean of AR_VSD, AR_MSSD and AR_MSPD (when VSD is computed).
+    #[serde(rename = "AR_BOP", skip_serializing_if = "Option::is_none")]
+    pub ar_bop: Option<f64>,
     /// Recall at ADD < 0.1 d.
     #[serde(rename = "recall_ADD_0.1d")]
     pub recall_add: Option<f64>,
@@ -156,6 +169,8 @@ struct Counts {
     add: usize,
     adds: usize,
     rt: [usize; 3],
+    /// VSD matches per (tau, theta), `tau * 10 + theta`; empty without VSD.
+    vsd: Vec<usize>,
     records: Vec<TargetRecord>,
 }
 
@@ -168,6 +183,7 @@ impl Default for Counts {
             add: 0,
             adds: 0,
             rt: [0; 3],
+            vsd: Vec::new(),
             records: Vec::new(),
         }
     }
@@ -188,6 +204,12 @@ impl Counts {
         self.adds += g.counts.adds;
         for k in 0..3 {
             self.rt[k] += g.counts.rt[k];
+        }
+        if !g.counts.vsd.is_empty() {
+            self.vsd.resize(g.counts.vsd.len(), 0);
+            for (a, b) in self.vsd.iter_mut().zip(&g.counts.vsd) {
+                *a += b;
+            }
         }
         self.records.extend(g.records.iter().cloned());
     }
@@ -228,12 +250,19 @@ fn summarize(c: &Counts) -> Summary {
         }
     }
     let has = c.targets > 0;
+    let ar_vsd = if c.vsd.is_empty() { None } else { mean(&c.vsd) };
+    let ar_bop = match (ar_vsd, mean(&c.mssd), mean(&c.mspd)) {
+        (Some(v), Some(s), Some(p)) => Some((v + s + p) / 3.0),
+        _ => None,
+    };
     let gate = |v: Option<f64>| if has { v } else { None };
     Summary {
         targets: c.targets,
         estimated: c.records.len(),
         ar_mssd: mean(&c.mssd),
         ar_mspd: mean(&c.mspd),
+        ar_vsd,
+        ar_bop,
         recall_add: recall(c.add),
         recall_adds: recall(c.adds),
         recall_2deg_2mm: recall(c.rt[0]),
@@ -449,6 +478,38 @@ pub fn evaluate_with_models(
                 })
                 .collect();
             let ng = gts.len();
+            // VSD costs [estimate][instance][tau].
+            let vsd: Option<Vec<Vec<Vec<f64>>>> = if options.vsd {
+                let depth = image.read_depth().map_err(EvalError::Read)?;
+                let scale = image.depth_scale_mm;
+                let test = |x: usize, y: usize| depth.get(x, y) as f64 * scale;
+                let (w, h) = (image.camera.width as usize, image.camera.height as usize);
+                let r_gt: Vec<_> = gts
+                    .iter()
+                    .map(|p| crate::vsd::render_depth(&model.mesh_mm, p, &k, w, h))
+                    .collect();
+                Some(
+                    est.iter()
+                        .map(|&e| {
+                            let pe = Pose::from(&results[e].camera_from_model);
+                            let r_e = crate::vsd::render_depth(&model.mesh_mm, &pe, &k, w, h);
+                            r_gt.iter()
+                                .map(|rg| {
+                                    crate::vsd::vsd_costs(
+                                        &test,
+                                        &r_e,
+                                        rg,
+                                        &k,
+                                        model.diameter_m * 1e3,
+                                    )
+                                })
+                                .collect()
+                        })
+                        .collect(),
+                )
+            } else {
+                None
+            };
             let table = |f: &dyn Fn(&PoseErrors) -> f64| -> Vec<Vec<f64>> {
                 errs.iter().map(|row| row.iter().map(f).collect()).collect()
             };
@@ -468,6 +529,19 @@ pub fn evaluate_with_models(
             for (k, (a, b)) in RT_THRESHOLDS.iter().enumerate() {
                 let comb = table(&|e| (e.rot_deg / a).max(e.trans_mm / b));
                 c.rt[k] = greedy_match(&comb, ng, 1.0);
+            }
+            if let Some(v) = &vsd {
+                let thetas = crate::vsd::thetas();
+                c.vsd = vec![0; crate::vsd::taus().len() * thetas.len()];
+                for a in 0..crate::vsd::taus().len() {
+                    let t: Vec<Vec<f64>> = v
+                        .iter()
+                        .map(|row| row.iter().map(|c| c[a]).collect())
+                        .collect();
+                    for (b, th) in thetas.iter().enumerate() {
+                        c.vsd[a * thetas.len() + b] = greedy_match(&t, ng, *th);
+                    }
+                }
             }
             // One estimate per instance for the medians: by score, the lowest ADD-S.
             let mut used = vec![false; ng];
@@ -490,6 +564,7 @@ pub fn evaluate_with_models(
                     errors: errs[i][j],
                     diameter_mm: d_mm,
                     time_s: results[e].time_s,
+                    vsd_tau02: vsd.as_ref().map(|v| v[i][j][3]),
                 });
             }
             Ok(GroupResult {

@@ -9,6 +9,7 @@
 //!   (ADD / ADD-S < 0.1 d, 2 deg 2 mm, 5 deg 5 mm, 10 deg 10 mm, AR MSSD, AR MSPD), medians and
 //!   time; [`evaluate_with_models`] with models built once ([`load_models`]).
 //! - [`metrics::pose_errors`]: rotation, translation, ADD, ADD-S, MSSD, MSPD of one estimate
+//!   (and [`vsd::vsd_costs`] over [`vsd::render_depth`] for VSD)
 //!   against one ground-truth pose; [`model::symmetry_transforms`] from `models_info.json`.
 //! - [`report::format_table`] (text) and [`report::adds_histogram`] / [`report::histogram`]
 //!   (an `RgbImage` bar chart; write it with `partloc_io::image::write_png_rgb`).
@@ -22,8 +23,9 @@
 //! - Metric definitions, symmetry sampling (`ceil(pi / 0.01)` steps per continuous symmetry,
 //!   composed with every discrete one), target selection (`visib_fract >= 0.1`, top
 //!   `inst_count` estimates by score) and greedy matching follow `bop_eval.py`; see
-//!   [`evaluate`](mod@crate::evaluate) module docs. VSD is not computed (it needs depth rendering of
-//!   every estimate; `bop_eval.py` only computes it when open3d and OpenCV are installed).
+//!   [`evaluate`](mod@crate::evaluate) module docs. VSD ([`vsd`], `EvalOptions::vsd`, off by
+//!   default) ray casts the model through every pixel centre as `bop_eval.py` does with open3d
+//!   (which it uses when open3d and OpenCV are installed).
 //! - Model points: by default 2000 surface samples with NumPy's generator, seed 0, exactly the
 //!   reference's points; or the mesh vertices. Model geometry is read in `f64`.
 //! - Deterministic: target groups are evaluated in parallel but collected in order; sums run
@@ -42,6 +44,7 @@ pub mod model;
 pub mod npsample;
 pub mod perturb;
 pub mod report;
+pub mod vsd;
 
 pub use evaluate::{
     EvalOptions, EvalReport, Summary, TargetRecord, evaluate, evaluate_with_models, load_models,
@@ -85,6 +88,9 @@ pub enum EvalError {
         /// The cause.
         source: std::io::Error,
     },
+    /// A depth image could not be read (VSD).
+    #[error(transparent)]
+    Read(#[from] partloc_io::Error),
     /// A model file is malformed.
     #[error("{}: {source}", path.display())]
     Format {

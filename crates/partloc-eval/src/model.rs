@@ -56,6 +56,8 @@ pub struct EvalModel {
     pub points_m: Vec<Point3<f64>>,
     /// Symmetry transforms, identity first (see [`symmetry_transforms`]).
     pub symmetries: Vec<Symmetry>,
+    /// The mesh in millimetres (for VSD's depth rendering).
+    pub mesh_mm: MeshF64,
 }
 
 impl EvalModel {
@@ -102,6 +104,7 @@ impl EvalModel {
             diameter_m: info.diameter_mm * 1e-3,
             points_m: pts_mm.iter().map(|p| p * 1e-3).collect(),
             symmetries: symmetry_transforms(info, 0.01),
+            mesh_mm: mesh_mm.clone(),
         })
     }
 }

@@ -15,7 +15,7 @@ fn num(v: Option<f64>, digits: usize) -> String {
 fn row(s: &mut String, name: &str, m: &Summary) {
     let _ = writeln!(
         s,
-        "{:<8} {:>7} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>9} {:>9}",
+        "{:<8} {:>7} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>9} {:>9}",
         name,
         m.targets,
         m.estimated,
@@ -25,6 +25,7 @@ fn row(s: &mut String, name: &str, m: &Summary) {
         pct(m.recall_5deg_5mm),
         pct(m.ar_mssd),
         pct(m.ar_mspd),
+        pct(m.ar_vsd),
         num(m.median_rot_deg, 2),
         num(m.median_trans_mm, 2),
         num(m.median_adds_mm, 2),
@@ -32,12 +33,13 @@ fn row(s: &mut String, name: &str, m: &Summary) {
 }
 
 /// A table with one row per object and one overall: targets, estimated instances, recalls in
-/// percent (ADD < 0.1 d, ADD-S < 0.1 d, 2 deg 2 mm, 5 deg 5 mm, AR MSSD, AR MSPD) and medians.
+/// percent (ADD < 0.1 d, ADD-S < 0.1 d, 2 deg 2 mm, 5 deg 5 mm, AR MSSD, AR MSPD, AR VSD when
+/// computed) and medians.
 pub fn format_table(report: &EvalReport) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<8} {:>7} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>9} {:>9}",
+        "{:<8} {:>7} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>9} {:>9}",
         "object",
         "targets",
         "estimated",
@@ -47,6 +49,7 @@ pub fn format_table(report: &EvalReport) -> String {
         "5deg5mm%",
         "MSSD%",
         "MSPD%",
+        "VSD%",
         "rot_deg",
         "trans_mm",
         "ADD-S_mm"

@@ -8,8 +8,9 @@
 //! writes. Datasets and seeds: relay_single_v1 11, parts_single_v1 12, parts_single_v1 with
 //! symmetries declared (below) 13, parts_bin_v1 14.
 //!
-//! The reference numbers were produced with (numpy 2.4.6, scipy 1.17.1; VSD off since it needs
-//! open3d + OpenCV and is not implemented here):
+//! The reference numbers were produced with (numpy 2.4.6, scipy 1.17.1; `--no-vsd`; the VSD
+//! references come from the same commands without `--no-vsd`, run with open3d 0.20 and
+//! opencv-python-headless 5.1 installed, plus `--per-est relay_p11_vsd_per.csv` for relay):
 //! ```text
 //! cargo run -p partloc-eval --example perturbed_csv -- $BENCH/relay_single_v1 test 11 relay_p11.csv
 //! python shared/peers/bop_eval.py --dataset $BENCH/relay_single_v1 --results relay_p11.csv --no-vsd --out relay_p11.json
@@ -160,6 +161,50 @@ fn report_is_identical_on_one_and_two_threads() {
         })
     };
     assert_eq!(run(1), run(2));
+}
+
+/// VSD (AR_VSD, AR_BOP per object and overall) against the reference run with VSD on.
+fn check_vsd(ds: &BopDataset, seed: u64, reference: &[(&str, f64)]) -> EvalReport {
+    let res = perturbed_results(ds, &PerturbParams::default(), seed);
+    let res = parse_results_csv(&format_results_csv(&res)).unwrap();
+    let options = EvalOptions {
+        vsd: true,
+        ..EvalOptions::default()
+    };
+    let report = evaluate(ds, &res, &options).unwrap();
+    let ours = flat_report(&report);
+    for (key, want) in reference {
+        let got = ours[*key].as_f64().unwrap();
+        assert!(
+            (got - want).abs() <= 1e-6,
+            "{key}: ours {got}, bop_eval.py {want}"
+        );
+    }
+    report
+}
+
+#[test]
+fn vsd_matches_bop_eval() {
+    let Some(b) = bench_dir() else { return };
+    let ds = BopDataset::open(b.join("relay_single_v1"), "test").unwrap();
+    let report = check_vsd(&ds, 11, RELAY_VSD);
+    let costs: Vec<f64> = report
+        .per_target
+        .iter()
+        .map(|r| r.vsd_tau02.unwrap())
+        .collect();
+    assert_eq!(costs.len(), RELAY_VSD_TAU02.len());
+    for (got, want) in costs.iter().zip(RELAY_VSD_TAU02) {
+        assert!(
+            (got - want).abs() <= 1e-6,
+            "VSD cost ours {got}, bop_eval.py {want}"
+        );
+    }
+    let ds = BopDataset::open(b.join("parts_single_v1"), "test").unwrap();
+    check_vsd(&ds, 12, PARTS_VSD);
+    // Occlusion: the visibility masks matter.
+    let ds = BopDataset::open(b.join("parts_bin_v1"), "test").unwrap();
+    check_vsd(&ds, 14, BIN_VSD);
 }
 
 #[test]
@@ -906,4 +951,51 @@ const PARTS_VERTICES: &[(&str, f64)] = &[
     ("per_object.3.median_adds_mm", 2.3232911758768893),
     ("per_object.3.median_mssd_mm", 5.519111649245273),
     ("per_object.3.median_mspd_px", 4.760885147491292),
+];
+/// `vsd_tau0.2` of every per-estimate row of `bop_eval.py --per-est` on relay_p11.csv (VSD on).
+const RELAY_VSD_TAU02: &[f64] = &[
+    0.15820584144645342,
+    0.11645870469399881,
+    0.09893534146974811,
+    0.24009373668512995,
+    0.3295675886248539,
+    0.1747274681406418,
+    0.12060301507537688,
+    0.40152963671128106,
+    0.3945814518930184,
+    0.3146879756468798,
+    0.17685342388228636,
+    0.39818256918628664,
+    0.1548158361236951,
+    1.0,
+    0.08108108108108109,
+    0.165482657751776,
+    0.22482435597189696,
+    0.19668542839274547,
+];
+const RELAY_VSD: &[(&str, f64)] = &[
+    ("overall.AR_VSD", 0.5075),
+    ("overall.AR_BOP", 0.7041666666666666),
+    ("per_object.1.AR_VSD", 0.5075),
+    ("per_object.1.AR_BOP", 0.7041666666666666),
+];
+const PARTS_VSD: &[(&str, f64)] = &[
+    ("overall.AR_VSD", 0.5489999999999999),
+    ("overall.AR_BOP", 0.6785555555555556),
+    ("per_object.1.AR_VSD", 0.5319999999999999),
+    ("per_object.1.AR_BOP", 0.6890000000000001),
+    ("per_object.2.AR_VSD", 0.5959999999999999),
+    ("per_object.2.AR_BOP", 0.7036666666666666),
+    ("per_object.3.AR_VSD", 0.519),
+    ("per_object.3.AR_BOP", 0.643),
+];
+const BIN_VSD: &[(&str, f64)] = &[
+    ("overall.AR_VSD", 0.47195121951219504),
+    ("overall.AR_BOP", 0.6093495934959349),
+    ("per_object.1.AR_VSD", 0.5041935483870968),
+    ("per_object.1.AR_BOP", 0.6186021505376345),
+    ("per_object.2.AR_VSD", 0.56),
+    ("per_object.2.AR_BOP", 0.7098550724637681),
+    ("per_object.3.AR_VSD", 0.3639285714285713),
+    ("per_object.3.AR_BOP", 0.5165476190476189),
 ];
