@@ -34,6 +34,11 @@ pub struct LocateArgs {
     /// Leave the timings out of the JSON (for bit-exact comparisons between runs).
     #[arg(long)]
     pub no_timings: bool,
+    /// Hand-eye result (partloc JSON, easy_handeye-style YAML) giving `base_from_camera` of a
+    /// fixed camera: the scene is then taken to be in the camera frame and the pose is also
+    /// reported in the robot base frame (`pose_base` = base_from_camera * camera_from_model).
+    #[arg(long)]
+    pub camera_pose: Option<PathBuf>,
 }
 
 pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
@@ -42,6 +47,10 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
     if let Some(s) = args.seed {
         config.seed = s;
     }
+    let base_from_camera = match &args.camera_pose {
+        Some(p) => Some(partloc_io::robot_poses::read_camera_pose(p)?),
+        None => None,
+    };
     let mut timings = Timings::default();
     let (scene_cloud, scene_unit) = load_scene(&args.scene, args.scene_units)?;
     timings.push("read_scene", t0.elapsed().as_secs_f64() * 1e3);
@@ -86,6 +95,9 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
         report.model_units = model_units;
         report.viewpoint = [scene.viewpoint.x, scene.viewpoint.y, scene.viewpoint.z];
         report.viewpoint_source = scene.viewpoint_source.to_string();
+        if let (Some(b), Some(c)) = (&base_from_camera, &result.found) {
+            report.pose_base = Some(crate::output::PoseJson::new(&(b * c.scene_from_model)));
+        }
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         match (&result.found, result.best()) {
@@ -104,6 +116,20 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
                     c.fitness,
                     c.rmse * 1e3
                 );
+                if let Some(b) = &base_from_camera {
+                    let pb = b * c.scene_from_model;
+                    let t = pb.translation.vector;
+                    let (r, p, y) = partloc_core::transform::rpy(&pb.rotation);
+                    println!(
+                        "  in the robot base frame: t = [{:.4}, {:.4}, {:.4}] m, rpy = [{:.2}, {:.2}, {:.2}] deg",
+                        t.x,
+                        t.y,
+                        t.z,
+                        r.to_degrees(),
+                        p.to_degrees(),
+                        y.to_degrees()
+                    );
+                }
             }
             (None, Some(b)) => println!(
                 "not found (best: {} with fitness {:.3}, rmse {:.2} mm; thresholds {:.2} / {:.2} mm)",

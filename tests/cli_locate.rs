@@ -128,3 +128,60 @@ fn demo_runs_without_files() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("3 of 3 images localized"), "{text}");
 }
+
+/// A scene in the camera frame plus the eye-to-hand result: the pose in the base frame equals
+/// the template offset measured in the base-frame recording.
+#[test]
+fn camera_pose_gives_the_pose_in_the_base_frame() {
+    let Some(data) = data_dir() else { return };
+    // The thesis's D415 eye-to-hand matrix, multiplied into the published clouds
+    // (handeye/reference_transforms.yaml, d415_2019_05_17).
+    let rows = [
+        [0.03038076, 0.63332156, -0.77329219, 0.9637014],
+        [0.99951984, -0.02396364, 0.01964262, 0.02123857],
+        [-0.0060908, -0.77351765, -0.63374549, 0.33466165],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+    let base_from_camera =
+        partloc_core::transform::isometry_from_row_major(&flat.try_into().unwrap()).unwrap();
+    let mut cloud =
+        partloc_io::read_cloud(data.join("clouds/d415_template_scenes/scene_0_base_link.pcd"))
+            .unwrap();
+    cloud.transform(&base_from_camera.inverse());
+    let dir = std::env::temp_dir().join(format!("partloc-campose-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("scene_camera_frame.pcd");
+    partloc_io::pcd::write_pcd(&scene, &cloud, partloc_io::pcd::PcdEncoding::Binary).unwrap();
+    let he = dir.join("handeye.json");
+    std::fs::write(
+        &he,
+        serde_json::json!({ "T_base_camera": rows }).to_string(),
+    )
+    .unwrap();
+    let out = partloc()
+        .args(["locate", "--json", "--no-timings", "--model"])
+        .arg(data.join("clouds/d415_templates/template1.ply"))
+        .arg("--scene")
+        .arg(&scene)
+        .arg("--camera-pose")
+        .arg(&he)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["found"], true);
+    let t: Vec<f64> = v["pose_base"]["translation_m"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let err = ((t[0] - 0.595).powi(2) + (t[1] - 0.027).powi(2) + t[2].powi(2)).sqrt();
+    assert!(err < 0.002, "pose_base translation {t:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
