@@ -67,6 +67,11 @@ pub struct IntrinsicsArgs {
     /// Keep every corner and view (no outlier rejection).
     #[arg(long)]
     pub keep_outliers: bool,
+    /// Only use boards seen whole. By default a board partly hidden (by the robot, a hand, the
+    /// image border) is used too: its visible corners are located on the board from the rest of
+    /// the grid, and only measured corners enter the calibration.
+    #[arg(long)]
+    pub no_partial: bool,
     /// Output ROS camera_info YAML.
     #[arg(long)]
     pub out: PathBuf,
@@ -234,14 +239,22 @@ struct Detected {
 
 /// Reads the images and detects the board in each, in parallel (results in input order), with
 /// a progress bar on stderr. An unreadable image is an error.
-fn read_and_detect(files: &[PathBuf], board: &BoardSpec, keep: bool) -> Result<Vec<Detected>> {
+fn read_and_detect(
+    files: &[PathBuf],
+    board: &BoardSpec,
+    keep: bool,
+    partial: bool,
+) -> Result<Vec<Detected>> {
     let bar = ProgressBar::new(files.len() as u64);
     if let Ok(style) =
         ProgressStyle::with_template("detecting the board {bar:40} {pos}/{len} images {eta}")
     {
         bar.set_style(style);
     }
-    let opts = DetectOptions::default();
+    let opts = DetectOptions {
+        allow_partial: partial,
+        ..DetectOptions::default()
+    };
     let out: Vec<Result<Detected>> = files
         .par_iter()
         .map(|f| {
@@ -287,7 +300,7 @@ fn intrinsics(a: IntrinsicsArgs) -> Result<()> {
         board.rows,
         board.square * 1e3
     );
-    let detected = read_and_detect(&files, &board, a.report.is_some())?;
+    let detected = read_and_detect(&files, &board, a.report.is_some(), !a.no_partial)?;
     let (w, h) = (detected[0].width, detected[0].height);
     let mut views = Vec::new();
     // Per image: Ok(index into `views`) or why it is not used.
@@ -595,7 +608,7 @@ fn handeye(a: HandeyeArgs) -> Result<()> {
             );
         }
         let files = pair_images(&robot, &a.robot_poses, dir)?;
-        let detected = read_and_detect(&files, &board, false)?;
+        let detected = read_and_detect(&files, &board, false, false)?;
         let mut obs = Vec::with_capacity(detected.len());
         for (k, d) in detected.iter().enumerate() {
             names[k] = format!("pose {} ({})", robot.poses[k].index, d.name);
