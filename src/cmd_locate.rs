@@ -11,11 +11,20 @@ use std::time::Instant;
 pub struct LocateArgs {
     /// Model file (template cloud .pcd/.ply, or mesh .ply/.stl/.obj); repeat for several models
     /// or template views: the best by score wins.
-    #[arg(long = "model", required = true)]
+    #[arg(long = "model", required_unless_present = "bop")]
     pub models: Vec<PathBuf>,
     /// Scene cloud (.pcd or .ply).
+    #[arg(long, required_unless_present = "bop", conflicts_with = "bop")]
+    pub scene: Option<PathBuf>,
+    /// A BOP dataset: localize every target (its meshes are the models) and write `--out`.
+    #[arg(long, requires = "out", conflicts_with = "models")]
+    pub bop: Option<PathBuf>,
+    /// BOP split.
+    #[arg(long, default_value = "test")]
+    pub split: String,
+    /// BOP results CSV to write (with `--bop`).
     #[arg(long)]
-    pub scene: PathBuf,
+    pub out: Option<PathBuf>,
     /// TOML configuration (see config/locate.toml for every key and its default).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -47,12 +56,18 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
     if let Some(s) = args.seed {
         config.seed = s;
     }
+    if let (Some(root), Some(out)) = (&args.bop, &args.out) {
+        return crate::cmd_locate_bop::run(root, &args.split, out, &config);
+    }
+    let Some(scene_path) = args.scene.clone() else {
+        bail!("--scene is required without --bop");
+    };
     let base_from_camera = match &args.camera_pose {
         Some(p) => Some(partloc_io::robot_poses::read_camera_pose(p)?),
         None => None,
     };
     let mut timings = Timings::default();
-    let (scene_cloud, scene_unit) = load_scene(&args.scene, args.scene_units)?;
+    let (scene_cloud, scene_unit) = load_scene(&scene_path, args.scene_units)?;
     timings.push("read_scene", t0.elapsed().as_secs_f64() * 1e3);
     let t1 = Instant::now();
     let mut models = Vec::new();

@@ -9,6 +9,7 @@ mod cmd_demo;
 mod cmd_eval;
 mod cmd_frames;
 mod cmd_locate;
+mod cmd_locate_bop;
 mod cmd_synth;
 mod input;
 mod output;

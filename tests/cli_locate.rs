@@ -185,3 +185,62 @@ fn camera_pose_gives_the_pose_in_the_base_frame() {
     assert!(err < 0.002, "pose_base translation {t:?}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+fn bench_dir() -> Option<PathBuf> {
+    let p = std::env::var_os("PARTLOC_BENCH")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/bench"));
+    if p.is_dir() {
+        return Some(p);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("PARTLOC_BENCH folder {} missing", p.display());
+    }
+    eprintln!("skipping: shared bench sets not found at {}", p.display());
+    None
+}
+
+/// `locate --bop` on the relay's synthetic set with the CAD mesh as the only model: every pose
+/// it reports is right (5 deg / 5 mm), and it finds at least the 8 of 20 it found when this test
+/// was written (the target is 19 of 20; see the README's status).
+#[test]
+fn locate_bop_reports_only_right_poses_from_the_cad_mesh() {
+    let Some(bench) = bench_dir() else { return };
+    let root = bench.join("relay_single_v1");
+    let out = std::env::temp_dir().join(format!("partloc-bop-{}.csv", std::process::id()));
+    let run = partloc()
+        .args(["locate", "--bop"])
+        .arg(&root)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let results = partloc_io::bop::read_results_csv(&out).unwrap();
+    let dataset = partloc_io::bop::BopDataset::open(&root, "test").unwrap();
+    let mut right = 0;
+    for r in &results {
+        let im = dataset
+            .scene(r.scene_id)
+            .and_then(|s| s.images.iter().find(|i| i.im_id == r.im_id))
+            .unwrap();
+        let gt = im.gt.iter().find(|g| g.obj_id == r.obj_id).unwrap();
+        let (dr, dt) =
+            partloc_core::transform::pose_error(&r.camera_from_model, &gt.camera_from_model);
+        assert!(
+            dr.to_degrees() < 5.0 && dt < 0.005,
+            "scene {} image {}: reported a wrong pose ({:.1} deg, {:.1} mm)",
+            r.scene_id,
+            r.im_id,
+            dr.to_degrees(),
+            dt * 1e3
+        );
+        right += 1;
+    }
+    assert!(right >= 8, "only {right} of 20 found");
+    std::fs::remove_file(&out).ok();
+}
