@@ -70,9 +70,9 @@ pub(crate) fn robust_diagonal(points: &[Point3f]) -> f64 {
 impl Model {
     /// Prepares a model from a cloud (a partial-view template, or a dense sampling of a surface).
     ///
-    /// Normals are estimated when the cloud has none. A partial view has no recorded viewpoint in
-    /// its own frame, so its normals are oriented away from its centroid: for a view of a convex-ish
-    /// part that is towards the sensor that recorded it.
+    /// Normals are estimated on the voxel grid when the cloud has none. A partial view has no
+    /// recorded viewpoint in its own frame, so its normals are oriented towards an estimated one
+    /// (see `orient_towards_estimated_viewpoint`).
     pub fn from_cloud(
         name: &str,
         cloud: &PointCloud,
@@ -177,7 +177,6 @@ impl Model {
         let diameter = bbox_diagonal(&mesh.vertices);
         let voxel = config.features.voxel_for_diameter(diameter);
         let spacing = voxel / 3.0;
-        let n = ((mesh.area() / (spacing * spacing)).ceil() as usize).clamp(1000, 200_000);
         let cloud =
             partloc_cloud::sample_mesh_with_spacing(mesh, spacing, config.seed).map_err(|e| {
                 LocateError::BadModel {
@@ -185,7 +184,6 @@ impl Model {
                     reason: e.to_string(),
                 }
             })?;
-        let _ = n;
         Model::from_cloud(name, &cloud, ModelKind::Surface, config)
     }
 }
