@@ -235,7 +235,7 @@ impl Default for DecisionConfig {
             max_rmse: 0.0025,
             max_see_through: 0.05,
             min_unoccluded: 0.3,
-            early_accept_fitness: 0.97,
+            early_accept_fitness: 0.95,
         }
     }
 }
