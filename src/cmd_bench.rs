@@ -1,8 +1,8 @@
 //! `partloc bench`: per-stage medians of repeated localizations.
 
 use crate::input::{UnitArg, load_config, load_model, load_scene};
-use anyhow::Result;
-use partloc_locate::{Scene, Timings, locate};
+use anyhow::{Context, Result};
+use partloc_locate::{Model, Scene, Timings, locate};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -72,7 +72,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             timings.push("prepare_models", t.elapsed().as_secs_f64() * 1e3);
             m
         };
-        let voxel = models.iter().map(|m| m.voxel).fold(f64::INFINITY, f64::min);
+        let voxel = Model::scene_voxel(&models).context("no model given")?;
         let scene = Scene::prepare(&scene_cloud, voxel, &config)?;
         timings.extend(&scene.timings);
         let result = locate(&scene, &models, &config)?;

@@ -61,35 +61,13 @@ fn record_template(
         nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), yaw),
     ) * partloc_core::Isometry3::translation(-origin.x, -origin.y, -origin.z);
     let camera_from_template = img.camera_from_world * turn * world_from_model;
-    let out = partloc_synth::render(
-        &[partloc_synth::RenderObject::new(
-            part,
-            camera_from_template,
-            1,
-        )],
+    partloc_synth::noisy_view_in_model_frame(
+        part,
         &img.camera,
-        &partloc_core::Isometry3::identity(),
-    );
-    let noisy = partloc_synth::noise::apply_depth_noise(
-        &out.depth_m,
-        None,
+        &camera_from_template,
         &partloc_synth::NoiseParams::d415(),
         &mut rng,
-    );
-    let model_from_camera = camera_from_template.inverse().cast::<f32>();
-    let cam = &img.camera;
-    let mut pts = Vec::new();
-    for v in 0..noisy.height {
-        for u in 0..noisy.width {
-            let z = noisy.get(u, v);
-            if z > 0.0 {
-                let x = ((u as f64 - cam.cx) / cam.fx) as f32 * z;
-                let y = ((v as f64 - cam.cy) / cam.fy) as f32 * z;
-                pts.push(model_from_camera * partloc_core::Point3f::new(x, y, z));
-            }
-        }
-    }
-    partloc_core::PointCloud::from_points(pts)
+    )
 }
 
 pub fn run(args: DemoArgs) -> Result<()> {

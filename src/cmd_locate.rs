@@ -3,7 +3,7 @@
 use crate::input::{UnitArg, load_config, load_model, load_scene};
 use crate::output::LocateJson;
 use anyhow::{Result, bail};
-use partloc_locate::{Scene, Timings, locate};
+use partloc_locate::{Model, Scene, Timings, locate};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -78,11 +78,9 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
         model_units.push(u.to_string());
     }
     timings.push("prepare_models", t1.elapsed().as_secs_f64() * 1e3);
-    // One voxel for the scene: the finest the models ask for.
-    let voxel = models.iter().map(|m| m.voxel).fold(f64::INFINITY, f64::min);
-    if !voxel.is_finite() {
+    let Some(voxel) = Model::scene_voxel(&models) else {
         bail!("no model given");
-    }
+    };
     let scene = Scene::prepare(&scene_cloud, voxel, &config)?;
     timings.extend(&scene.timings);
     let result = locate(&scene, &models, &config)?;

@@ -68,6 +68,12 @@ pub(crate) fn robust_diagonal(points: &[Point3f]) -> f64 {
 }
 
 impl Model {
+    /// The voxel size a scene is prepared at for these models: the finest any of them asks for.
+    /// `None` without a model.
+    pub fn scene_voxel(models: &[Model]) -> Option<f64> {
+        models.iter().map(|m| m.voxel).reduce(f64::min)
+    }
+
     /// Prepares a model from a cloud (a partial-view template, or a dense sampling of a surface).
     ///
     /// Normals are estimated on the voxel grid when the cloud has none. A partial view has no

@@ -24,8 +24,6 @@ pub struct Scene {
     pub voxel: f64,
     /// Voxel-grid points (table included).
     pub points: Vec<Point3f>,
-    /// Index over the voxel-grid points.
-    pub index: KdTree,
     /// Voxel-grid points off the table: the candidates for feature matching.
     pub object_points: Vec<Point3f>,
     /// Normals of the object points, towards the sensor.
@@ -141,21 +139,17 @@ impl Scene {
         let diameter = crate::model::bbox_diagonal(&dense_points);
         timings.push("scene_filter", sw.lap());
 
-        let grid = partloc_cloud::filter::voxel_downsample(
-            &PointCloud::from_points(dense_points.clone()),
-            voxel,
-        )
-        .map_err(|e| LocateError::Other(e.to_string()))?;
-        let points = grid.points;
-        let index = KdTree::new(&points).map_err(|e| LocateError::Other(e.to_string()))?;
+        let dense = PointCloud::from_points(dense_points);
+        let grid = partloc_cloud::filter::voxel_downsample(&dense, voxel)
+            .map_err(|e| LocateError::Other(e.to_string()))?;
         timings.push("voxel_grid", sw.lap());
 
         // The table: the dominant plane; removed only for feature matching.
         let mut plane = None;
-        let mut object_points = points.clone();
+        let mut object_points = None;
         if config.plane.enabled
             && let Some(fit) = partloc_cloud::plane::segment_plane(
-                &PointCloud::from_points(points.clone()),
+                &grid,
                 config.plane.distance_threshold,
                 3,
                 config.plane.iterations,
@@ -170,13 +164,17 @@ impl Scene {
             }
             // Keep the points on the sensor's side of the table and off it.
             let thr = config.plane.distance_threshold;
-            object_points = points
-                .iter()
-                .filter(|p| n.dot(&p.coords.cast::<f64>()) + d > thr)
-                .copied()
-                .collect();
+            object_points = Some(
+                grid.points
+                    .iter()
+                    .filter(|p| n.dot(&p.coords.cast::<f64>()) + d > thr)
+                    .copied()
+                    .collect::<Vec<Point3f>>(),
+            );
             plane = Some((n, d));
         }
+        let points = grid.points;
+        let object_points = object_points.unwrap_or_else(|| points.clone());
         timings.push("plane", sw.lap());
         if object_points.len() < 10 {
             return Err(LocateError::EmptyScene(format!(
@@ -213,10 +211,9 @@ impl Scene {
             viewpoint_source,
             input_points,
             invalid_points,
-            dense_points,
+            dense_points: dense.points,
             voxel,
             points,
-            index,
             object_points,
             object_normals,
             object_features,

@@ -5,9 +5,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use partloc_core::transform::pose_error;
-use partloc_core::{Isometry3, Point3f, PointCloud};
+use partloc_core::{Isometry3, PointCloud};
 use partloc_locate::{LocateConfig, Model, ModelKind, Scene, locate};
-use partloc_synth::{NoiseParams, RenderObject, SynthMode, SynthParams};
+use partloc_synth::{NoiseParams, SynthMode, SynthParams};
 use rand::SeedableRng;
 
 fn template_view(
@@ -16,27 +16,14 @@ fn template_view(
     camera_from_model: &Isometry3,
     seed: u64,
 ) -> PointCloud {
-    let out = partloc_synth::render(
-        &[RenderObject::new(part, *camera_from_model, 1)],
-        camera,
-        &Isometry3::identity(),
-    );
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    let noisy =
-        partloc_synth::noise::apply_depth_noise(&out.depth_m, None, &NoiseParams::d415(), &mut rng);
-    let model_from_camera = camera_from_model.inverse().cast::<f32>();
-    let mut pts = Vec::new();
-    for v in 0..noisy.height {
-        for u in 0..noisy.width {
-            let z = noisy.get(u, v);
-            if z > 0.0 {
-                let x = (u as f64 - camera.cx) / camera.fx * z as f64;
-                let y = (v as f64 - camera.cy) / camera.fy * z as f64;
-                pts.push(model_from_camera * Point3f::new(x as f32, y as f32, z));
-            }
-        }
-    }
-    PointCloud::from_points(pts)
+    partloc_synth::noisy_view_in_model_frame(
+        part,
+        camera,
+        camera_from_model,
+        &NoiseParams::d415(),
+        &mut rng,
+    )
 }
 
 /// 100 seeded trials; at least 95 within 1 deg and 2 mm.

@@ -82,3 +82,35 @@ pub fn synthesize(
 ) -> Result<Vec<SynthImage>, SynthError> {
     scene::generate(params, models, seed)
 }
+
+/// A partial view of `mesh` alone as the sensor records it: rendered at `camera_from_model`,
+/// the sensor model applied (no stereo shadow: nothing else is in the scene), each valid pixel
+/// back-projected, and the points expressed in the model's frame (a template view, as the
+/// thesis recorded its templates).
+pub fn noisy_view_in_model_frame(
+    mesh: &partloc_core::TriangleMesh,
+    camera: &partloc_core::camera::CameraModel,
+    camera_from_model: &partloc_core::Isometry3,
+    noise: &NoiseParams,
+    rng: &mut rand_pcg::Pcg64,
+) -> partloc_core::PointCloud {
+    let out = render(
+        &[RenderObject::new(mesh, *camera_from_model, 1)],
+        camera,
+        &partloc_core::Isometry3::identity(),
+    );
+    let depth = noise::apply_depth_noise(&out.depth_m, None, noise, rng);
+    let model_from_camera = camera_from_model.inverse().cast::<f32>();
+    let mut points = Vec::new();
+    for v in 0..depth.height {
+        for u in 0..depth.width {
+            let z = depth.get(u, v);
+            if z > 0.0 {
+                let x = ((u as f64 - camera.cx) / camera.fx) as f32 * z;
+                let y = ((v as f64 - camera.cy) / camera.fy) as f32 * z;
+                points.push(model_from_camera * partloc_core::Point3f::new(x, y, z));
+            }
+        }
+    }
+    partloc_core::PointCloud::from_points(points)
+}
