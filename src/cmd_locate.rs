@@ -25,6 +25,11 @@ pub struct LocateArgs {
     /// BOP results CSV to write (with `--bop`).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// With `--bop`: also write the best rejected pose of every target not found, with a
+    /// negative score (minus its fitness), to see what the decision refused. BOP's evaluation
+    /// then counts those rows as estimates.
+    #[arg(long, requires = "bop")]
+    pub with_rejected: bool,
     /// TOML configuration (see config/locate.toml for every key and its default).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -57,7 +62,7 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
         config.seed = s;
     }
     if let (Some(root), Some(out)) = (&args.bop, &args.out) {
-        return crate::cmd_locate_bop::run(root, &args.split, out, &config);
+        return crate::cmd_locate_bop::run(root, &args.split, out, &config, args.with_rejected);
     }
     let Some(scene_path) = args.scene.clone() else {
         bail!("--scene is required without --bop");

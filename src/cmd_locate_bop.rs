@@ -13,7 +13,13 @@ use std::time::Instant;
 /// writes BOP's results CSV (t in mm, time = wall seconds per image, scene preparation and every
 /// object of the image included). Parts reported as not found get no row (BOP counts them as
 /// misses); the score is the fitness.
-pub fn run(root: &Path, split: &str, out: &Path, config: &LocateConfig) -> Result<()> {
+pub fn run(
+    root: &Path,
+    split: &str,
+    out: &Path,
+    config: &LocateConfig,
+    with_rejected: bool,
+) -> Result<()> {
     let dataset = BopDataset::open(root, split)?;
     // (scene, image) -> objects to find.
     let mut jobs: BTreeMap<(u32, u32), Vec<u32>> = BTreeMap::new();
@@ -94,9 +100,11 @@ pub fn run(root: &Path, split: &str, out: &Path, config: &LocateConfig) -> Resul
                 }
             };
             let r = locate(&scene, std::slice::from_ref(model), config)?;
-            if let Some(c) = r.found {
+            if let Some(c) = &r.found {
                 found += 1;
                 image_results.push((*obj, c.fitness, c.scene_from_model));
+            } else if with_rejected && let Some(c) = r.best() {
+                image_results.push((*obj, -c.fitness, c.scene_from_model));
             }
         }
         let secs = t.elapsed().as_secs_f64();

@@ -150,10 +150,31 @@ impl FeatureConfig {
     }
 }
 
-/// Global alignment by RANSAC on feature correspondences.
+/// How the global alignment draws its hypotheses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum GlobalMethod {
+    /// Point pair voting for CAD surfaces, FPFH RANSAC for recorded partial views.
+    #[default]
+    Auto,
+    /// RANSAC on FPFH correspondences for every model.
+    Fpfh,
+    /// Point pair feature voting (Drost 2010) for every model.
+    Ppf,
+}
+
+/// Global alignment by RANSAC on feature correspondences or by point pair voting.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GlobalConfig {
+    /// `auto`, `fpfh` or `ppf`.
+    pub method: GlobalMethod,
+    /// Point pair sampling step and distance bin = factor x model diameter.
+    pub ppf_step_factor: f64,
+    /// Every n-th sampled scene point is a voting reference.
+    pub ppf_reference_stride: usize,
+    /// Pose clusters of the voting verified (coarse score, then ICP on the best).
+    pub ppf_hypotheses: usize,
     /// Inlier distance = factor x voxel.
     pub distance_factor: f64,
     /// Correspondences per sample (3 or 4).
@@ -175,6 +196,10 @@ pub struct GlobalConfig {
 impl Default for GlobalConfig {
     fn default() -> Self {
         GlobalConfig {
+            method: GlobalMethod::Auto,
+            ppf_step_factor: 0.05,
+            ppf_reference_stride: 5,
+            ppf_hypotheses: 16,
             distance_factor: 1.5,
             ransac_n: 3,
             edge_length_ratio: 0.9,
@@ -282,6 +307,12 @@ impl LocateConfig {
         }
         if !(self.global.edge_length_ratio > 0.0 && self.global.edge_length_ratio < 1.0) {
             return Err("global.edge_length_ratio must be in (0, 1)".into());
+        }
+        pos("global.ppf_step_factor", self.global.ppf_step_factor)?;
+        if self.global.ppf_reference_stride == 0 || self.global.ppf_hypotheses == 0 {
+            return Err(
+                "global.ppf_reference_stride and global.ppf_hypotheses must be at least 1".into(),
+            );
         }
         if self.global.hypotheses == 0 {
             return Err("global.hypotheses must be at least 1".into());

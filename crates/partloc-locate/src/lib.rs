@@ -37,8 +37,8 @@ mod scene;
 pub mod visibility;
 
 pub use config::{
-    AutoLength, DecisionConfig, FeatureConfig, GlobalConfig, LocateConfig, PlaneConfig,
-    RefineConfig, SceneConfig,
+    AutoLength, DecisionConfig, FeatureConfig, GlobalConfig, GlobalMethod, LocateConfig,
+    PlaneConfig, RefineConfig, SceneConfig,
 };
 pub use model::{Model, ModelKind};
 pub use pipeline::{Candidate, LocateResult, Timings, evaluate_pose, locate};

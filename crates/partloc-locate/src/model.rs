@@ -1,9 +1,10 @@
 //! Model preparation: the data a model needs for matching, computed once.
 
-use crate::{LocateConfig, LocateError};
+use crate::{GlobalMethod, LocateConfig, LocateError};
 use partloc_cloud::KdTree;
 use partloc_core::knn::NearestNeighbors;
 use partloc_core::{Point3f, PointCloud, TriangleMesh, Vector3f};
+use partloc_registration::{PpfConfig, PpfModel};
 
 /// Where a model came from; decides how visibility is judged.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -36,6 +37,39 @@ pub struct Model {
     pub normals: Vec<Vector3f>,
     /// FPFH descriptors of the voxel-grid points.
     pub features: Vec<[f32; 33]>,
+    /// Point pair table (when the global method votes with point pairs for this model).
+    pub ppf: Option<PpfModel>,
+}
+
+/// One point per cell of a grid of `step` (the first in the given order): a deterministic
+/// subsample that keeps the points' own positions and normals. Indices into `order`'s points.
+pub(crate) fn grid_representatives(
+    points: &[Point3f],
+    order: impl Iterator<Item = usize>,
+    step: f64,
+) -> Vec<usize> {
+    let inv = 1.0 / step;
+    let mut seen = std::collections::HashSet::new();
+    order
+        .filter(|&i| {
+            let p = points[i];
+            let cell = [
+                (p.x as f64 * inv).floor() as i64,
+                (p.y as f64 * inv).floor() as i64,
+                (p.z as f64 * inv).floor() as i64,
+            ];
+            seen.insert(cell)
+        })
+        .collect()
+}
+
+/// The point pair settings for a model of `diameter` metres.
+pub(crate) fn ppf_config(diameter: f64, config: &LocateConfig) -> PpfConfig {
+    let mut c = PpfConfig::for_diameter(diameter);
+    c.distance_step = config.global.ppf_step_factor * diameter;
+    c.reference_stride = config.global.ppf_reference_stride;
+    c.max_hypotheses = config.global.ppf_hypotheses;
+    c
 }
 
 /// Diameter bound of a point set: the bounding-box diagonal.
@@ -150,6 +184,26 @@ impl Model {
             voxel * config.features.fpfh_radius_factor,
         )?;
         let dense_normals = dense.normals.clone().unwrap_or_default();
+        let use_ppf = match config.global.method {
+            GlobalMethod::Auto => kind == ModelKind::Surface,
+            GlobalMethod::Ppf => true,
+            GlobalMethod::Fpfh => false,
+        };
+        let ppf = if use_ppf {
+            let pc = ppf_config(diameter, config);
+            let idx =
+                grid_representatives(&sparse.points, 0..sparse.points.len(), pc.distance_step);
+            let pts: Vec<Point3f> = idx.iter().map(|&i| sparse.points[i]).collect();
+            let nrm: Vec<Vector3f> = idx.iter().map(|&i| sparse_normals[i]).collect();
+            Some(
+                PpfModel::new(&pts, &nrm, &pc).map_err(|e| LocateError::BadModel {
+                    name: name.into(),
+                    reason: format!("point pair table: {e}"),
+                })?,
+            )
+        } else {
+            None
+        };
         Ok(Model {
             name: name.into(),
             kind,
@@ -160,6 +214,7 @@ impl Model {
             points: sparse.points,
             normals: sparse_normals,
             features,
+            ppf,
         })
     }
 

@@ -286,27 +286,24 @@ fn align_model(
         voxel * config.refine.coarse_distance_factor,
         config.refine.max_iterations,
     );
-    // Targets of the global search: clusters off the table of about the part's size (best size
-    // match first), else everything off the table.
-    let mut targets: Vec<(f64, Vec<usize>)> = scene
-        .clusters
-        .iter()
-        .filter_map(|c| {
-            let pts: Vec<Point3f> = c.iter().map(|&i| scene.object_points[i]).collect();
-            let d = crate::model::bbox_diagonal(&pts);
-            let plausible = d >= 0.4 * model.diameter
-                && d <= 3.0 * model.diameter
-                && c.len() * 5 >= model.points.len();
-            plausible.then(|| ((d / model.diameter).ln().abs(), c.clone()))
-        })
-        .collect();
-    targets.sort_by(|a, b| a.0.total_cmp(&b.0));
-    targets.truncate(config.global.max_clusters);
-    // Everything off the table when no cluster has the part's size (a part touching something
-    // larger: other parts in a bin).
-    if targets.is_empty() {
-        targets.push((f64::INFINITY, (0..scene.object_points.len()).collect()));
+    if let Some(ppf) = &model.ppf {
+        let targets = neighbourhood_targets(model, scene, config);
+        let model_tree =
+            KdTree::new(&model.points).map_err(|e| LocateError::Other(e.to_string()))?;
+        let coarse = ppf_coarse(model, ppf, scene, &targets, config, &coarse_cfg, timings)?;
+        return best_refined(
+            model_index,
+            model,
+            &model_tree,
+            scene,
+            config,
+            coarse,
+            Vec::new(),
+            timings,
+            &mut sw,
+        );
     }
+    let targets = search_targets(model, scene, config);
     let per_target = config.global.hypotheses.div_ceil(targets.len()).max(2);
     let mut needed = vec![false; scene.object_points.len()];
     for (_, t) in &targets {
@@ -321,7 +318,6 @@ fn align_model(
     let mut coarse: Vec<Coarse> = Vec::new();
     let mut raw: Vec<Isometry3> = Vec::new();
     let mut refined: Vec<(Isometry3, Candidate)> = Vec::new();
-    let mut total_corr = 0;
     for (ti, (_, target)) in targets.iter().enumerate() {
         let t_points: Vec<Point3f> = target.iter().map(|&i| scene.object_points[i]).collect();
         let t_normals: Vec<Vector3f> = target.iter().map(|&i| scene.object_normals[i]).collect();
@@ -335,7 +331,6 @@ fn align_model(
             distances.correspondences(target, true, min_mutual),
             distances.correspondences(target, false, min_mutual),
         ];
-        total_corr += sets[0].len() + sets[1].len();
         timings.push("feature_matching", sw.lap());
         for attempt in 0..per_target {
             let corr = &sets[attempt % 2];
@@ -429,6 +424,35 @@ fn align_model(
             }
         }
     }
+    best_refined(
+        model_index,
+        model,
+        &model_tree,
+        scene,
+        config,
+        coarse,
+        refined,
+        timings,
+        &mut sw,
+    )
+}
+
+/// The best distinct coarse hypotheses (`refine.fine_candidates`) refined at full resolution
+/// and scored; the best by [`rank`] is the model's candidate. `refined` holds the ones already
+/// refined (by pose).
+#[allow(clippy::too_many_arguments)]
+fn best_refined(
+    model_index: usize,
+    model: &Model,
+    model_tree: &KdTree,
+    scene: &Scene,
+    config: &LocateConfig,
+    mut coarse: Vec<Coarse>,
+    refined: Vec<(Isometry3, Candidate)>,
+    timings: &mut Timings,
+    sw: &mut Stopwatch,
+) -> Result<Candidate, LocateError> {
+    let voxel = model.voxel;
     // Best coarse hypotheses first; drop near-duplicates (same pose within a voxel and 5 deg).
     // (The early exit above may have refined the best one already.)
     coarse.sort_by(|a, b| {
@@ -458,7 +482,7 @@ fn align_model(
                 let cand = refine_and_score(
                     model_index,
                     model,
-                    &model_tree,
+                    model_tree,
                     scene,
                     config,
                     &c.pose,
@@ -485,10 +509,188 @@ fn align_model(
     }
     best.ok_or_else(|| {
         LocateError::Other(format!(
-            "global registration found no hypothesis for model '{}' ({} correspondences)",
-            model.name, total_corr
+            "global registration found no hypothesis for model '{}'",
+            model.name
         ))
     })
+}
+
+/// Targets of the global search: clusters off the table of about the part's size (best size
+/// match first), else everything off the table (a part touching something larger: other parts
+/// in a bin). Each with its size mismatch `|ln(size / diameter)|`.
+fn search_targets(model: &Model, scene: &Scene, config: &LocateConfig) -> Vec<(f64, Vec<usize>)> {
+    let mut targets: Vec<(f64, Vec<usize>)> = scene
+        .clusters
+        .iter()
+        .filter_map(|c| {
+            let pts: Vec<Point3f> = c.iter().map(|&i| scene.object_points[i]).collect();
+            let d = crate::model::bbox_diagonal(&pts);
+            let plausible = d >= 0.4 * model.diameter
+                && d <= 3.0 * model.diameter
+                && c.len() * 5 >= model.points.len();
+            plausible.then(|| ((d / model.diameter).ln().abs(), c.clone()))
+        })
+        .collect();
+    targets.sort_by(|a, b| a.0.total_cmp(&b.0));
+    targets.truncate(config.global.max_clusters);
+    if targets.is_empty() {
+        targets.push((f64::INFINITY, (0..scene.object_points.len()).collect()));
+    }
+    targets
+}
+
+/// Targets of the point pair voting: the off-table points within `0.6 x diameter` of the centre
+/// of each cluster no larger than `3 x diameter`. A part cut by the table band, or seen in pieces
+/// through gaps, falls into several clusters; its neighbourhood holds all of them. A cluster whose
+/// centre lies within `0.3 x diameter` of an earlier target's adds nothing and is skipped.
+/// Clusters larger than the part (a pile, parts touching) are still covered: every cluster of
+/// them seeds its own neighbourhood. Best size match first, at most `global.max_clusters`;
+/// everything off the table when nothing qualifies.
+fn neighbourhood_targets(
+    model: &Model,
+    scene: &Scene,
+    config: &LocateConfig,
+) -> Vec<(f64, Vec<usize>)> {
+    let radius = (0.6 * model.diameter) as f32;
+    let mut seeds: Vec<(f64, Point3f)> = scene
+        .clusters
+        .iter()
+        .filter_map(|c| {
+            let pts: Vec<Point3f> = c.iter().map(|&i| scene.object_points[i]).collect();
+            let b = partloc_core::cloud::Aabb::from_points(pts.iter())?;
+            let d = b.diagonal() as f64;
+            (d <= 3.0 * model.diameter).then(|| {
+                let centre = nalgebra::center(&b.min, &b.max);
+                (c.len() as f64, centre)
+            })
+        })
+        .collect();
+    // Most points first: the part's main piece before its fragments.
+    seeds.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut targets: Vec<(f64, Vec<usize>, Point3f)> = Vec::new();
+    let mut near = Vec::new();
+    for (_, centre) in seeds {
+        let skip = (0.3 * model.diameter) as f32;
+        if targets.iter().any(|t| (t.2 - centre).norm() < skip) {
+            continue;
+        }
+        scene.object_index.within_radius(&centre, radius, &mut near);
+        let mut idx: Vec<usize> = near.iter().map(|n| n.index).collect();
+        idx.sort_unstable();
+        if idx.len() * 5 < model.points.len() {
+            continue;
+        }
+        let pts: Vec<Point3f> = idx.iter().map(|&i| scene.object_points[i]).collect();
+        let d = crate::model::bbox_diagonal(&pts);
+        targets.push(((d / model.diameter).ln().abs(), idx, centre));
+    }
+    targets.sort_by(|a, b| a.0.total_cmp(&b.0));
+    targets.truncate(config.global.max_clusters);
+    let mut out: Vec<(f64, Vec<usize>)> = targets.into_iter().map(|(m, i, _)| (m, i)).collect();
+    if out.is_empty() {
+        out.push((f64::INFINITY, (0..scene.object_points.len()).collect()));
+    }
+    out
+}
+
+/// Fraction of the model's voxel points expected visible at `pose` (facing the sensor, not hidden
+/// by the part itself) that have a scene voxel point (table included: the table band hides the
+/// part's lowest millimetres from the object points) within `max_distance`: a cheap score
+/// that, unlike the fitness over all model points, tells a pose from its flip when the visible
+/// side fits both.
+fn front_fitness(model: &Model, scene: &Scene, pose: &Isometry3, max_distance: f64) -> f64 {
+    let visible = match model.kind {
+        ModelKind::PartialView => (0..model.points.len()).collect(),
+        ModelKind::Surface => visible_points(
+            &model.points,
+            &model.normals,
+            pose,
+            &scene.viewpoint,
+            model.voxel / 2.0,
+        ),
+    };
+    if visible.is_empty() {
+        return 0.0;
+    }
+    let t = pose.cast::<f32>();
+    let max_d2 = (max_distance * max_distance) as f32;
+    let hit = visible
+        .iter()
+        .filter(|&&i| {
+            scene
+                .points_index
+                .nearest(&(t * model.points[i]))
+                .is_some_and(|nb| nb.dist2 <= max_d2)
+        })
+        .count();
+    hit as f64 / visible.len() as f64
+}
+
+/// Point pair voting on every target, the clusters of poses ranked by their front fitness, the
+/// best `refine.fine_candidates * 3` refined by the coarse ICP and ranked again.
+fn ppf_coarse(
+    model: &Model,
+    ppf: &partloc_registration::PpfModel,
+    scene: &Scene,
+    targets: &[(f64, Vec<usize>)],
+    config: &LocateConfig,
+    coarse_cfg: &partloc_registration::IcpConfig,
+    timings: &mut Timings,
+) -> Result<Vec<Coarse>, LocateError> {
+    let mut sw = Stopwatch::start();
+    let step = ppf.config().distance_step;
+    let mut hypotheses: Vec<Isometry3> = Vec::new();
+    for (_, target) in targets {
+        let sub =
+            crate::model::grid_representatives(&scene.object_points, target.iter().copied(), step);
+        if sub.len() < 3 {
+            continue;
+        }
+        let pts: Vec<Point3f> = sub.iter().map(|&i| scene.object_points[i]).collect();
+        let nrm: Vec<Vector3f> = sub.iter().map(|&i| scene.object_normals[i]).collect();
+        let index = KdTree::new(&pts).map_err(|e| LocateError::Other(e.to_string()))?;
+        let found = partloc_registration::ppf_match(ppf, &pts, &nrm, &index, None)
+            .map_err(|e| LocateError::Other(e.to_string()))?;
+        tracing::debug!(
+            model = %model.name,
+            scene_points = pts.len(),
+            hypotheses = found.len(),
+            best_votes = found.first().map(|h| h.votes),
+            "point pair voting"
+        );
+        hypotheses.extend(found.into_iter().map(|h| h.target_from_source));
+    }
+    timings.push("global", sw.lap());
+    let coarse_distance = coarse_cfg.max_correspondence_distance;
+    let mut ranked: Vec<(f64, Isometry3)> = hypotheses
+        .iter()
+        .map(|p| (front_fitness(model, scene, p, coarse_distance), *p))
+        .collect();
+    ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
+    timings.push("hypothesis_scoring", sw.lap());
+    let mut coarse = Vec::new();
+    for (_, pose) in ranked.iter().take(config.refine.fine_candidates * 3) {
+        let refined = partloc_registration::icp(
+            &model.points,
+            Some(&model.normals),
+            &scene.object_points,
+            Some(&scene.object_normals),
+            &scene.object_index,
+            pose,
+            coarse_cfg,
+        );
+        if let Ok(r) = refined {
+            let fitness = front_fitness(model, scene, &r.target_from_source, coarse_distance);
+            coarse.push(Coarse {
+                pose: r.target_from_source,
+                fitness,
+                rmse: r.inlier_rmse,
+                iterations: 0,
+            });
+        }
+    }
+    timings.push("coarse_icp", sw.lap());
+    Ok(coarse)
 }
 
 /// Fine ICP of the dense model (its part expected visible) against the dense scene around the

@@ -24,6 +24,8 @@ pub struct Scene {
     pub voxel: f64,
     /// Voxel-grid points (table included).
     pub points: Vec<Point3f>,
+    /// Index over the voxel-grid points (table included), for scoring hypotheses.
+    pub points_index: KdTree,
     /// Voxel-grid points off the table: the candidates for feature matching.
     pub object_points: Vec<Point3f>,
     /// Normals of the object points, towards the sensor.
@@ -174,6 +176,7 @@ impl Scene {
             plane = Some((n, d));
         }
         let points = grid.points;
+        let points_index = KdTree::new(&points).map_err(|e| LocateError::Other(e.to_string()))?;
         let object_points = object_points.unwrap_or_else(|| points.clone());
         timings.push("plane", sw.lap());
         if object_points.len() < 10 {
@@ -214,6 +217,7 @@ impl Scene {
             dense_points: dense.points,
             voxel,
             points,
+            points_index,
             object_points,
             object_normals,
             object_features,

@@ -15,6 +15,9 @@
 //! - [`icp()`]: point-to-point, point-to-plane or plane-to-plane GICP refinement with robust
 //!   kernels ([`IcpConfig`], [`IcpMethod`], [`RobustKernel`], [`IcpResult`]); [`icp_clouds`]
 //!   takes two `PointCloud`s.
+//! - [`ppf_match`]: global alignment by point pair feature voting (Drost 2010) against a
+//!   [`PpfModel`] table ([`PpfConfig`], [`PpfHypothesis`]); needs only oriented points, so a CAD
+//!   model's full surface matches a one-sided scan.
 //! - [`evaluate_registration`]: fitness / inlier RMSE of a pose ([`RegistrationScore`]).
 //! - [`rigid_from_correspondences`]: closed-form weighted rigid fit (Kabsch / Umeyama).
 //! - [`se3::exp_se3`]: the SE(3) exponential used for the Gauss–Newton steps.
@@ -47,6 +50,7 @@ pub mod error;
 pub mod features;
 pub mod icp;
 pub mod kabsch;
+pub mod ppf;
 pub mod ransac;
 mod reduce;
 pub mod score;
@@ -56,5 +60,6 @@ pub use error::RegistrationError;
 pub use features::{Correspondence, FeatureMatchConfig, match_features};
 pub use icp::{IcpConfig, IcpMethod, IcpResult, RobustKernel, icp, icp_clouds};
 pub use kabsch::rigid_from_correspondences;
+pub use ppf::{PpfConfig, PpfHypothesis, PpfModel, ppf_match};
 pub use ransac::{RansacConfig, RansacResult, ransac_feature_matching, ransac_on_features};
 pub use score::{RegistrationScore, evaluate_registration};

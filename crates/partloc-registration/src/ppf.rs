@@ -1,0 +1,795 @@
+//! Point pair features: global alignment of a model to a scene by voting (Drost, Ulrich, Navab,
+//! Ilic, "Model Globally, Match Locally: Efficient and Robust 3D Object Recognition", CVPR 2010),
+//! with the neighbour-bin spreading of Hinterstoisser et al., "Going Further with Point Pair
+//! Features", ECCV 2016.
+//!
+//! Why pairs and not local descriptors: a CAD model's local descriptors (FPFH) are computed on
+//! the whole closed surface, while a sensor sees one side of the part; near every edge the two
+//! neighbourhoods differ and descriptor matches fail. A point pair feature needs only two
+//! surface points and their normals, which the sensor's view and the CAD surface share.
+//!
+//! For two oriented points `(m1, n1)`, `(m2, n2)` with `d = m2 - m1` the feature is
+//! (Drost eq. 1)
+//! `F(m1, m2) = (|d|, angle(n1, d), angle(n2, d), angle(n1, n2))`,
+//! quantized by [`PpfConfig::distance_step`] and [`PpfConfig::angle_bins`]. The model's table maps
+//! each quantized feature to the model pairs that have it, with the pair's angle `alpha_m`: the
+//! rotation about the x axis that brings `m2` into the half plane `y > 0, z = 0` once `m1` is at
+//! the origin and `n1` along +x. A scene pair `(s_r, s_i)` with the same feature votes for
+//! the model reference point `m1` and the rotation `alpha = alpha_s - alpha_m`
+//! (Drost eq. 2: `s_i = T_sg^-1 R_x(alpha) T_mg m_i`); the peak of a reference point's
+//! accumulator is a pose. Poses of all reference points are clustered (Drost section 3.4) and the
+//! clusters, ranked by their summed votes, are the hypotheses.
+
+use crate::RegistrationError;
+use partloc_core::knn::{NearestNeighbors, Neighbor};
+use partloc_core::{Isometry3, Point3f, Vector3f};
+use rayon::prelude::*;
+use std::f32::consts::PI;
+
+/// Parameters of the point pair voting.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PpfConfig {
+    /// Quantization of the pair distance (metres). Also the spacing the model and scene points
+    /// should be sampled at (Drost: 0.05 of the model diameter).
+    pub distance_step: f64,
+    /// Bins over `[0, pi]` for each of the three feature angles (15: 12 degrees).
+    pub angle_bins: usize,
+    /// Bins over `[-pi, pi)` for the rotation about the normal (30: 12 degrees).
+    pub rotation_bins: usize,
+    /// Vote the nearer neighbouring bin of every feature dimension too (16 look-ups per scene
+    /// pair instead of 1): noise near a bin border then still finds the model pair.
+    pub spread_votes: bool,
+    /// Pairs on one plane within this angle (radians) are not stored or voted: normals parallel
+    /// and both perpendicular to the pair's offset. Such a pair says only "a plane", which
+    /// every flat face of the part, of its neighbours and of a bin says too; on a boxy part they
+    /// are most of the pairs and would cost most of the voting. `None` keeps them.
+    pub coplanar_tolerance: Option<f64>,
+    /// Every `reference_stride`-th scene point (in the given order) is a reference point.
+    pub reference_stride: usize,
+    /// Peaks kept per reference point.
+    pub peaks_per_reference: usize,
+    /// Poses closer than this rotation (radians) and ...
+    pub cluster_rotation: f64,
+    /// ... this translation (metres) fall into one cluster.
+    pub cluster_translation: f64,
+    /// Clusters returned, best first.
+    pub max_hypotheses: usize,
+}
+
+impl PpfConfig {
+    /// The defaults of Drost et al. for a model of `diameter` metres: distance step 0.05 d,
+    /// 12 degree angle bins, one reference point in five, clusters of 2 bins and 0.1 d.
+    pub fn for_diameter(diameter: f64) -> PpfConfig {
+        PpfConfig {
+            distance_step: 0.05 * diameter,
+            angle_bins: 15,
+            rotation_bins: 30,
+            spread_votes: true,
+            coplanar_tolerance: Some(12f64.to_radians()),
+            reference_stride: 5,
+            peaks_per_reference: 3,
+            cluster_rotation: 24f64.to_radians(),
+            cluster_translation: 0.1 * diameter,
+            max_hypotheses: 16,
+        }
+    }
+
+    fn validate(&self) -> Result<(), RegistrationError> {
+        let bad = |field: &'static str, value: f64, reason: &'static str| {
+            Err(RegistrationError::InvalidConfig {
+                field,
+                value: value.to_string(),
+                reason,
+            })
+        };
+        if !(self.distance_step.is_finite() && self.distance_step > 0.0) {
+            return bad("distance_step", self.distance_step, "must be > 0");
+        }
+        if !(2..=255).contains(&self.angle_bins) {
+            return bad("angle_bins", self.angle_bins as f64, "must be in 2..=255");
+        }
+        if !(2..=1024).contains(&self.rotation_bins) {
+            return bad(
+                "rotation_bins",
+                self.rotation_bins as f64,
+                "must be in 2..=1024",
+            );
+        }
+        if self.reference_stride == 0 {
+            return bad("reference_stride", 0.0, "must be >= 1");
+        }
+        if self.peaks_per_reference == 0 {
+            return bad("peaks_per_reference", 0.0, "must be >= 1");
+        }
+        if !(self.cluster_rotation >= 0.0 && self.cluster_translation >= 0.0) {
+            return bad("cluster_rotation", self.cluster_rotation, "must be >= 0");
+        }
+        Ok(())
+    }
+}
+
+/// One global hypothesis: a pose and its support.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PpfHypothesis {
+    /// Pose of the model in the scene frame.
+    pub target_from_source: Isometry3,
+    /// Summed votes of the poses in its cluster.
+    pub votes: u32,
+    /// Number of reference-point poses in its cluster.
+    pub members: usize,
+}
+
+/// A model's pair table, built once.
+#[derive(Debug, Clone)]
+pub struct PpfModel {
+    config: PpfConfig,
+    points: Vec<Point3f>,
+    normals: Vec<Vector3f>,
+    /// Largest pair distance stored (the model's diameter), metres.
+    max_distance: f32,
+    distance_bins: usize,
+    /// `offsets[k]..offsets[k + 1]` are the entries of quantized feature `k`.
+    offsets: Vec<u32>,
+    /// (model reference index, alpha_m) per pair, grouped by feature.
+    entries: Vec<(u32, f32)>,
+}
+
+/// The rotation (and translation) that moves `p` to the origin and `n` onto +x.
+fn to_reference_frame(p: &Point3f, n: &Vector3f) -> (nalgebra::Rotation3<f32>, Vector3f) {
+    let x = Vector3f::x();
+    let rot = nalgebra::Rotation3::rotation_between(n, &x).unwrap_or_else(|| {
+        // n is (anti)parallel to x: a half turn about y maps -x onto x.
+        if n.x >= 0.0 {
+            nalgebra::Rotation3::identity()
+        } else {
+            nalgebra::Rotation3::from_axis_angle(&Vector3f::y_axis(), PI)
+        }
+    });
+    let t = -(rot * p.coords);
+    (rot, t)
+}
+
+/// Angle of `q` about the x axis, from +y towards +z.
+fn alpha_of(q: &Vector3f) -> f32 {
+    q.z.atan2(q.y)
+}
+
+fn angle(a: &Vector3f, b: &Vector3f) -> f32 {
+    // atan2 of |a x b| and a . b: accurate near 0 and pi, unlike acos.
+    a.cross(b).norm().atan2(a.dot(b))
+}
+
+/// The four feature values (distance and three angles) of an oriented pair.
+/// `None` for coincident points and, with `coplanar_tolerance`, for pairs on one plane.
+fn feature(
+    p1: &Point3f,
+    n1: &Vector3f,
+    p2: &Point3f,
+    n2: &Vector3f,
+    coplanar_tolerance: Option<f32>,
+) -> Option<[f32; 4]> {
+    let d = p2 - p1;
+    let len = d.norm();
+    if len <= 0.0 || !len.is_finite() {
+        return None;
+    }
+    let f = [len, angle(n1, &d), angle(n2, &d), angle(n1, n2)];
+    if let Some(tol) = coplanar_tolerance {
+        let right = PI / 2.0;
+        if f[3] < tol && (f[1] - right).abs() < tol && (f[2] - right).abs() < tol {
+            return None;
+        }
+    }
+    Some(f)
+}
+
+impl PpfModel {
+    /// Builds the table of every ordered pair of the model's oriented points (sampled at about
+    /// `config.distance_step`; unit normals, pointing out of the part).
+    pub fn new(
+        points: &[Point3f],
+        normals: &[Vector3f],
+        config: &PpfConfig,
+    ) -> Result<PpfModel, RegistrationError> {
+        config.validate()?;
+        if points.len() < 2 {
+            return Err(RegistrationError::Empty("points"));
+        }
+        if normals.len() != points.len() {
+            return Err(RegistrationError::LengthMismatch {
+                what: "normals",
+                got: normals.len(),
+                expected: points.len(),
+            });
+        }
+        if points.len() > 20_000 {
+            return Err(RegistrationError::InvalidConfig {
+                field: "points",
+                value: points.len().to_string(),
+                reason: "more than 20000 model points: sample the model at distance_step first",
+            });
+        }
+        let mut max_d2 = 0.0f32;
+        for (i, a) in points.iter().enumerate() {
+            for b in &points[i + 1..] {
+                max_d2 = max_d2.max((b - a).norm_squared());
+            }
+        }
+        let max_distance = max_d2.sqrt();
+        let step = config.distance_step as f32;
+        let distance_bins = (max_distance / step).floor() as usize + 1;
+        let mut model = PpfModel {
+            config: config.clone(),
+            points: points.to_vec(),
+            normals: normals.to_vec(),
+            max_distance,
+            distance_bins,
+            offsets: Vec::new(),
+            entries: Vec::new(),
+        };
+        let keys = model.key_count();
+        let coplanar = config.coplanar_tolerance.map(|t| t as f32);
+        // Pairs of each reference point, computed in parallel, concatenated in reference order.
+        let per_ref: Vec<Vec<(u32, u32, f32)>> = (0..points.len())
+            .into_par_iter()
+            .map(|i| {
+                let (rot, t) = to_reference_frame(&points[i], &normals[i]);
+                let mut out = Vec::with_capacity(points.len());
+                for j in 0..points.len() {
+                    if j == i {
+                        continue;
+                    }
+                    let Some(f) =
+                        feature(&points[i], &normals[i], &points[j], &normals[j], coplanar)
+                    else {
+                        continue;
+                    };
+                    let Some(key) = model.key(&model.bins(&f)) else {
+                        continue;
+                    };
+                    let q = rot * points[j].coords + t;
+                    out.push((key, i as u32, alpha_of(&q)));
+                }
+                out
+            })
+            .collect();
+        // Counting sort by key: stable, so entries of a key stay in reference order.
+        let mut counts = vec![0u32; keys + 1];
+        for e in per_ref.iter().flatten() {
+            counts[e.0 as usize + 1] += 1;
+        }
+        for k in 0..keys {
+            counts[k + 1] += counts[k];
+        }
+        let mut fill = counts.clone();
+        let mut entries = vec![(0u32, 0f32); counts[keys] as usize];
+        for &(key, i, a) in per_ref.iter().flatten() {
+            let slot = &mut fill[key as usize];
+            entries[*slot as usize] = (i, a);
+            *slot += 1;
+        }
+        model.offsets = counts;
+        model.entries = entries;
+        Ok(model)
+    }
+
+    /// Number of model points.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// True without points (never, once built).
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// Number of stored pairs.
+    pub fn pair_count(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// The configuration the table was built with.
+    pub fn config(&self) -> &PpfConfig {
+        &self.config
+    }
+
+    fn key_count(&self) -> usize {
+        self.distance_bins * self.config.angle_bins.pow(3)
+    }
+
+    /// Continuous bin coordinates of a feature.
+    fn bins(&self, f: &[f32; 4]) -> [f32; 4] {
+        let a = self.config.angle_bins as f32 / PI;
+        [
+            f[0] / self.config.distance_step as f32,
+            f[1] * a,
+            f[2] * a,
+            f[3] * a,
+        ]
+    }
+
+    fn key_of(&self, b: [usize; 4]) -> Option<u32> {
+        let na = self.config.angle_bins;
+        if b[0] >= self.distance_bins || b[1] >= na || b[2] >= na || b[3] >= na {
+            return None;
+        }
+        Some((((b[0] * na + b[1]) * na + b[2]) * na + b[3]) as u32)
+    }
+
+    fn key(&self, b: &[f32; 4]) -> Option<u32> {
+        let na = self.config.angle_bins;
+        let clamp_angle = |v: f32| (v.max(0.0) as usize).min(na - 1);
+        self.key_of([
+            b[0].max(0.0) as usize,
+            clamp_angle(b[1]),
+            clamp_angle(b[2]),
+            clamp_angle(b[3]),
+        ])
+    }
+
+    /// The keys a scene pair looks up: its own bin, and with spreading the nearer neighbour in
+    /// every dimension (all 16 combinations). Written into `out`.
+    fn lookup_keys(&self, b: &[f32; 4], out: &mut Vec<u32>) {
+        out.clear();
+        let na = self.config.angle_bins;
+        let limits = [self.distance_bins, na, na, na];
+        let mut own = [0usize; 4];
+        let mut other = [None; 4];
+        for k in 0..4 {
+            let v = b[k].max(0.0);
+            let i = (v as usize).min(limits[k] - 1);
+            own[k] = i;
+            if self.config.spread_votes {
+                let frac = v - i as f32;
+                other[k] = if frac >= 0.5 {
+                    (i + 1 < limits[k]).then_some(i + 1)
+                } else {
+                    i.checked_sub(1)
+                };
+            }
+        }
+        for mask in 0..16u32 {
+            let mut bin = own;
+            let mut ok = true;
+            for k in 0..4 {
+                if mask & (1 << k) != 0 {
+                    match other[k] {
+                        Some(o) => bin[k] = o,
+                        None => {
+                            ok = false;
+                            break;
+                        }
+                    }
+                }
+            }
+            if ok && let Some(key) = self.key_of(bin) {
+                out.push(key);
+            }
+        }
+    }
+}
+
+/// One reference point's peak: model point, rotation bin, votes.
+#[derive(Debug, Clone, Copy)]
+struct Peak {
+    scene_ref: usize,
+    model_ref: usize,
+    rotation_bin: usize,
+    votes: u32,
+}
+
+/// Votes with every reference scene point and returns the clustered pose hypotheses, best
+/// first (most votes; ties by the reference order).
+///
+/// `scene_points` and `scene_normals` (unit, any orientation consistent with the model's: both
+/// towards the outside of the surface) should be sampled at about the model's
+/// `distance_step`; `scene_index` indexes `scene_points`. `references` lists the scene points
+/// used as references (all of them if `None`, then thinned by `reference_stride`).
+pub fn ppf_match<N: NearestNeighbors>(
+    model: &PpfModel,
+    scene_points: &[Point3f],
+    scene_normals: &[Vector3f],
+    scene_index: &N,
+    references: Option<&[usize]>,
+) -> Result<Vec<PpfHypothesis>, RegistrationError> {
+    let config = &model.config;
+    if scene_normals.len() != scene_points.len() {
+        return Err(RegistrationError::LengthMismatch {
+            what: "scene_normals",
+            got: scene_normals.len(),
+            expected: scene_points.len(),
+        });
+    }
+    if scene_index.len() != scene_points.len() {
+        return Err(RegistrationError::IndexMismatch {
+            index: scene_index.len(),
+            points: scene_points.len(),
+        });
+    }
+    if scene_points.is_empty() {
+        return Err(RegistrationError::Empty("scene_points"));
+    }
+    let all: Vec<usize>;
+    let refs: Vec<usize> = match references {
+        Some(r) => r.iter().copied().step_by(config.reference_stride).collect(),
+        None => {
+            all = (0..scene_points.len())
+                .step_by(config.reference_stride)
+                .collect();
+            all
+        }
+    };
+    let coplanar = config.coplanar_tolerance.map(|t| t as f32);
+    let n_rot = config.rotation_bins;
+    let rot_scale = n_rot as f32 / (2.0 * PI);
+    let peaks: Vec<Vec<Peak>> = refs
+        .par_iter()
+        .map_init(
+            || {
+                (
+                    vec![0u32; model.len() * n_rot],
+                    Vec::<Neighbor>::new(),
+                    Vec::<u32>::new(),
+                )
+            },
+            |(acc, neighbours, keys), &r| {
+                acc.fill(0);
+                let sr = &scene_points[r];
+                let nr = &scene_normals[r];
+                if !(sr.coords.iter().all(|v| v.is_finite()) && nr.iter().all(|v| v.is_finite())) {
+                    return Vec::new();
+                }
+                let (rot, t) = to_reference_frame(sr, nr);
+                scene_index.within_radius(sr, model.max_distance, neighbours);
+                for nb in neighbours.iter() {
+                    let i = nb.index;
+                    if i == r {
+                        continue;
+                    }
+                    let Some(f) = feature(sr, nr, &scene_points[i], &scene_normals[i], coplanar)
+                    else {
+                        continue;
+                    };
+                    let q = rot * scene_points[i].coords + t;
+                    let alpha_s = alpha_of(&q);
+                    model.lookup_keys(&model.bins(&f), keys);
+                    for &key in keys.iter() {
+                        let lo = model.offsets[key as usize] as usize;
+                        let hi = model.offsets[key as usize + 1] as usize;
+                        for &(m, alpha_m) in &model.entries[lo..hi] {
+                            let mut a = alpha_s - alpha_m;
+                            if a < -PI {
+                                a += 2.0 * PI;
+                            } else if a >= PI {
+                                a -= 2.0 * PI;
+                            }
+                            let bin = (((a + PI) * rot_scale) as usize).min(n_rot - 1);
+                            acc[m as usize * n_rot + bin] += 1;
+                        }
+                    }
+                }
+                top_peaks(acc, n_rot, config.peaks_per_reference)
+                    .into_iter()
+                    .map(|(cell, votes)| Peak {
+                        scene_ref: r,
+                        model_ref: cell / n_rot,
+                        rotation_bin: cell % n_rot,
+                        votes,
+                    })
+                    .collect()
+            },
+        )
+        .collect();
+    let mut poses: Vec<(Isometry3, u32)> = peaks
+        .iter()
+        .flatten()
+        .map(|p| (pose_of_peak(model, scene_points, scene_normals, p), p.votes))
+        .collect();
+    // Most votes first; the sort is stable, so ties keep the reference order.
+    poses.sort_by_key(|p| std::cmp::Reverse(p.1));
+    Ok(cluster_poses(&poses, config))
+}
+
+/// The `k` cells with the most votes (ties: lowest cell first), zero cells excluded.
+fn top_peaks(acc: &[u32], _n_rot: usize, k: usize) -> Vec<(usize, u32)> {
+    let mut best: Vec<(usize, u32)> = Vec::with_capacity(k + 1);
+    for (cell, &v) in acc.iter().enumerate() {
+        if v == 0 || (best.len() == k && v <= best[k - 1].1) {
+            continue;
+        }
+        let pos = best.iter().position(|b| v > b.1).unwrap_or(best.len());
+        best.insert(pos, (cell, v));
+        best.truncate(k);
+    }
+    best
+}
+
+/// `scene_from_model = T_sg^-1 R_x(alpha) T_mg` (Drost eq. 2), alpha at the bin centre.
+fn pose_of_peak(
+    model: &PpfModel,
+    scene_points: &[Point3f],
+    scene_normals: &[Vector3f],
+    p: &Peak,
+) -> Isometry3 {
+    let to_f64 = |(r, t): (nalgebra::Rotation3<f32>, Vector3f)| {
+        Isometry3::from_parts(
+            nalgebra::Translation3::from(t.cast::<f64>()),
+            nalgebra::UnitQuaternion::from_rotation_matrix(&r.cast::<f64>()),
+        )
+    };
+    let g_from_model = to_f64(to_reference_frame(
+        &model.points[p.model_ref],
+        &model.normals[p.model_ref],
+    ));
+    let g_from_scene = to_f64(to_reference_frame(
+        &scene_points[p.scene_ref],
+        &scene_normals[p.scene_ref],
+    ));
+    let n_rot = model.config.rotation_bins as f64;
+    let alpha =
+        -std::f64::consts::PI + (p.rotation_bin as f64 + 0.5) * std::f64::consts::TAU / n_rot;
+    let rx = Isometry3::rotation(nalgebra::Vector3::x() * alpha);
+    g_from_scene.inverse() * rx * g_from_model
+}
+
+/// Greedy clustering of poses sorted by votes (Drost section 3.4): a pose joins the first
+/// cluster whose seed (its best-voted pose) is within the rotation and translation thresholds.
+/// A cluster is scored by its members' summed votes and posed by their vote-weighted mean
+/// (translations averaged; unit quaternions, signed towards the seed's, summed and normalized),
+/// which smooths the quantization of any single peak.
+fn cluster_poses(poses: &[(Isometry3, u32)], config: &PpfConfig) -> Vec<PpfHypothesis> {
+    struct Acc {
+        seed: Isometry3,
+        votes: u32,
+        members: usize,
+        t: nalgebra::Vector3<f64>,
+        q: nalgebra::Vector4<f64>,
+    }
+    let mut clusters: Vec<Acc> = Vec::new();
+    for (pose, votes) in poses {
+        let w = *votes as f64;
+        let hit = clusters.iter_mut().find(|c| {
+            let (dr, dt) = partloc_core::transform::pose_error(pose, &c.seed);
+            dr <= config.cluster_rotation && dt <= config.cluster_translation
+        });
+        match hit {
+            Some(c) => {
+                let mut q = pose.rotation.coords;
+                if q.dot(&c.seed.rotation.coords) < 0.0 {
+                    q = -q;
+                }
+                c.votes += votes;
+                c.members += 1;
+                c.t += pose.translation.vector * w;
+                c.q += q * w;
+            }
+            None => clusters.push(Acc {
+                seed: *pose,
+                votes: *votes,
+                members: 1,
+                t: pose.translation.vector * w,
+                q: pose.rotation.coords * w,
+            }),
+        }
+    }
+    let mut out: Vec<PpfHypothesis> = clusters
+        .into_iter()
+        .map(|c| {
+            let w = c.votes.max(1) as f64;
+            let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::from(c.q));
+            let rotation = if q.coords.iter().all(|v| v.is_finite()) {
+                q
+            } else {
+                c.seed.rotation
+            };
+            PpfHypothesis {
+                target_from_source: Isometry3::from_parts(
+                    nalgebra::Translation3::from(c.t / w),
+                    rotation,
+                ),
+                votes: c.votes,
+                members: c.members,
+            }
+        })
+        .collect();
+    // Stable: equal votes keep the order of their seeds.
+    out.sort_by_key(|h| std::cmp::Reverse(h.votes));
+    out.truncate(config.max_hypotheses);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use partloc_core::knn::BruteForce;
+    use rand::{RngExt, SeedableRng};
+
+    /// Oriented points on the surface of a box of half sizes `h`, about `step` apart.
+    fn box_surface(h: [f32; 3], step: f32) -> (Vec<Point3f>, Vec<Vector3f>) {
+        let mut pts = Vec::new();
+        let mut nrm = Vec::new();
+        for axis in 0..3 {
+            for sign in [-1.0f32, 1.0] {
+                let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+                let nu = (2.0 * h[u] / step).round() as i32;
+                let nv = (2.0 * h[v] / step).round() as i32;
+                for i in 0..=nu {
+                    for j in 0..=nv {
+                        let mut p = [0.0f32; 3];
+                        p[axis] = sign * h[axis];
+                        p[u] = -h[u] + 2.0 * h[u] * i as f32 / nu as f32;
+                        p[v] = -h[v] + 2.0 * h[v] * j as f32 / nv as f32;
+                        let mut n = [0.0f32; 3];
+                        n[axis] = sign;
+                        pts.push(Point3f::new(p[0], p[1], p[2]));
+                        nrm.push(Vector3f::new(n[0], n[1], n[2]));
+                    }
+                }
+            }
+        }
+        (pts, nrm)
+    }
+
+    /// An L-shaped part (no symmetry): a box and a second box on one end of it.
+    fn l_part(step: f32) -> (Vec<Point3f>, Vec<Vector3f>) {
+        let (mut p, mut n) = box_surface([0.04, 0.015, 0.01], step);
+        let (p2, n2) = box_surface([0.01, 0.015, 0.02], step);
+        for (a, b) in p2.into_iter().zip(n2) {
+            let q = Point3f::new(a.x + 0.03, a.y, a.z + 0.03);
+            // Drop the faces that would be inside the first box.
+            if q.z > 0.0105 || q.x > 0.0405 {
+                p.push(q);
+                n.push(b);
+            }
+        }
+        (p, n)
+    }
+
+    #[test]
+    fn recovers_a_known_pose_from_the_full_surface() {
+        let step = 0.005f32;
+        let (mp, mn) = l_part(step);
+        let config = PpfConfig::for_diameter(0.1);
+        let model = PpfModel::new(&mp, &mn, &config).unwrap();
+        assert!(model.pair_count() > mp.len());
+        let truth = Isometry3::new(
+            nalgebra::Vector3::new(0.1, -0.2, 0.6),
+            nalgebra::Vector3::new(0.7, -1.1, 0.4),
+        );
+        let t = truth.cast::<f32>();
+        let sp: Vec<Point3f> = mp.iter().map(|p| t * p).collect();
+        let sn: Vec<Vector3f> = mn.iter().map(|n| t * n).collect();
+        let index = BruteForce::new(&sp);
+        let hyps = ppf_match(&model, &sp, &sn, &index, None).unwrap();
+        let (dr, dt) = partloc_core::transform::pose_error(&hyps[0].target_from_source, &truth);
+        // Quantization: half a rotation bin (6 deg) plus the normal's alignment, and about a
+        // distance step of lever arm.
+        assert!(
+            dr < 10f64.to_radians(),
+            "rotation error {} deg",
+            dr.to_degrees()
+        );
+        assert!(dt < 0.01, "translation error {dt} m");
+    }
+
+    #[test]
+    fn recovers_a_pose_from_one_noisy_side() {
+        // Only the points facing a camera at the origin, with noise: the situation of a scan.
+        let step = 0.005f32;
+        let (mp, mn) = l_part(step);
+        let config = PpfConfig::for_diameter(0.1);
+        let model = PpfModel::new(&mp, &mn, &config).unwrap();
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        let mut ok = 0;
+        let trials = 20;
+        for _ in 0..trials {
+            let axis = nalgebra::Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            let truth = Isometry3::new(
+                nalgebra::Vector3::new(0.0, 0.0, 0.5),
+                axis.normalize() * rng.random_range(0.0..3.0),
+            );
+            let t = truth.cast::<f32>();
+            let mut sp = Vec::new();
+            let mut sn = Vec::new();
+            for (p, n) in mp.iter().zip(&mn) {
+                let q = t * p;
+                let m = t * n;
+                if m.dot(&(-q.coords)) > 0.1 {
+                    let noise = Vector3f::new(
+                        rng.random_range(-0.0005..0.0005),
+                        rng.random_range(-0.0005..0.0005),
+                        rng.random_range(-0.0005..0.0005),
+                    );
+                    sp.push(q + noise);
+                    sn.push(m);
+                }
+            }
+            let index = BruteForce::new(&sp);
+            let hyps = ppf_match(&model, &sp, &sn, &index, None).unwrap();
+            // The right pose among the first few hypotheses: the verification picks it.
+            if hyps.iter().take(5).any(|h| {
+                let (dr, dt) = partloc_core::transform::pose_error(&h.target_from_source, &truth);
+                dr < 12f64.to_radians() && dt < 0.01
+            }) {
+                ok += 1;
+            }
+        }
+        assert!(ok >= 18, "{ok} of {trials} found");
+    }
+
+    #[test]
+    fn same_hypotheses_on_one_and_two_threads() {
+        let (mp, mn) = l_part(0.005);
+        let config = PpfConfig::for_diameter(0.1);
+        let model = PpfModel::new(&mp, &mn, &config).unwrap();
+        let truth = Isometry3::new(
+            nalgebra::Vector3::new(0.0, 0.0, 0.5),
+            nalgebra::Vector3::new(0.3, 0.2, -0.9),
+        );
+        let t = truth.cast::<f32>();
+        let sp: Vec<Point3f> = mp.iter().map(|p| t * p).collect();
+        let sn: Vec<Vector3f> = mn.iter().map(|n| t * n).collect();
+        let index = BruteForce::new(&sp);
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| ppf_match(&model, &sp, &sn, &index, None).unwrap())
+        };
+        assert_eq!(run(1), run(2));
+    }
+
+    #[test]
+    fn alpha_convention_maps_the_pair() {
+        // The pose of a peak maps the model pair onto the scene pair it was voted from.
+        let mp = [
+            Point3f::new(0.0, 0.0, 0.0),
+            Point3f::new(0.02, 0.01, -0.005),
+        ];
+        let mn = [Vector3f::new(0.0, 0.0, 1.0), Vector3f::new(0.6, 0.0, 0.8)];
+        let truth = Isometry3::new(
+            nalgebra::Vector3::new(0.3, 0.1, 0.2),
+            nalgebra::Vector3::new(-0.4, 0.9, 0.1),
+        );
+        let t = truth.cast::<f32>();
+        let sp = [t * mp[0], t * mp[1]];
+        let sn = [t * mn[0], t * mn[1]];
+        let (rm, tm) = to_reference_frame(&mp[0], &mn[0]);
+        let (rs, ts) = to_reference_frame(&sp[0], &sn[0]);
+        let alpha =
+            (alpha_of(&(rs * sp[1].coords + ts)) - alpha_of(&(rm * mp[1].coords + tm))) as f64;
+        let g = |(r, t): (nalgebra::Rotation3<f32>, Vector3f)| {
+            Isometry3::from_parts(
+                nalgebra::Translation3::from(t.cast::<f64>()),
+                nalgebra::UnitQuaternion::from_rotation_matrix(&r.cast::<f64>()),
+            )
+        };
+        let pose = g((rs, ts)).inverse()
+            * Isometry3::rotation(nalgebra::Vector3::x() * alpha)
+            * g((rm, tm));
+        for k in 0..2 {
+            let p = pose * mp[k].cast::<f64>();
+            assert!((p - sp[k].cast::<f64>()).norm() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn rejects_bad_input() {
+        let (mp, mn) = l_part(0.005);
+        let mut config = PpfConfig::for_diameter(0.1);
+        assert!(PpfModel::new(&mp, &mn[1..], &config).is_err());
+        assert!(PpfModel::new(&mp[..1], &mn[..1], &config).is_err());
+        config.distance_step = 0.0;
+        assert!(PpfModel::new(&mp, &mn, &config).is_err());
+        let config = PpfConfig::for_diameter(0.1);
+        let model = PpfModel::new(&mp, &mn, &config).unwrap();
+        let index = BruteForce::new(&mp);
+        assert!(ppf_match(&model, &mp, &mn[1..], &index, None).is_err());
+        assert!(ppf_match(&model, &mp[1..], &mn[1..], &index, None).is_err());
+    }
+}
