@@ -13,7 +13,9 @@
 //! - [`noise::apply_depth_noise`], [`noise::quantize_depth`], [`noise::NoiseParams`]: the sensor
 //!   model (`sigma(z) = a + b z^2`, shadows, edge dropout, flying pixels, random dropout, range).
 //! - [`primitives`]: table, box, cylinder, sphere, capsule and tote meshes.
-//! - [`stable::stable_poses`], [`stable::convex_hull`]: resting poses of a part on a plane.
+//! - [`stable::stable_poses`]`(mesh) -> Vec<StablePose>`: resting poses of a part on a plane;
+//!   [`stable::convex_hull`]`(points) -> Result<ConvexHull, HullError>`: exact 3-D convex hull
+//!   (exact orientation predicates; errors for coplanar, collinear or coincident input).
 //!
 //! ## Conventions
 //! - Camera frame: OpenCV optical frame (x right, y down, z forward). Pixel centres are at
@@ -63,6 +65,7 @@
 //! # Ok(()) }
 //! ```
 
+mod exact;
 pub mod noise;
 pub mod primitives;
 pub mod render;

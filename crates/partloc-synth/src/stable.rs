@@ -8,11 +8,20 @@
 //! experiments", IEEE Trans. Robotics and Automation 15(5), 1999). Probability that would go to
 //! an unstable facet (the part tips off it) is dropped and the rest renormalised.
 
+use crate::exact;
 use nalgebra::{Point3, UnitQuaternion, Vector3};
 use partloc_core::TriangleMesh;
+use std::cmp::Ordering;
 use std::collections::HashMap;
 
-/// A convex hull with outward, counter-clockwise triangles.
+/// A convex hull: a closed, outward-oriented triangle mesh over the input points.
+///
+/// Every input point lies inside the hull or on its boundary, decided with exact orientation
+/// predicates on the input coordinates (no tolerance, no perturbation): the surface is a
+/// closed 2-manifold of genus 0 (each directed edge once, `V - E + F = 2`), convex, and no
+/// triangle is degenerate. Flat faces of the point set are split into coplanar triangles;
+/// points on the boundary that are not corners (face or edge interiors), interior points,
+/// and all but one copy of a repeated point are left out of `triangles`.
 #[derive(Debug, Clone)]
 pub struct ConvexHull {
     /// The input points (the hull refers to them by index).
@@ -21,108 +30,190 @@ pub struct ConvexHull {
     pub triangles: Vec<[usize; 3]>,
 }
 
+/// Why a point set has no three-dimensional convex hull.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum HullError {
+    /// A solid needs at least four points.
+    #[error("convex hull: needs at least 4 points, got {count}")]
+    TooFewPoints {
+        /// Number of points given.
+        count: usize,
+    },
+    /// A coordinate is NaN or infinite.
+    #[error("convex hull: point {index} has a non-finite coordinate ({x}, {y}, {z})")]
+    NonFinite {
+        /// Index of the first offending point.
+        index: usize,
+        /// Its coordinates.
+        x: f64,
+        /// Its coordinates.
+        y: f64,
+        /// Its coordinates.
+        z: f64,
+    },
+    /// All points are equal.
+    #[error("convex hull: all {count} points coincide")]
+    Coincident {
+        /// Number of points given.
+        count: usize,
+    },
+    /// All points lie exactly on one line.
+    #[error("convex hull: all {count} points lie on one line")]
+    Collinear {
+        /// Number of points given.
+        count: usize,
+    },
+    /// All points lie exactly in one plane: the hull would be a flat polygon.
+    #[error("convex hull: all {count} points lie in one plane (the hull is flat)")]
+    Coplanar {
+        /// Number of points given.
+        count: usize,
+    },
+}
+
 #[derive(Debug, Clone, Copy)]
 struct Face {
     v: [usize; 3],
+    /// Unit normal in floating point, only to rank points by distance (the visibility
+    /// decisions are exact).
     n: Vector3<f64>,
-    d: f64,
     alive: bool,
 }
 
 fn make_face(p: &[Point3<f64>], v: [usize; 3]) -> Face {
     let n = (p[v[1]] - p[v[0]]).cross(&(p[v[2]] - p[v[0]]));
-    let n = n / n.norm().max(1e-300);
+    let len = n.norm();
     Face {
         v,
-        n,
-        d: n.dot(&p[v[0]].coords),
+        n: if len > 0.0 { n / len } else { Vector3::zeros() },
         alive: true,
     }
 }
 
-/// SplitMix64: a stateless hash for the joggle.
-fn splitmix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+/// `2^k` for `-1022 <= k <= 1023`.
+fn pow2(k: i32) -> f64 {
+    f64::from_bits(((k + 1023) as u64) << 52)
 }
 
-/// Convex hull by Quickhull (Barber, Dobkin & Huhdanpaa, ACM TOMS 22(4), 1996): each face keeps
-/// the points outside it; the farthest one replaces the faces it sees by a cone to their
-/// horizon. About `O(n log n)`. Returns `None` for
-/// fewer than 4 points or when all points are (nearly) coplanar.
-pub fn convex_hull(points: &[Point3<f64>]) -> Option<ConvexHull> {
+/// The points multiplied by a power of two that brings the largest coordinate magnitude near
+/// 1 (exact, except that coordinates below about `1e-308` of the largest one may round when
+/// scaling down), so that the exact predicates neither overflow nor underflow. Orientation
+/// signs are invariant under positive scaling.
+fn normalised(points: &[Point3<f64>]) -> Vec<Point3<f64>> {
+    let max_abs = points
+        .iter()
+        .flat_map(|q| [q.x.abs(), q.y.abs(), q.z.abs()])
+        .fold(0.0, f64::max);
+    if max_abs == 0.0 {
+        return points.to_vec();
+    }
+    let mut k = -(max_abs.log2().floor() as i32);
+    let mut out = points.to_vec();
+    while k != 0 {
+        let step = k.clamp(-1000, 1000);
+        let s = pow2(step);
+        for q in &mut out {
+            q.coords *= s;
+        }
+        k -= step;
+    }
+    out
+}
+
+/// Four affinely independent points, well spread where possible (two extremes along x, the
+/// farthest from their line, the farthest from their plane); exact tests decide degeneracy.
+fn initial_simplex(p: &[Point3<f64>]) -> Result<[usize; 4], HullError> {
+    let count = p.len();
+    let i0 = (0..count)
+        .min_by(|&a, &b| p[a].x.total_cmp(&p[b].x))
+        .ok_or(HullError::TooFewPoints { count })?;
+    let dist2 = |k: usize| (p[k] - p[i0]).norm_squared();
+    let mut i1 = (0..count)
+        .max_by(|&a, &b| dist2(a).total_cmp(&dist2(b)))
+        .ok_or(HullError::TooFewPoints { count })?;
+    if p[i1] == p[i0] {
+        // The rounded distances underflowed (or all points coincide).
+        i1 = (0..count)
+            .find(|&k| p[k] != p[i0])
+            .ok_or(HullError::Coincident { count })?;
+    }
+    // |(q - p0) x (p1 - p0)|: the distance from the line times a constant.
+    let line_dist = |k: usize| (p[k] - p[i0]).cross(&(p[i1] - p[i0])).norm_squared();
+    let mut i2 = (0..count)
+        .max_by(|&a, &b| line_dist(a).total_cmp(&line_dist(b)))
+        .ok_or(HullError::TooFewPoints { count })?;
+    if exact::collinear(&p[i0], &p[i1], &p[i2]) {
+        i2 = (0..count)
+            .find(|&k| !exact::collinear(&p[i0], &p[i1], &p[k]))
+            .ok_or(HullError::Collinear { count })?;
+    }
+    let normal = (p[i1] - p[i0]).cross(&(p[i2] - p[i0]));
+    let plane_dist = |k: usize| normal.dot(&(p[k] - p[i0])).abs();
+    let mut i3 = (0..count)
+        .max_by(|&a, &b| plane_dist(a).total_cmp(&plane_dist(b)))
+        .ok_or(HullError::TooFewPoints { count })?;
+    let flat = |k: usize| exact::orient3d(&p[i0], &p[i1], &p[i2], &p[k]) == Ordering::Equal;
+    if flat(i3) {
+        i3 = (0..count)
+            .find(|&k| !flat(k))
+            .ok_or(HullError::Coplanar { count })?;
+    }
+    Ok([i0, i1, i2, i3])
+}
+
+/// Convex hull by Quickhull (Barber, Dobkin & Huhdanpaa, "The Quickhull algorithm for convex
+/// hulls", ACM TOMS 22(4), 1996): each face keeps the points outside it; the farthest one
+/// replaces the faces it sees by a cone to their horizon. About `O(n log n)`.
+///
+/// Robustness: whether a point is strictly outside a face is decided by an exact orientation
+/// predicate ([`exact`]), so the hull is the exact convex hull of the input coordinates
+/// (see [`ConvexHull`] for the guarantees). A point exactly on a face's plane counts as
+/// inside; with exact signs the faces a point strictly sees always form a disk, so the horizon
+/// is one simple loop, and every cone triangle has positive area (its apex is strictly above
+/// the plane through its base edge). Duplicates and coplanar or collinear subsets need no
+/// special case; nearly flat sets give a thin but valid hull.
+///
+/// # Errors
+/// [`HullError`] for fewer than 4 points, a non-finite coordinate, or points that all
+/// coincide, lie on one line or lie in one plane (exactly).
+pub fn convex_hull(points: &[Point3<f64>]) -> Result<ConvexHull, HullError> {
     let n = points.len();
     if n < 4 {
-        return None;
+        return Err(HullError::TooFewPoints { count: n });
     }
-    let mut lo = points[0];
-    let mut hi = points[0];
-    for q in points {
-        lo = lo.inf(q);
-        hi = hi.sup(q);
-    }
-    let scale = (hi - lo).norm();
-    if scale.is_nan() || scale <= 0.0 || !scale.is_finite() {
-        return None;
-    }
-    // Joggle (Barber et al., "The Quickhull algorithm for convex hulls", ACM TOMS 1996, option
-    // QJ): a tiny deterministic perturbation puts the points in general position, so that no
-    // point lies within the visibility tolerance of a face plane (CAD meshes and primitives are
-    // full of coplanar vertices, which otherwise break the horizon). The hull refers to the
-    // original points; they lie inside it within the joggle, 2e-6 of the bounding diagonal.
-    let joggle = 1e-6 * scale;
-    let p: Vec<Point3<f64>> = points
+    if let Some(index) = points
         .iter()
-        .enumerate()
-        .map(|(i, q)| {
-            let h = |k: u64| {
-                let z = splitmix(i as u64 * 3 + k);
-                (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-            };
-            q + Vector3::new(h(0), h(1), h(2)) * joggle
-        })
-        .collect();
+        .position(|q| !(q.x.is_finite() && q.y.is_finite() && q.z.is_finite()))
+    {
+        let q = points[index];
+        return Err(HullError::NonFinite {
+            index,
+            x: q.x,
+            y: q.y,
+            z: q.z,
+        });
+    }
+    let p = normalised(points);
     let p = &p[..];
-    // Visibility tolerance: far below the joggle, far above rounding.
-    let eps = 1e-13 * scale;
-    // Degenerate (flat or thin) input: extents below ten joggles.
-    let degenerate = 1e-5 * scale;
-    // Initial tetrahedron: two extreme points along x, the farthest from their line, the
-    // farthest from their plane.
-    let i0 = (0..n).min_by(|&a, &b| p[a].x.total_cmp(&p[b].x))?;
-    let i1 = (0..n).max_by(|&a, &b| {
-        (p[a] - p[i0])
-            .norm_squared()
-            .total_cmp(&(p[b] - p[i0]).norm_squared())
-    })?;
-    let dir = (p[i1] - p[i0]).normalize();
-    let line_dist = |q: &Point3<f64>| {
-        let r = q - p[i0];
-        (r - dir * r.dot(&dir)).norm()
+    let seeds = initial_simplex(p)?;
+    let [i0, i1, i2, i3] = seeds;
+    let above = |f: &Face, k: usize| {
+        exact::orient3d(&p[f.v[0]], &p[f.v[1]], &p[f.v[2]], &p[k]) == Ordering::Greater
     };
-    let i2 = (0..n).max_by(|&a, &b| line_dist(&p[a]).total_cmp(&line_dist(&p[b])))?;
-    if line_dist(&p[i2]) < degenerate {
-        return None;
-    }
-    let pn = (p[i1] - p[i0]).cross(&(p[i2] - p[i0])).normalize();
-    let plane_dist = |q: &Point3<f64>| pn.dot(&(q - p[i0]));
-    let i3 = (0..n).max_by(|&a, &b| plane_dist(&p[a]).abs().total_cmp(&plane_dist(&p[b]).abs()))?;
-    if plane_dist(&p[i3]).abs() < degenerate {
-        return None;
-    }
-    let centre = Point3::from((p[i0].coords + p[i1].coords + p[i2].coords + p[i3].coords) / 4.0);
+    let dist = |f: &Face, k: usize| f.n.dot(&(p[k] - p[f.v[0]]));
     let mut faces: Vec<Face> = Vec::new();
-    for v in [[i0, i1, i2], [i0, i3, i1], [i1, i3, i2], [i0, i2, i3]] {
+    for (v, opposite) in [
+        ([i0, i1, i2], i3),
+        ([i0, i3, i1], i2),
+        ([i1, i3, i2], i0),
+        ([i0, i2, i3], i1),
+    ] {
         let mut f = make_face(p, v);
-        if f.n.dot(&centre.coords) - f.d > 0.0 {
+        if above(&f, opposite) {
             f = make_face(p, [v[0], v[2], v[1]]);
         }
         faces.push(f);
     }
-    let seeds = [i0, i1, i2, i3];
-    let dist = |f: &Face, k: usize| f.n.dot(&p[k].coords) - f.d;
     // Directed edge -> the face that contains it (twins give the neighbours).
     let mut edge_face: HashMap<(usize, usize), usize> = HashMap::new();
     for (fi, f) in faces.iter().enumerate() {
@@ -131,13 +222,13 @@ pub fn convex_hull(points: &[Point3<f64>]) -> Option<ConvexHull> {
         }
     }
     // Quickhull outside sets (Barber et al. 1996): every point outside the current hull
-    // belongs to one face it sees; a point inside is dropped for good.
+    // belongs to one face it sees; a point inside (or on the boundary) is dropped for good.
     let mut outside: Vec<Vec<usize>> = vec![Vec::new(); 4];
     for k in 0..n {
         if seeds.contains(&k) {
             continue;
         }
-        if let Some(fi) = (0..4).find(|&fi| dist(&faces[fi], k) > eps) {
+        if let Some(fi) = (0..4).find(|&fi| above(&faces[fi], k)) {
             outside[fi].push(k);
         }
     }
@@ -150,7 +241,8 @@ pub fn convex_hull(points: &[Point3<f64>]) -> Option<ConvexHull> {
         if !faces[f0].alive || outside[f0].is_empty() {
             continue;
         }
-        // The farthest outside point is certainly a hull vertex (lowest index on ties).
+        // The farthest outside point (lowest index on ties); the rounded distance only picks
+        // the order of insertion, any point of the outside set is strictly above `f0`.
         let apex = outside[f0]
             .iter()
             .copied()
@@ -159,7 +251,7 @@ pub fn convex_hull(points: &[Point3<f64>]) -> Option<ConvexHull> {
                 if d > bd { (k, d) } else { (bk, bd) }
             })
             .0;
-        // Faces the apex sees: a connected cap around f0 (points are in general position).
+        // Faces the apex strictly sees: a connected disk around f0.
         visible.clear();
         horizon.clear();
         visible.push(f0);
@@ -174,7 +266,7 @@ pub fn convex_hull(points: &[Point3<f64>]) -> Option<ConvexHull> {
                     continue;
                 };
                 if seen[g].0 != apex {
-                    let vis = dist(&faces[g], apex) > eps;
+                    let vis = above(&faces[g], apex);
                     seen[g] = (apex, vis);
                     if vis {
                         visible.push(g);
@@ -208,11 +300,13 @@ pub fn convex_hull(points: &[Point3<f64>]) -> Option<ConvexHull> {
             outside.push(Vec::new());
             seen.push((usize::MAX, false));
         }
+        // A point that saw a removed face and is outside the new hull sees a new face
+        // (Barber et al. 1996, section 3).
         for k in orphans {
             if k == apex {
                 continue;
             }
-            if let Some(fi) = (first_new..faces.len()).find(|&fi| dist(&faces[fi], k) > eps) {
+            if let Some(fi) = (first_new..faces.len()).find(|&fi| above(&faces[fi], k)) {
                 outside[fi].push(k);
             }
         }
@@ -222,7 +316,7 @@ pub fn convex_hull(points: &[Point3<f64>]) -> Option<ConvexHull> {
             }
         }
     }
-    Some(ConvexHull {
+    Ok(ConvexHull {
         points: points.to_vec(),
         triangles: faces.iter().filter(|f| f.alive).map(|f| f.v).collect(),
     })
@@ -273,10 +367,12 @@ fn solid_angle(a: Vector3<f64>, b: Vector3<f64>, c: Vector3<f64>) -> f64 {
     2.0 * num.atan2(den)
 }
 
-/// Stable resting poses of `mesh`, most probable first. Empty when the hull is degenerate.
+/// Stable resting poses of `mesh`, most probable first. Empty when the vertices have no
+/// three-dimensional hull (fewer than 4, a non-finite coordinate, or all coincident,
+/// collinear or coplanar: see [`HullError`]).
 pub fn stable_poses(mesh: &TriangleMesh) -> Vec<StablePose> {
     let pts: Vec<Point3<f64>> = mesh.vertices.iter().map(|v| v.cast::<f64>()).collect();
-    let Some(hull) = convex_hull(&pts) else {
+    let Ok(hull) = convex_hull(&pts) else {
         return Vec::new();
     };
     let Some(com) = centre_of_mass(mesh) else {
@@ -394,7 +490,10 @@ mod tests {
         pts.push(Point3::new(0.1, 0.2, -0.1));
         pts.push(Point3::new(0.0, 0.0, 0.5));
         let h = convex_hull(&pts).unwrap();
-        // The face-centre point may join the hull (it is on the face; the joggle decides).
+        check_hull(&pts, &h).unwrap();
+        // The face-centre point lies exactly on the face z = 0.5: with exact predicates it never
+        // sees that face, so it joins the hull only if it was inserted before the face was
+        // complete (then the face is split into four coplanar triangles instead of two).
         assert!(
             h.triangles.len() == 12 || h.triangles.len() == 14,
             "{}",
@@ -451,21 +550,368 @@ mod tests {
         assert!(poses.iter().all(|p| p.facet_normal_model.x < 0.99));
     }
 
+    /// Checks every guarantee of [`ConvexHull`] for `pts`: each point on or inside every
+    /// triangle's plane (exact sign, and within `1e-9` of the bounding diagonal in floating
+    /// point), at least one point strictly inside (outward orientation), no collinear
+    /// triangle, each directed edge once with its twin, one connected piece, `V - E + F = 2`.
+    fn check_hull(pts: &[Point3<f64>], h: &ConvexHull) -> Result<(), String> {
+        let q = normalised(pts);
+        let diag = {
+            let (mut lo, mut hi) = (pts[0], pts[0]);
+            for p in pts {
+                lo = lo.inf(p);
+                hi = hi.sup(p);
+            }
+            (hi - lo).norm()
+        };
+        if h.triangles.len() < 4 {
+            return Err(format!("{} triangles", h.triangles.len()));
+        }
+        for t in &h.triangles {
+            let [a, b, c] = [q[t[0]], q[t[1]], q[t[2]]];
+            if exact::collinear(&a, &b, &c) {
+                return Err(format!("degenerate triangle {t:?}"));
+            }
+            let mut strictly_inside = false;
+            let f = make_face(pts, *t);
+            for (k, p) in q.iter().enumerate() {
+                match exact::orient3d(&a, &b, &c, p) {
+                    Ordering::Greater => return Err(format!("point {k} outside {t:?} (exact)")),
+                    Ordering::Less => strictly_inside = true,
+                    Ordering::Equal => {}
+                }
+                let d = f.n.dot(&(pts[k] - pts[t[0]]));
+                if d > 1e-9 * diag {
+                    return Err(format!(
+                        "point {k} outside {t:?} by {d:e} (diagonal {diag:e})"
+                    ));
+                }
+            }
+            if !strictly_inside {
+                return Err(format!("no point strictly inside {t:?}"));
+            }
+        }
+        let mut edges: HashMap<(usize, usize), usize> = HashMap::new();
+        for (i, t) in h.triangles.iter().enumerate() {
+            for e in 0..3 {
+                if edges.insert((t[e], t[(e + 1) % 3]), i).is_some() {
+                    return Err(format!("directed edge {:?} twice", (t[e], t[(e + 1) % 3])));
+                }
+            }
+        }
+        if let Some((a, b)) = edges.keys().find(|(a, b)| !edges.contains_key(&(*b, *a))) {
+            return Err(format!("edge ({a}, {b}) has no twin: not closed"));
+        }
+        let mut reached = vec![false; h.triangles.len()];
+        let mut queue = vec![0];
+        reached[0] = true;
+        while let Some(i) = queue.pop() {
+            let t = h.triangles[i];
+            for e in 0..3 {
+                let j = edges[&(t[(e + 1) % 3], t[e])];
+                if !reached[j] {
+                    reached[j] = true;
+                    queue.push(j);
+                }
+            }
+        }
+        if reached.iter().any(|r| !r) {
+            return Err("hull is not connected".into());
+        }
+        let mut used: Vec<usize> = h.triangles.iter().flatten().copied().collect();
+        used.sort_unstable();
+        used.dedup();
+        let (v, e, f) = (
+            used.len() as i64,
+            edges.len() as i64 / 2,
+            h.triangles.len() as i64,
+        );
+        if v - e + f != 2 {
+            return Err(format!(
+                "Euler characteristic {} (V {v}, E {e}, F {f})",
+                v - e + f
+            ));
+        }
+        Ok(())
+    }
+
+    /// `default` proptest cases, or `PROPTEST_CASES` when set (for long local runs).
+    fn cases(default: u32) -> u32 {
+        std::env::var("PROPTEST_CASES")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(default)
+    }
+
+    /// The degeneracy of integer points, computed exactly in `i64`.
+    fn lattice_rank(c: &[[i64; 3]]) -> Result<(), HullError> {
+        let count = c.len();
+        if count < 4 {
+            return Err(HullError::TooFewPoints { count });
+        }
+        let sub = |a: [i64; 3], b: [i64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let cross = |u: [i64; 3], v: [i64; 3]| {
+            [
+                u[1] * v[2] - u[2] * v[1],
+                u[2] * v[0] - u[0] * v[2],
+                u[0] * v[1] - u[1] * v[0],
+            ]
+        };
+        let p0 = c[0];
+        let p1 = *c
+            .iter()
+            .find(|p| **p != p0)
+            .ok_or(HullError::Coincident { count })?;
+        let u = sub(p1, p0);
+        let p2 = *c
+            .iter()
+            .find(|p| cross(u, sub(**p, p0)) != [0, 0, 0])
+            .ok_or(HullError::Collinear { count })?;
+        let n = cross(u, sub(p2, p0));
+        c.iter()
+            .find(|p| {
+                let w = sub(**p, p0);
+                n[0] * w[0] + n[1] * w[1] + n[2] * w[2] != 0
+            })
+            .map(|_| ())
+            .ok_or(HullError::Coplanar { count })
+    }
+
+    /// The shrunk failing case of `hull_encloses_all_points_and_is_a_closed_sphere` (saved in
+    /// proptest-regressions/stable.txt). The 28 copies of the origin are shrinking artefacts
+    /// that kept the other points' indices, hence their joggle, unchanged: the former hull was
+    /// computed on points joggled by 1e-6 of the diagonal, and triangle (30, 31, 42), 0.07
+    /// high and 1.5 long, tilted by 6e-5 rad between joggled and input coordinates, which left
+    /// point 43, 1.5 away, outside it by 2.3e-5.
+    #[test]
+    fn regression_hull_with_duplicate_origin_points() {
+        let mut raw = vec![(0.0, 0.0, 0.0); 28];
+        raw.extend([
+            (0.0, 0.0, -0.08461103476500059),
+            (
+                -0.46751597717236193,
+                -0.6433178215676594,
+                -0.0197831779098811,
+            ),
+            (0.1907246103311643, 0.8031253434141924, -0.8619055989029528),
+            (0.9215878491319642, 0.5182210978691998, 0.44621114108812315),
+            (-0.1601138177830252, 0.5768311955742638, 0.2742977598057868),
+            (
+                0.22211215772566711,
+                -0.32073913448386426,
+                0.4543778287627317,
+            ),
+            (
+                0.13879425213560392,
+                0.11851785818498832,
+                -0.36641817581242603,
+            ),
+            (
+                -0.4224958062055649,
+                -0.022031774505854973,
+                0.17125915136604283,
+            ),
+            (
+                -0.8286936707148477,
+                -0.14034020994886554,
+                -0.4043701192226678,
+            ),
+            (
+                -0.5686182366919873,
+                -0.04444770210780292,
+                -0.0005553124636990339,
+            ),
+            (0.5061716314866103, 0.3234282083336529, 0.7113610704041856),
+            (
+                -0.2748716632446437,
+                -0.5496523683166762,
+                -0.6068670010229364,
+            ),
+            (
+                -0.6758515103151271,
+                -0.11426370629307937,
+                0.3965354426064919,
+            ),
+            (
+                -0.8458455162454372,
+                0.39294460213253324,
+                -0.25514309913911937,
+            ),
+            (0.33940746192969384, 0.7306386072049533, -0.7179797366687628),
+            (0.2082247955229935, 0.9725996916779863, 0.652023163708165),
+        ]);
+        let pts: Vec<Point3<f64>> = raw.iter().map(|&(x, y, z)| Point3::new(x, y, z)).collect();
+        let h = convex_hull(&pts).unwrap();
+        check_hull(&pts, &h).unwrap();
+        // The offending point is a hull vertex; the origin copies are interior.
+        assert!(h.triangles.iter().flatten().any(|&i| i == 43));
+        assert!(!h.triangles.iter().flatten().any(|&i| i < 28));
+        // The same set without the copies: the same hull, shifted by 28 indices.
+        let mut shifted: Vec<[usize; 3]> = convex_hull(&pts[28..])
+            .unwrap()
+            .triangles
+            .iter()
+            .map(|t| [t[0] + 28, t[1] + 28, t[2] + 28])
+            .collect();
+        let canon = |tris: &mut Vec<[usize; 3]>| {
+            for t in tris.iter_mut() {
+                let r = (0..3).min_by_key(|&k| t[k]).unwrap_or(0);
+                *t = [t[r], t[(r + 1) % 3], t[(r + 2) % 3]];
+            }
+            tris.sort_unstable();
+        };
+        let mut tris = h.triangles.clone();
+        canon(&mut tris);
+        canon(&mut shifted);
+        assert_eq!(tris, shifted);
+    }
+
+    #[test]
+    fn degenerate_inputs_give_clear_errors() {
+        let p = |x: f64, y: f64, z: f64| Point3::new(x, y, z);
+        assert_eq!(
+            convex_hull(&[p(0.0, 0.0, 0.0), p(1.0, 0.0, 0.0), p(0.0, 1.0, 0.0)]).unwrap_err(),
+            HullError::TooFewPoints { count: 3 }
+        );
+        let nan = [
+            p(0.0, 0.0, 0.0),
+            p(1.0, 0.0, 0.0),
+            p(0.0, f64::NAN, 0.0),
+            p(0.0, 0.0, 1.0),
+        ];
+        let err = convex_hull(&nan).unwrap_err();
+        assert!(
+            matches!(err, HullError::NonFinite { index: 2, .. }),
+            "{err:?}"
+        );
+        assert!(err.to_string().contains("point 2"), "{err}");
+        let same = vec![p(0.25, -3.0, 1e-9); 10];
+        assert_eq!(
+            convex_hull(&same).unwrap_err(),
+            HullError::Coincident { count: 10 }
+        );
+        // On one line, with repeats; exactly collinear in binary.
+        let line: Vec<Point3<f64>> = [0.0, 0.5, 0.5, 1.0, -2.0, 0.25]
+            .iter()
+            .map(|&t| p(1.0 + t, 2.0 - 2.0 * t, 0.5 * t))
+            .collect();
+        assert_eq!(
+            convex_hull(&line).unwrap_err(),
+            HullError::Collinear { count: 6 }
+        );
+        // The xy-plane lifted to z = 0.1 (not a binary fraction, but the same for all).
+        let flat: Vec<Point3<f64>> = (0..50)
+            .map(|i| p((i % 7) as f64 * 0.3, (i / 7) as f64 * 0.7, 0.1))
+            .collect();
+        let err = convex_hull(&flat).unwrap_err();
+        assert_eq!(err, HullError::Coplanar { count: 50 });
+        assert!(err.to_string().contains("one plane"), "{err}");
+        // One ulp off that plane is no longer flat: a thin but valid hull.
+        let mut thin = flat.clone();
+        thin[23].z = f64::from_bits(0.1f64.to_bits() + 1);
+        let h = convex_hull(&thin).unwrap();
+        check_hull(&thin, &h).unwrap();
+        // A flat mesh has no resting pose.
+        let mesh = TriangleMesh {
+            vertices: vec![
+                Point3::new(0.0, 0.0, 0.0),
+                Point3::new(1.0, 0.0, 0.0),
+                Point3::new(0.0, 1.0, 0.0),
+                Point3::new(1.0, 1.0, 0.0),
+            ],
+            triangles: vec![[0, 1, 2], [1, 3, 2]],
+        };
+        assert!(stable_poses(&mesh).is_empty());
+    }
+
+    #[test]
+    fn hull_is_the_same_at_tiny_and_huge_scales() {
+        // A cube with interior points and copies of its corners, scaled by powers of ten from
+        // 1e-300 to 1e300 and moved off the origin by 1000 sizes: always 8 corners, 12 triangles.
+        let m = box_mesh([1.0, 1.0, 1.0]);
+        let mut unit: Vec<Point3<f64>> = m.vertices.iter().map(|v| v.cast()).collect();
+        unit.extend(m.vertices.iter().map(|v| v.cast::<f64>()));
+        unit.extend([
+            Point3::new(0.1, 0.2, -0.1),
+            Point3::origin(),
+            Point3::new(-0.4, 0.4, 0.4),
+        ]);
+        for e in [-300, -150, -40, -3, 0, 3, 40, 150, 300] {
+            let s = 10f64.powi(e);
+            for offset in [0.0, 1000.0] {
+                let pts: Vec<Point3<f64>> = unit
+                    .iter()
+                    .map(|q| (q + Vector3::repeat(offset)) * s)
+                    .collect();
+                let h = convex_hull(&pts).unwrap();
+                check_hull(&pts, &h).unwrap();
+                assert_eq!(h.triangles.len(), 12, "scale 1e{e}, offset {offset}");
+                assert!(h.triangles.iter().flatten().all(|&i| i < 16));
+            }
+        }
+    }
+
+    #[test]
+    fn hull_of_a_finely_gridded_box_is_quick_and_keeps_its_facets() {
+        // A 0.1 x 0.08 x 0.06 box, its 6 faces sampled by 60 x 60 vertices each (21 600
+        // points, CAD-like): every point but the corners is on a face (edges and corners
+        // repeat), so the exact predicates meet many zero determinants; the flat faces must
+        // come out as the 6 resting facets of a box.
+        let k = 60;
+        let half = [0.05f32, 0.04, 0.03];
+        let mut mesh = TriangleMesh {
+            vertices: Vec::new(),
+            triangles: Vec::new(),
+        };
+        for axis in 0..3 {
+            let (a1, a2) = ((axis + 1) % 3, (axis + 2) % 3);
+            for side in [-1.0f32, 1.0] {
+                for i in 0..k {
+                    for j in 0..k {
+                        let t = |i: usize| -1.0 + 2.0 * i as f32 / (k - 1) as f32;
+                        let mut c = [0.0; 3];
+                        c[axis] = side * half[axis];
+                        c[a1] = t(i) * half[a1];
+                        c[a2] = t(j) * half[a2];
+                        mesh.vertices.push(Point3::new(c[0], c[1], c[2]));
+                    }
+                }
+            }
+        }
+        // The triangles only matter to the centre of mass: a hull mesh will do.
+        let pts: Vec<Point3<f64>> = mesh.vertices.iter().map(|v| v.cast()).collect();
+        let start = std::time::Instant::now();
+        let h = convex_hull(&pts).unwrap();
+        let took = start.elapsed();
+        check_hull(&pts[..], &h).unwrap();
+        assert!(took.as_secs_f64() < 2.0, "{took:?}");
+        mesh.triangles = h
+            .triangles
+            .iter()
+            .map(|t| [t[0] as u32, t[1] as u32, t[2] as u32])
+            .collect();
+        let poses = stable_poses(&mesh);
+        assert_eq!(poses.len(), 6, "{poses:?}");
+        // The two 0.1 x 0.08 faces first.
+        assert!(poses[0].facet_normal_model.z.abs() > 1.0 - 1e-12);
+        assert!(poses[1].facet_normal_model.z.abs() > 1.0 - 1e-12);
+    }
+
     proptest::proptest! {
-        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(cases(48)))]
+        // The strategy is unchanged from the first version, so that the seed saved in
+        // proptest-regressions/stable.txt still generates the case it recorded.
         #[test]
         fn hull_encloses_all_points_and_is_a_closed_sphere(
             pts in proptest::collection::vec((-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0), 4..150)
         ) {
             let pts: Vec<Point3<f64>> = pts.iter().map(|&(x, y, z)| Point3::new(x, y, z)).collect();
-            let Some(h) = convex_hull(&pts) else { return Ok(()); };
-            for t in &h.triangles {
-                let f = make_face(&pts, *t);
-                for p in &pts {
-                    // Inside within the joggle (2e-6 of the diagonal, about 3.5).
-                    proptest::prop_assert!(f.n.dot(&p.coords) - f.d < 1e-5);
-                }
-            }
+            // Random doubles are never exactly coplanar.
+            let h = convex_hull(&pts);
+            proptest::prop_assert!(h.is_ok(), "{:?}", h.err());
+            let Ok(h) = h else { return Ok(()); };
+            let check = check_hull(&pts, &h);
+            proptest::prop_assert!(check.is_ok(), "{:?}", check);
             let mesh = TriangleMesh {
                 vertices: pts.iter().map(|p| p.cast()).collect(),
                 triangles: h.triangles.iter().map(|t| [t[0] as u32, t[1] as u32, t[2] as u32]).collect(),
@@ -473,12 +919,93 @@ mod tests {
             let (vol, closed) = crate::primitives::tests::volume_and_closed(&mesh);
             proptest::prop_assert!(closed);
             proptest::prop_assert!(vol > 0.0);
-            // Euler: V - E + F = 2 for the hull's used vertices.
-            let mut used: Vec<usize> = h.triangles.iter().flatten().copied().collect();
-            used.sort_unstable();
-            used.dedup();
-            let f = h.triangles.len() as i64;
-            proptest::prop_assert_eq!(used.len() as i64 - 3 * f / 2 + f, 2);
+        }
+
+        /// Few distinct points, many copies, any scale, far from the origin or not.
+        #[test]
+        fn hull_with_many_duplicates_at_any_scale(
+            pool in proptest::collection::vec((-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0), 4..12),
+            picks in proptest::collection::vec(0usize..1000, 4..200),
+            exponent in -200i32..200,
+            offset in proptest::sample::select(vec![0.0, 3.0, 1e4]),
+        ) {
+            let s = 10f64.powi(exponent);
+            let pts: Vec<Point3<f64>> = picks
+                .iter()
+                .map(|&i| {
+                    let (x, y, z) = pool[i % pool.len()];
+                    Point3::new(x + offset, y + offset, z + offset) * s
+                })
+                .collect();
+            let mut distinct: Vec<[u64; 3]> = pts.iter().map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]).collect();
+            distinct.sort_unstable();
+            distinct.dedup();
+            match convex_hull(&pts) {
+                Ok(h) => {
+                    let check = check_hull(&pts, &h);
+                    proptest::prop_assert!(check.is_ok(), "{:?}", check);
+                }
+                // Three distinct points (or fewer) are flat; four random ones are not.
+                Err(e) => proptest::prop_assert!(distinct.len() <= 3, "{} distinct: {}", distinct.len(), e),
+            }
+        }
+
+        /// Small-integer lattice points (full of duplicates, collinear and coplanar subsets)
+        /// scaled by a power of two and shifted by up to 2^40 cells, which keeps them exact:
+        /// the result must match the exact integer degeneracy.
+        #[test]
+        fn hull_of_lattice_points_matches_exact_degeneracy(
+            cells in proptest::collection::vec((-2i64..=2, -2i64..=2, -2i64..=2), 4..80),
+            exponent in -900i32..900,
+            offset in proptest::sample::select(vec![0i64, 7, 1 << 40]),
+            flatten in 0usize..4,
+        ) {
+            // flatten: 0 keeps the lattice, 1 puts it on a tilted plane, 2 on a line, 3 to
+            // at most two distinct points: all exact in binary.
+            let c: Vec<[i64; 3]> = cells
+                .iter()
+                .map(|&(x, y, z)| match flatten {
+                    0 => [x, y, z],
+                    1 => [x, y, 2 * x - y + 1],
+                    2 => [x, -x, 3 * x],
+                    _ => [x.signum(), 0, 0],
+                })
+                .map(|[x, y, z]| [x + offset, y + offset, z - offset])
+                .collect();
+            let s = 2f64.powi(exponent);
+            let pts: Vec<Point3<f64>> =
+                c.iter().map(|p| Point3::new(p[0] as f64 * s, p[1] as f64 * s, p[2] as f64 * s)).collect();
+            let got = convex_hull(&pts);
+            match (lattice_rank(&c), got) {
+                (Ok(()), Ok(h)) => {
+                    let check = check_hull(&pts, &h);
+                    proptest::prop_assert!(check.is_ok(), "{:?}", check);
+                }
+                (Err(want), Err(e)) => {
+                    proptest::prop_assert!(std::mem::discriminant(&want) == std::mem::discriminant(&e), "{:?} vs {:?}", want, e);
+                }
+                (want, got) => proptest::prop_assert!(false, "expected {:?}, got {:?}", want, got.map(|h| h.triangles.len())),
+            }
+        }
+
+        /// Points on a generic plane, rounded: not exactly coplanar, so a thin valid hull (or
+        /// a flat error if the rounding happens to keep them on one plane).
+        #[test]
+        fn nearly_coplanar_points_give_a_valid_hull_or_a_flat_error(
+            uv in proptest::collection::vec((-1.0f64..1.0, -1.0f64..1.0), 4..100),
+            tilt in (-1.0f64..1.0, -1.0f64..1.0, 0.1f64..1.0),
+        ) {
+            let n = Vector3::new(tilt.0, tilt.1, tilt.2).normalize();
+            let e1 = n.cross(&Vector3::x()).normalize();
+            let e2 = n.cross(&e1);
+            let pts: Vec<Point3<f64>> = uv.iter().map(|&(u, v)| Point3::from(e1 * u + e2 * v + n * 0.3)).collect();
+            match convex_hull(&pts) {
+                Ok(h) => {
+                    let check = check_hull(&pts, &h);
+                    proptest::prop_assert!(check.is_ok(), "{:?}", check);
+                }
+                Err(e) => proptest::prop_assert!(matches!(e, HullError::Coplanar { .. }), "{}", e),
+            }
         }
 
         #[test]
@@ -500,10 +1027,11 @@ mod tests {
     #[test]
     fn hull_survives_many_coplanar_points() {
         // A UV sphere: every latitude ring is a coplanar circle of 48 points (this broke the
-        // horizon before the joggle). All its vertices are on the hull.
+        // horizon of the former tolerance-based hull). All its vertices are on the hull.
         let m = crate::primitives::sphere_mesh(0.05, 48, 24);
         let pts: Vec<Point3<f64>> = m.vertices.iter().map(|v| v.cast()).collect();
         let h = convex_hull(&pts).unwrap();
+        check_hull(&pts, &h).unwrap();
         assert_eq!(h.triangles.len(), m.triangles.len());
         let hm = TriangleMesh {
             vertices: m.vertices.clone(),
@@ -516,7 +1044,9 @@ mod tests {
         let (vol, closed) = crate::primitives::tests::volume_and_closed(&hm);
         let (mvol, _) = crate::primitives::tests::volume_and_closed(&m);
         assert!(closed);
-        assert!((vol - mvol).abs() < 1e-12, "{vol} vs {mvol}");
+        // The hull contains the mesh (exactly), and differs from it only where rounding to f32
+        // bent a quad of the sphere by about 6e-8 of the radius, against its fixed diagonal.
+        assert!(vol >= mvol && vol - mvol < 1e-8 * mvol, "{vol} vs {mvol}");
         // A long capsule rests on its side.
         let poses = stable_poses(&crate::primitives::capsule_mesh(0.01, 0.1, 32, 8));
         assert!(poses[0].facet_normal_model.z.abs() < 1e-6);
