@@ -19,9 +19,10 @@ use std::collections::HashMap;
 /// Every input point lies inside the hull or on its boundary, decided with exact orientation
 /// predicates on the input coordinates (no tolerance, no perturbation): the surface is a
 /// closed 2-manifold of genus 0 (each directed edge once, `V - E + F = 2`), convex, and no
-/// triangle is degenerate. Flat faces of the point set are split into coplanar triangles;
-/// points on the boundary that are not corners (face or edge interiors), interior points,
-/// and all but one copy of a repeated point are left out of `triangles`.
+/// triangle is degenerate. Flat faces of the point set are split into coplanar triangles.
+/// Interior points and all but one copy of a repeated point never appear in `triangles`; a
+/// point inside a flat face or on an edge of the hull (not a corner) appears only if it was
+/// inserted before that face was complete, as a corner of coplanar triangles.
 #[derive(Debug, Clone)]
 pub struct ConvexHull {
     /// The input points (the hull refers to them by index).
