@@ -2,7 +2,8 @@
 //!
 //! Synthetic RGB-D scenes with exact ground truth: a CPU triangle rasteriser, scene primitives,
 //! stable resting poses of parts, a D415-like depth sensor model, and scene generation for
-//! single parts on a table, bins of touching parts, and part-free scenes. No file I/O here:
+//! single parts on a table, bins of touching parts, and part-free scenes; also the pictures
+//! that show people a found pose (overlays, depth colour maps, error histograms). No file I/O here:
 //! `partloc_io::bop` writes the images as a BOP dataset.
 //!
 //! ## Entry points
@@ -14,6 +15,14 @@
 //!   model (`sigma(z) = a + b z^2`, shadows, edge dropout, flying pixels, random dropout, range).
 //! - [`primitives`]: table, box, cylinder, sphere, capsule and tote meshes.
 //! - [`stable::stable_poses`], [`stable::convex_hull`]: resting poses of a part on a plane.
+//! - [`overlay::draw_model`]: a mesh or cloud drawn at a pose over an image (tint, outline,
+//!   axes; [`overlay::OverlayStyle::found`] green, [`overlay::OverlayStyle::rejected`] red with
+//!   a red frame); [`overlay::depth_colormap`], [`overlay::organized_depth`],
+//!   [`overlay::splat_points`], [`overlay::look_at`] for the background and virtual views.
+//! - [`projection::camera_of_organized_cloud`]: the camera (K and `camera_from_scene`) behind an
+//!   organized cloud, by normalized DLT ([`projection::fit_projection`]) and RQ decomposition.
+//! - [`plot::error_histograms`]: per-object bar charts of rotation / translation errors with a
+//!   5x7 bitmap font ([`plot::draw_text`]).
 //!
 //! ## Conventions
 //! - Camera frame: OpenCV optical frame (x right, y down, z forward). Pixel centres are at
@@ -64,7 +73,10 @@
 //! ```
 
 pub mod noise;
+pub mod overlay;
+pub mod plot;
 pub mod primitives;
+pub mod projection;
 pub mod render;
 pub mod scene;
 pub mod stable;
