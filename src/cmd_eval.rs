@@ -5,6 +5,7 @@
 use anyhow::{Result, bail};
 use partloc_eval::{EvalOptions, ModelPoints, adds_histogram, evaluate, format_table};
 use partloc_io::bop::{BopDataset, read_results_csv};
+use partloc_synth::plot::{ErrorGroup, error_histograms};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -25,6 +26,10 @@ pub struct EvalArgs {
     /// Write a PNG histogram of ADD-S / diameter (0 .. 0.5, red line at 0.1).
     #[arg(long)]
     pub histogram: Option<PathBuf>,
+    /// Write a PNG of per-object histograms of the rotation error (deg) and translation error
+    /// (mm) of every estimated target.
+    #[arg(long, value_name = "FILE")]
+    pub histogram_png: Option<PathBuf>,
     /// Model points: `vertices`, or a number of surface samples (bop_eval.py's default 2000).
     #[arg(long, default_value = "2000")]
     pub points: String,
@@ -60,6 +65,24 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if let Some(p) = &args.histogram {
         partloc_io::image::write_png_rgb(p, &adds_histogram(&report, 640, 320))?;
         eprintln!("histogram of ADD-S / diameter written to {}", p.display());
+    }
+    if let Some(p) = &args.histogram_png {
+        let mut groups: std::collections::BTreeMap<u32, ErrorGroup> = Default::default();
+        for r in &report.per_target {
+            let g = groups.entry(r.obj_id).or_insert_with(|| ErrorGroup {
+                obj_id: r.obj_id,
+                ..ErrorGroup::default()
+            });
+            g.rot_deg.push(r.errors.rot_deg);
+            g.trans_mm.push(r.errors.trans_mm);
+        }
+        let groups: Vec<ErrorGroup> = groups.into_values().collect();
+        partloc_io::image::write_png_rgb(p, &error_histograms(&groups))?;
+        eprintln!(
+            "histograms of rotation / translation error of {} objects written to {}",
+            groups.len(),
+            p.display()
+        );
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);

@@ -1,10 +1,15 @@
 //! `partloc locate`.
 
-use crate::input::{UnitArg, load_config, load_model, load_scene};
+use crate::input::{ModelData, UnitArg, load_config, load_model, load_scene, read_model_file};
 use crate::output::LocateJson;
-use anyhow::{Result, bail};
-use partloc_locate::{Model, Scene, Timings, locate};
-use std::path::PathBuf;
+use anyhow::{Context, Result, bail};
+use nalgebra::{Point3, Vector3};
+use partloc_core::camera::CameraModel;
+use partloc_core::image::RgbImage;
+use partloc_core::{Isometry3, LengthUnit, Point3f, PointCloud};
+use partloc_locate::{LocateResult, Model, Scene, Timings, locate};
+use partloc_synth::overlay::{self, OverlayModel, OverlayStyle};
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 #[derive(Debug, clap::Args)]
@@ -48,6 +53,12 @@ pub struct LocateArgs {
     /// reported in the robot base frame (`pose_base` = base_from_camera * camera_from_model).
     #[arg(long)]
     pub camera_pose: Option<PathBuf>,
+    /// Write a PNG of the model drawn at the found pose (green; the best rejected candidate in
+    /// red with a red frame) over the scene: the cloud's own raster (colours, or depth as
+    /// colour) for an organized cloud, else a virtual view from the sensor position. With
+    /// `--bop`, a folder: one `SCENE_IMAGE.png` per image over its RGB (or depth) image.
+    #[arg(long, value_name = "FILE")]
+    pub render_png: Option<PathBuf>,
 }
 
 pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
@@ -57,7 +68,13 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
         config.seed = s;
     }
     if let (Some(root), Some(out)) = (&args.bop, &args.out) {
-        return crate::cmd_locate_bop::run(root, &args.split, out, &config);
+        return crate::cmd_locate_bop::run(
+            root,
+            &args.split,
+            out,
+            &config,
+            args.render_png.as_deref(),
+        );
     }
     let Some(scene_path) = args.scene.clone() else {
         bail!("--scene is required without --bop");
@@ -75,7 +92,7 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
     for p in &args.models {
         let (m, u) = load_model(p, args.model_units, &config)?;
         models.push(m);
-        model_units.push(u.to_string());
+        model_units.push(u);
     }
     timings.push("prepare_models", t1.elapsed().as_secs_f64() * 1e3);
     let Some(voxel) = Model::scene_voxel(&models) else {
@@ -85,6 +102,9 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
     timings.extend(&scene.timings);
     let result = locate(&scene, &models, &config)?;
     timings.extend(&result.timings);
+    if let Some(png) = &args.render_png {
+        render_locate_png(png, &scene_cloud, &scene, &result, &args.models, &model_units)?;
+    }
     if verbose > 0 {
         eprintln!(
             "scene: {} points, {} invalid removed, {} kept, {} voxels ({:.1} mm), {} above the table; viewpoint {:.4?} ({})",
@@ -105,7 +125,7 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
     if args.json {
         let mut report = LocateJson::new(&result, (!args.no_timings).then_some(timings));
         report.scene_units = scene_unit.to_string();
-        report.model_units = model_units;
+        report.model_units = model_units.iter().map(|u| u.to_string()).collect();
         report.viewpoint = [scene.viewpoint.x, scene.viewpoint.y, scene.viewpoint.z];
         report.viewpoint_source = scene.viewpoint_source.to_string();
         if let (Some(b), Some(c)) = (&base_from_camera, &result.found) {
@@ -155,5 +175,211 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
             (None, None) => println!("not found (no hypothesis)"),
         }
     }
+    Ok(())
+}
+
+/// Width and height of the virtual view of an unorganized scene (a VGA sensor).
+const VIRTUAL_SIZE: (u32, u32) = (640, 480);
+/// Focal length of the virtual view, pixels (about a D415's colour camera at VGA).
+const VIRTUAL_FOCAL_PX: f64 = 600.0;
+/// Largest median reprojection error of a fitted raster camera that is trusted, pixels.
+const MAX_RASTER_ERROR_PX: f64 = 0.5;
+
+/// The image a scene is drawn over and the camera that sees it.
+struct Backdrop {
+    image: RgbImage,
+    camera: CameraModel,
+    camera_from_scene: Isometry3,
+    how: String,
+}
+
+/// The camera of the scene's raster, when the cloud has one: organized clouds, and
+/// unorganized ones of exactly 640 x 480 points (the Astra recorder's `WIDTH 307200 HEIGHT 1`),
+/// if the fit reprojects within half a pixel.
+fn raster_backdrop(cloud: &PointCloud, invalid: Option<Point3f>) -> Option<Backdrop> {
+    let reshaped;
+    let organized = if cloud.is_organized() {
+        cloud
+    } else if cloud.len() == 640 * 480 {
+        let mut c = cloud.clone();
+        partloc_io::pcd::reshape_organized(&mut c, 640, 480).ok()?;
+        reshaped = c;
+        &reshaped
+    } else {
+        return None;
+    };
+    let fit = partloc_synth::projection::camera_of_organized_cloud(organized, invalid)?;
+    if fit.median_error_px > MAX_RASTER_ERROR_PX || fit.inliers * 5 < fit.sampled * 4 {
+        tracing::info!(
+            "raster camera rejected: median error {:.3} px, {} of {} inliers",
+            fit.median_error_px,
+            fit.inliers,
+            fit.sampled
+        );
+        return None;
+    }
+    let image = overlay::organized_colors(organized, invalid).unwrap_or_else(|| {
+        overlay::depth_colormap(&overlay::organized_depth(
+            organized,
+            &fit.camera_from_scene,
+            invalid,
+        ))
+    });
+    let c = &fit.camera;
+    Some(Backdrop {
+        how: format!(
+            "the cloud's {}x{} raster, camera fitted by DLT (fx {:.1}, fy {:.1}, cx {:.1}, cy {:.1} px; median error {:.3} px)",
+            c.width, c.height, c.fx, c.fy, c.cx, c.cy, fit.median_error_px
+        ),
+        image,
+        camera: fit.camera,
+        camera_from_scene: fit.camera_from_scene,
+    })
+}
+
+/// A virtual 640 x 480 view from the scene's viewpoint towards `target`, image up along the
+/// table normal (or the camera frame's -y without a table), the scene points splatted in.
+fn virtual_backdrop(
+    cloud: &PointCloud,
+    scene: &Scene,
+    target: &Point3<f64>,
+    invalid: Option<Point3f>,
+) -> Option<Backdrop> {
+    let up = scene.plane.map_or(-Vector3::y(), |(n, _)| n);
+    let camera_from_scene = overlay::look_at(&scene.viewpoint, target, &up)
+        .or_else(|| overlay::look_at(&scene.viewpoint, target, &Vector3::x()))?;
+    let (w, h) = VIRTUAL_SIZE;
+    let camera = CameraModel::pinhole(
+        w,
+        h,
+        VIRTUAL_FOCAL_PX,
+        VIRTUAL_FOCAL_PX,
+        (w as f64 - 1.0) / 2.0,
+        (h as f64 - 1.0) / 2.0,
+    );
+    let (depth, rgb) = overlay::splat_points(
+        &cloud.points,
+        cloud.colors.as_deref(),
+        &camera,
+        &camera_from_scene,
+        invalid,
+    );
+    Some(Backdrop {
+        image: rgb.unwrap_or_else(|| overlay::depth_colormap(&depth)),
+        camera,
+        camera_from_scene,
+        how: format!(
+            "a virtual {w}x{h} view (f {VIRTUAL_FOCAL_PX} px) from the viewpoint towards the part"
+        ),
+    })
+}
+
+/// A model file re-read for drawing, in metres, in the same frame as the prepared model.
+enum DrawModel {
+    Mesh(partloc_core::TriangleMesh),
+    Points(Vec<Point3f>),
+}
+
+impl DrawModel {
+    fn read(path: &Path, unit: LengthUnit) -> Result<DrawModel> {
+        let f = unit.to_metres();
+        Ok(match read_model_file(path)? {
+            ModelData::Mesh(mut m) => {
+                m.scale(f);
+                DrawModel::Mesh(m)
+            }
+            ModelData::Cloud(mut c) => {
+                c.scale(f);
+                DrawModel::Points(c.points)
+            }
+        })
+    }
+
+    fn overlay(&self) -> OverlayModel<'_> {
+        match self {
+            DrawModel::Mesh(m) => OverlayModel::Mesh(m),
+            DrawModel::Points(p) => OverlayModel::Points(p),
+        }
+    }
+
+    fn centre(&self) -> Option<Point3<f64>> {
+        let b = match self {
+            DrawModel::Mesh(m) => m.bounds(),
+            DrawModel::Points(p) => partloc_core::cloud::Aabb::from_points(p.iter()),
+        }?;
+        Some(nalgebra::center(&b.min, &b.max).cast::<f64>())
+    }
+}
+
+/// `locate --render-png`: the found pose (or the best rejected candidate) over the scene.
+fn render_locate_png(
+    png: &Path,
+    cloud: &PointCloud,
+    scene: &Scene,
+    result: &LocateResult,
+    model_paths: &[PathBuf],
+    model_units: &[LengthUnit],
+) -> Result<()> {
+    // The recorder's "no depth" marker, when the scene preparation found one (it is the
+    // viewpoint then).
+    let invalid = (scene.invalid_points > 0 && scene.viewpoint_source != "configured")
+        .then(|| scene.viewpoint.cast::<f32>());
+    let accepted = result.found.is_some();
+    let candidate = result.found.as_ref().or_else(|| result.best());
+    let drawn = match candidate {
+        Some(c) => {
+            let path = model_paths
+                .get(c.model_index)
+                .context("candidate refers to a model that was not given")?;
+            let unit = model_units.get(c.model_index).copied().unwrap_or(LengthUnit::M);
+            Some((c, DrawModel::read(path, unit)?))
+        }
+        None => None,
+    };
+    let target = drawn
+        .as_ref()
+        .and_then(|(c, m)| m.centre().map(|p| c.scene_from_model * p))
+        .or_else(|| {
+            partloc_core::cloud::Aabb::from_points(scene.object_points.iter())
+                .map(|b| nalgebra::center(&b.min, &b.max).cast::<f64>())
+        })
+        .unwrap_or_else(|| scene.viewpoint + Vector3::z());
+    let backdrop = match raster_backdrop(cloud, invalid) {
+        Some(b) => b,
+        None => virtual_backdrop(cloud, scene, &target, invalid)
+            .context("--render-png: cannot place a view (the part is at the viewpoint)")?,
+    };
+    let mut image = backdrop.image;
+    let style = if accepted {
+        OverlayStyle::found()
+    } else {
+        OverlayStyle::rejected()
+    };
+    match &drawn {
+        Some((c, model)) => {
+            overlay::draw_model(
+                &mut image,
+                &backdrop.camera,
+                &backdrop.camera_from_scene,
+                model.overlay(),
+                &c.scene_from_model,
+                &style,
+            );
+        }
+        None => overlay::draw_border(&mut image, [230, 0, 0], overlay::BORDER_PX),
+    }
+    partloc_io::image::write_png_rgb(png, &image)?;
+    eprintln!(
+        "picture of the {} written to {} (over {})",
+        if accepted {
+            "found pose"
+        } else if drawn.is_some() {
+            "best rejected candidate (red)"
+        } else {
+            "scene (no candidate)"
+        },
+        png.display(),
+        backdrop.how
+    );
     Ok(())
 }

@@ -2,7 +2,9 @@
 
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use partloc_io::bop::{BopDataset, BopResult};
+use partloc_core::image::Image;
+use partloc_io::bop::{BopDataset, BopImage, BopResult};
+use partloc_synth::overlay::{self, OverlayModel, OverlayStyle};
 use partloc_locate::{LocateConfig, Model, Scene, locate};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -13,8 +15,23 @@ use std::time::Instant;
 /// writes BOP's results CSV (t in mm, time = wall seconds per image, scene preparation and every
 /// object of the image included). Parts reported as not found get no row (BOP counts them as
 /// misses); the score is the fitness.
-pub fn run(root: &Path, split: &str, out: &Path, config: &LocateConfig) -> Result<()> {
+///
+/// With `render_dir`, one PNG per image (`SCENE_IMAGE.png`, ids zero-padded to 6 digits) shows
+/// every found part in green and, for parts not found, the best rejected candidate in red with
+/// a red frame, over the image's RGB picture (or its depth as colour).
+pub fn run(
+    root: &Path,
+    split: &str,
+    out: &Path,
+    config: &LocateConfig,
+    render_dir: Option<&Path>,
+) -> Result<()> {
     let dataset = BopDataset::open(root, split)?;
+    if let Some(dir) = render_dir {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create --render-png folder {}", dir.display()))?;
+    }
+    let mut meshes: BTreeMap<u32, partloc_core::TriangleMesh> = BTreeMap::new();
     // (scene, image) -> objects to find.
     let mut jobs: BTreeMap<(u32, u32), Vec<u32>> = BTreeMap::new();
     match &dataset.targets {
@@ -51,6 +68,9 @@ pub fn run(root: &Path, split: &str, out: &Path, config: &LocateConfig) -> Resul
                 let mesh = dataset.read_model_m(obj)?;
                 let name = dataset.model_path(obj).display().to_string();
                 e.insert(Model::from_mesh(&name, &mesh, config)?);
+                if render_dir.is_some() {
+                    meshes.insert(obj, mesh);
+                }
             }
         }
     }
@@ -83,6 +103,8 @@ pub fn run(root: &Path, split: &str, out: &Path, config: &LocateConfig) -> Resul
         )
         .with_context(|| format!("{}", image.depth_path.display()))?;
         let mut image_results = Vec::new();
+        // (object, pose, accepted) to draw.
+        let mut drawn: Vec<(u32, partloc_core::Isometry3, bool)> = Vec::new();
         for obj in objs {
             asked += 1;
             let model = &models[obj];
@@ -94,12 +116,19 @@ pub fn run(root: &Path, split: &str, out: &Path, config: &LocateConfig) -> Resul
                 }
             };
             let r = locate(&scene, std::slice::from_ref(model), config)?;
+            if let Some(c) = r.found.as_ref().or_else(|| r.best()) {
+                drawn.push((*obj, c.scene_from_model, r.found.is_some()));
+            }
             if let Some(c) = r.found {
                 found += 1;
                 image_results.push((*obj, c.fitness, c.scene_from_model));
             }
         }
         let secs = t.elapsed().as_secs_f64();
+        if let Some(dir) = render_dir {
+            let png = dir.join(format!("{scene_id:06}_{im_id:06}.png"));
+            render_image_png(&png, image, &depth, &meshes, &drawn)?;
+        }
         for (obj_id, score, pose) in image_results {
             results.push(BopResult {
                 scene_id,
@@ -120,5 +149,49 @@ pub fn run(root: &Path, split: &str, out: &Path, config: &LocateConfig) -> Resul
         out.display(),
         t0.elapsed().as_secs_f64()
     );
+    Ok(())
+}
+
+/// One image's picture: its RGB (or depth as colour) with the poses of `drawn`, found parts
+/// green, the best rejected candidates red (drawn last, so they stay visible).
+fn render_image_png(
+    png: &Path,
+    image: &BopImage,
+    depth: &partloc_core::image::DepthImage,
+    meshes: &BTreeMap<u32, partloc_core::TriangleMesh>,
+    drawn: &[(u32, partloc_core::Isometry3, bool)],
+) -> Result<()> {
+    let mut picture = match &image.rgb_path {
+        Some(p) => partloc_io::image::read_rgb(p)?,
+        None => {
+            let scale_m = (image.depth_scale_mm * 1e-3) as f32;
+            overlay::depth_colormap(&Image {
+                width: depth.width,
+                height: depth.height,
+                data: depth.data.iter().map(|&d| d as f32 * scale_m).collect(),
+            })
+        }
+    };
+    let mut order: Vec<&(u32, partloc_core::Isometry3, bool)> = drawn.iter().collect();
+    order.sort_by_key(|d| !d.2);
+    for (obj, pose, accepted) in order {
+        let Some(mesh) = meshes.get(obj) else {
+            continue;
+        };
+        let style = if *accepted {
+            OverlayStyle::found()
+        } else {
+            OverlayStyle::rejected()
+        };
+        overlay::draw_model(
+            &mut picture,
+            &image.camera,
+            &partloc_core::Isometry3::identity(),
+            OverlayModel::Mesh(mesh),
+            pose,
+            &style,
+        );
+    }
+    partloc_io::image::write_png_rgb(png, &picture)?;
     Ok(())
 }
