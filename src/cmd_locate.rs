@@ -103,7 +103,14 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
     let result = locate(&scene, &models, &config)?;
     timings.extend(&result.timings);
     if let Some(png) = &args.render_png {
-        render_locate_png(png, &scene_cloud, &scene, &result, &args.models, &model_units)?;
+        render_locate_png(
+            png,
+            &scene_cloud,
+            &scene,
+            &result,
+            &args.models,
+            &model_units,
+        )?;
     }
     if verbose > 0 {
         eprintln!(
@@ -331,7 +338,10 @@ fn render_locate_png(
             let path = model_paths
                 .get(c.model_index)
                 .context("candidate refers to a model that was not given")?;
-            let unit = model_units.get(c.model_index).copied().unwrap_or(LengthUnit::M);
+            let unit = model_units
+                .get(c.model_index)
+                .copied()
+                .unwrap_or(LengthUnit::M);
             Some((c, DrawModel::read(path, unit)?))
         }
         None => None,

@@ -237,10 +237,7 @@ fn draw_panel(img: &mut RgbImage, ox: usize, oy: usize, title: &str, values: &[f
         for y in plot_y1..plot_y1 + 5 {
             img.set(x, y, ink);
         }
-        let mut label = tick_label(max * k as f64 / 4.0);
-        if k == 4 {
-            label.insert(0, '>');
-        }
+        let label = tick_label(max * k as f64 / 4.0);
         let tw = text_width(&label, SCALE);
         let lx = if k == 4 {
             x.saturating_sub(tw)

@@ -88,7 +88,8 @@ pub fn fit_projection(pixels: &[[f64; 2]], points: &[Point3<f64>]) -> Option<Mat
     // A unique solution needs a one-dimensional null space: points on a plane or a line
     // leave (at least) a second eigenvalue at zero.
     let largest = eig.eigenvalues[order[11]];
-    if !(eig.eigenvalues[order[1]] > 1e-10 * largest) {
+    let second = eig.eigenvalues[order[1]];
+    if second.is_nan() || second <= 1e-10 * largest {
         return None;
     }
     let p = eig.eigenvectors.column(order[0]);
@@ -204,7 +205,8 @@ pub struct FittedCamera {
 /// sampled evenly, are fitted by [`fit_projection`]; those reprojecting more than
 /// `max(3 median, 0.5 px)` away (flying pixels, a cloud that was edited) are dropped and the
 /// fit repeated once. Points that are not finite or equal to `invalid` (a recorder's marker for
-/// "no depth", e.g. the camera origin) are skipped. `None` for an unorganized cloud, fewer than
+/// "no depth", e.g. the camera origin) are skipped, and so is any position that three or more
+/// sampled pixels share (such a marker, unnamed). `None` for an unorganized cloud, fewer than
 /// 100 valid points, or a degenerate fit.
 pub fn camera_of_organized_cloud(
     cloud: &PointCloud,
@@ -221,6 +223,28 @@ pub fn camera_of_organized_cloud(
     }
     let step = valid.len().div_ceil(MAX_FIT_POINTS).max(1);
     let sample: Vec<usize> = valid.iter().copied().step_by(step).collect();
+    // One 3-D position seen through several pixels is no camera ray: a "no depth" marker
+    // that was not named (e.g. every invalid pixel written as the camera origin). Positions
+    // repeated three times or more in the sample are dropped.
+    let key = |i: usize| {
+        let p = cloud.points[i];
+        [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]
+    };
+    let mut keys: Vec<[u32; 3]> = sample.iter().map(|&i| key(i)).collect();
+    keys.sort_unstable();
+    let mut repeated: Vec<[u32; 3]> = keys
+        .windows(3)
+        .filter(|w| w[0] == w[2])
+        .map(|w| w[0])
+        .collect();
+    repeated.dedup();
+    let sample: Vec<usize> = sample
+        .into_iter()
+        .filter(|&i| repeated.binary_search(&key(i)).is_err())
+        .collect();
+    if sample.len() < 100 {
+        return None;
+    }
     let pix: Vec<[f64; 2]> = sample
         .iter()
         .map(|&i| [(i % cloud.width) as f64, (i / cloud.width) as f64])
@@ -385,6 +409,15 @@ mod tests {
         let (r, t) = partloc_core::transform::pose_error(&fit.camera_from_scene, &pose);
         assert!(r < 1e-5 && t < 1e-5, "{r} {t}");
         assert!(camera_of_organized_cloud(&cloud.remove_non_finite(), None).is_none());
+        // Invalid pixels written as one marker point (the camera origin in the scene frame,
+        // as the thesis recorder did) are recognized without being named.
+        let mut marked = cloud.clone();
+        let origin = pose.inverse() * Point3::origin();
+        for p in marked.points.iter_mut().filter(|p| !p.x.is_finite()) {
+            *p = origin.cast::<f32>();
+        }
+        let fit = camera_of_organized_cloud(&marked, None).unwrap();
+        assert!(fit.median_error_px < 1e-3, "{}", fit.median_error_px);
     }
 
     #[test]
