@@ -213,6 +213,24 @@ fn point_spacing(points: &[Point3f]) -> f64 {
     d[d.len() / 2] as f64
 }
 
+/// Length of the drawn axes: 1.2 times the median distance of the vertices from their
+/// centroid (about half the part's size, and blind to the few stray points of a recorded
+/// view), at least 1 cm.
+fn axis_length(vertices: &[Point3f]) -> f64 {
+    let finite: Vec<Vector3<f64>> = vertices
+        .iter()
+        .filter(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
+        .map(|p| p.coords.cast::<f64>())
+        .collect();
+    if finite.is_empty() {
+        return 0.01;
+    }
+    let c = finite.iter().sum::<Vector3<f64>>() / finite.len() as f64;
+    let mut d: Vec<f64> = finite.iter().map(|p| (p - c).norm()).collect();
+    d.sort_unstable_by(f64::total_cmp);
+    (1.2 * d[d.len() / 2]).max(0.01)
+}
+
 /// 8-neighbour dilation.
 fn dilate(m: &Image<bool>) -> Image<bool> {
     let (w, h) = (m.width, m.height);
@@ -309,9 +327,12 @@ pub fn draw_model(
     let camera_from_model = camera_from_scene * scene_from_model;
     stats.origin_px = project_cam(camera, &(camera_from_model * Point3::origin()));
     if style.axes {
-        let size = partloc_core::cloud::Aabb::from_points(model.vertices().iter())
-            .map_or(0.05, |b| b.diagonal() as f64);
-        draw_axes(image, camera, &camera_from_model, (0.4 * size).max(0.01));
+        draw_axes(
+            image,
+            camera,
+            &camera_from_model,
+            axis_length(model.vertices()),
+        );
     }
     if let Some(c) = style.border {
         draw_border(image, c, BORDER_PX);
@@ -651,8 +672,8 @@ mod tests {
         assert_eq!(img.get(0, 0), [230, 0, 0]);
         assert_eq!(img.get(159, 119), [230, 0, 0]);
         assert_eq!(img.get(BORDER_PX, 60), [0, 0, 0]);
-        // The x axis (length 0.4 * diagonal = 0.069 m): at 5 cm along it the pixel is
-        // (79.5 + 200 * 0.05 cos30, 59.5 + 200 * 0.05 sin30) ~ (88.2, 64.5).
+        // The x axis (1.2 x the 0.087 m corner distance = 0.104 m): at 5 cm along it the
+        // pixel is (79.5 + 200 * 0.05 cos30, 59.5 + 200 * 0.05 sin30) ~ (88.2, 64.5).
         assert_eq!(img.get(88, 64), [255, 0, 0]);
         // The z axis points away from the camera, straight into the image centre.
         assert_eq!(img.get(80, 60), [40, 90, 255]);

@@ -384,6 +384,40 @@ mod tests {
         assert!(rot_err < 1e-9 && t_err < 1e-9, "{rot_err} {t_err}");
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        #[test]
+        fn any_camera_is_recovered_from_exact_correspondences(
+            f in 200.0f64..1500.0, aspect in 0.9f64..1.1, cx in 100.0f64..500.0,
+            cy in 100.0f64..400.0, rx in -3.0f64..3.0, ry in -1.5f64..1.5, rz in -3.0f64..3.0,
+            tx in -2.0f64..2.0, ty in -2.0f64..2.0, tz in -2.0f64..2.0, seed in 0u64..1000,
+        ) {
+            let k = Matrix3::new(f, 0.0, cx, 0.0, f * aspect, cy, 0.0, 0.0, 1.0);
+            let pose = Isometry3::from_parts(
+                nalgebra::Translation3::new(tx, ty, tz),
+                nalgebra::UnitQuaternion::from_euler_angles(rx, ry, rz),
+            );
+            let p_true = k * pose.to_homogeneous().fixed_view::<3, 4>(0, 0);
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+            let pts: Vec<Point3<f64>> = (0..30)
+                .map(|_| {
+                    let pc = Point3::new(
+                        rng.random::<f64>() - 0.5,
+                        rng.random::<f64>() - 0.5,
+                        0.3 + 2.0 * rng.random::<f64>(),
+                    );
+                    pose.inverse() * pc
+                })
+                .collect();
+            let pix: Vec<[f64; 2]> = pts.iter().map(|x| project(&p_true, x).unwrap()).collect();
+            let p = fit_projection(&pix, &pts).unwrap();
+            let d = decompose_projection(&p, &pts[0]).unwrap();
+            proptest::prop_assert!((d.k - k).abs().max() < 1e-6 * f, "{}", d.k);
+            let (r, t) = partloc_core::transform::pose_error(&d.camera_from_scene, &pose);
+            proptest::prop_assert!(r < 1e-8 && t < 1e-8, "{} {}", r, t);
+        }
+    }
+
     #[test]
     fn dlt_rejects_too_few_and_planar_points() {
         let pix = [[0.0, 0.0]; 5];
