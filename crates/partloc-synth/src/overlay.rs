@@ -779,6 +779,34 @@ mod tests {
     }
 
     #[test]
+    fn colours_of_a_cloud_become_the_background() {
+        let c = cam();
+        let pts: Vec<Point3f> = (0..160 * 120)
+            .map(|i| {
+                let (u, v) = ((i % 160) as f64, (i / 160) as f64);
+                Point3::new((u - c.cx) / c.fx, (v - c.cy) / c.fy, 1.0).cast::<f32>()
+            })
+            .collect();
+        let mut cloud = PointCloud::from_points(pts);
+        cloud.colors = Some((0..160 * 120).map(|i| [(i % 160) as u8, 7, 9]).collect());
+        cloud.width = 160;
+        cloud.height = 120;
+        cloud.points[161] = Point3f::origin();
+        let img = organized_colors(&cloud, Some(Point3f::origin())).unwrap();
+        assert_eq!(img.get(37, 50), [37, 7, 9]);
+        assert_eq!(img.get(1, 1), [0, 0, 0]);
+        // The same colours splatted through the same camera land on the same pixels.
+        let (_, rgb) = splat_points(
+            &cloud.points,
+            cloud.colors.as_deref(),
+            &c,
+            &Isometry3::identity(),
+            Some(Point3f::origin()),
+        );
+        assert_eq!(rgb.unwrap().get(37, 50), [37, 7, 9]);
+    }
+
+    #[test]
     fn look_at_points_the_optical_axis_at_the_target() {
         let eye = Point3::new(1.0, 0.0, 0.5);
         let target = Point3::new(0.4, 0.1, 0.0);
