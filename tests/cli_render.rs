@@ -81,6 +81,7 @@ fn d415_scene_is_drawn_in_a_virtual_view_centred_on_the_found_part() {
     // The D415 clouds are unorganized: a 640 x 480 virtual view from the sensor position.
     assert_eq!((img.width, img.height), (640, 480));
     let (n, c, b) = pixels_of(&img, FOUND_OUTLINE);
+    eprintln!("d415: {n} outline pixels, centroid {c:?}, bounds {b:?}");
     // The view looks at the centre of the template's box, which its stray points pull a few
     // centimetres off the relay; the relay itself (92 mm at ~0.5 m, f 600 px) is ~110 px.
     assert!(n > 150, "{n} outline pixels");
@@ -139,11 +140,14 @@ fn astra_raster_camera_puts_the_overlay_on_the_projected_pose() {
     let img = partloc_io::image::read_rgb(&png).unwrap();
     assert_eq!((img.width, img.height), (640, 480));
     let (n, c, b) = pixels_of(&img, FOUND_OUTLINE);
+    eprintln!(
+        "astra: {n} outline pixels, centroid {c:?}, bounds {b:?}, model centre ({u:.1}, {v:.1})"
+    );
     assert!(n > 50, "{n} outline pixels");
     // The relay (89 x 58 mm seen at ~0.6 m) is ~50 x 40 px here: the outline surrounds the
     // projected centroid of the model points.
     assert!(
-        (c[0] - u).abs() < 15.0 && (c[1] - v).abs() < 15.0,
+        (c[0] - u).abs() < 6.0 && (c[1] - v).abs() < 6.0,
         "outline centroid {c:?}, projected model centre ({u:.1}, {v:.1})"
     );
     assert!(
