@@ -154,20 +154,20 @@ impl FeatureConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum GlobalMethod {
-    /// Point pair voting for CAD surfaces, FPFH RANSAC for recorded partial views.
+    /// Point pair feature voting (Drost 2010): works for CAD surfaces, whose local descriptors
+    /// differ from a one-sided scan's, and for recorded views alike.
     #[default]
-    Auto,
-    /// RANSAC on FPFH correspondences for every model.
-    Fpfh,
-    /// Point pair feature voting (Drost 2010) for every model.
     Ppf,
+    /// RANSAC on FPFH correspondences (the thesis's method; Open3D's
+    /// `registration_ransac_based_on_feature_matching`).
+    Fpfh,
 }
 
 /// Global alignment by RANSAC on feature correspondences or by point pair voting.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GlobalConfig {
-    /// `auto`, `fpfh` or `ppf`.
+    /// `ppf` or `fpfh`.
     pub method: GlobalMethod,
     /// Point pair sampling step and distance bin = factor x model diameter.
     pub ppf_step_factor: f64,
@@ -196,7 +196,7 @@ pub struct GlobalConfig {
 impl Default for GlobalConfig {
     fn default() -> Self {
         GlobalConfig {
-            method: GlobalMethod::Auto,
+            method: GlobalMethod::Ppf,
             ppf_step_factor: 0.05,
             ppf_reference_stride: 5,
             ppf_hypotheses: 16,

@@ -35,7 +35,7 @@ pub struct Model {
     pub points: Vec<Point3f>,
     /// Normals of the voxel-grid points.
     pub normals: Vec<Vector3f>,
-    /// FPFH descriptors of the voxel-grid points.
+    /// FPFH descriptors of the voxel-grid points (empty unless `global.method = "fpfh"`).
     pub features: Vec<[f32; 33]>,
     /// Point pair table (when the global method votes with point pairs for this model).
     pub ppf: Option<PpfModel>,
@@ -178,18 +178,18 @@ impl Model {
             .normals
             .clone()
             .ok_or_else(|| LocateError::Other("voxel grid dropped the normals".into()))?;
-        let features = compute_features(
-            &sparse.points,
-            &sparse_normals,
-            voxel * config.features.fpfh_radius_factor,
-        )?;
-        let dense_normals = dense.normals.clone().unwrap_or_default();
-        let use_ppf = match config.global.method {
-            GlobalMethod::Auto => kind == ModelKind::Surface,
-            GlobalMethod::Ppf => true,
-            GlobalMethod::Fpfh => false,
+        // FPFH only for the method that matches them.
+        let features = if config.global.method == GlobalMethod::Fpfh {
+            compute_features(
+                &sparse.points,
+                &sparse_normals,
+                voxel * config.features.fpfh_radius_factor,
+            )?
+        } else {
+            Vec::new()
         };
-        let ppf = if use_ppf {
+        let dense_normals = dense.normals.clone().unwrap_or_default();
+        let ppf = if config.global.method == GlobalMethod::Ppf {
             let pc = ppf_config(diameter, config);
             let idx =
                 grid_representatives(&sparse.points, 0..sparse.points.len(), pc.distance_step);

@@ -30,7 +30,7 @@ pub struct Scene {
     pub object_points: Vec<Point3f>,
     /// Normals of the object points, towards the sensor.
     pub object_normals: Vec<Vector3f>,
-    /// FPFH of the object points.
+    /// FPFH of the object points (empty unless `global.method = "fpfh"`).
     pub object_features: Vec<[f32; 33]>,
     /// Index over the object points.
     pub object_index: KdTree,
@@ -164,8 +164,18 @@ impl Scene {
                 n = -n;
                 d = -d;
             }
-            // Keep the points on the sensor's side of the table and off it.
-            let thr = config.plane.distance_threshold;
+            // Keep the points on the sensor's side of the table and off it. The band removed is
+            // three times the table's own scatter about the refined plane (at most the RANSAC
+            // threshold): a noisy table needs the full threshold, a clean one keeps the top of
+            // a thin part lying flat on it (a 6 mm plate vanishes in an 8 mm band).
+            let mut sum2 = 0.0f64;
+            for &i in &fit.inliers {
+                let p = grid.points[i].coords.cast::<f64>();
+                sum2 += (n.dot(&p) + d).powi(2);
+            }
+            let rms = (sum2 / fit.inliers.len().max(1) as f64).sqrt();
+            let thr = (3.0 * rms).clamp(0.001, config.plane.distance_threshold);
+            tracing::debug!(rms, band = thr, "table plane");
             object_points = Some(
                 grid.points
                     .iter()
@@ -193,11 +203,15 @@ impl Scene {
             }
         }
         timings.push("scene_normals", sw.lap());
-        let object_features = compute_features(
-            &object_points,
-            &object_normals,
-            voxel * config.features.fpfh_radius_factor,
-        )?;
+        let object_features = if config.global.method == crate::GlobalMethod::Fpfh {
+            compute_features(
+                &object_points,
+                &object_normals,
+                voxel * config.features.fpfh_radius_factor,
+            )?
+        } else {
+            Vec::new()
+        };
         let object_index =
             KdTree::new(&object_points).map_err(|e| LocateError::Other(e.to_string()))?;
         timings.push("scene_fpfh", sw.lap());
