@@ -7,6 +7,7 @@ use crate::{LocateConfig, LocateError};
 use partloc_cloud::KdTree;
 use partloc_core::knn::NearestNeighbors;
 use partloc_core::{Isometry3, Point3f, Vector3f};
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// Wall time per stage, in order, milliseconds.
@@ -214,13 +215,19 @@ fn local_scene(
         .copied()
         .collect();
     let model_from_scene = scene_from_model.inverse().cast::<f32>();
-    let shell2 = (2.0 * model.voxel as f32).powi(2);
+    let shell = 2.0 * model.voxel as f32;
+    let shell2 = shell * shell;
+    // Most points of the ball (the table around the part) are outside the model's box grown by
+    // the shell: a box test spares them the nearest-neighbour query.
+    let bounds = partloc_core::cloud::Aabb::from_points(model.points.iter());
     let points: Vec<Point3f> = around
         .iter()
         .filter(|p| {
-            model_index
-                .nearest(&(model_from_scene * **p))
-                .is_some_and(|n| n.dist2 <= shell2)
+            let q = model_from_scene * **p;
+            let in_box = bounds.as_ref().is_none_or(|b| {
+                (0..3).all(|k| q[k] >= b.min[k] - shell && q[k] <= b.max[k] + shell)
+            });
+            in_box && model_index.nearest(&q).is_some_and(|n| n.dist2 <= shell2)
         })
         .copied()
         .collect();
@@ -415,8 +422,9 @@ fn align_model(
                 config,
                 &c.pose,
                 c.iterations,
+                timings,
             );
-            timings.push("refine", sw.lap());
+            sw.lap();
             let clear = cand.accepted && cand.fitness >= config.decision.early_accept_fitness;
             refined.push((c.pose, cand));
             if clear {
@@ -487,8 +495,9 @@ fn best_refined(
                     config,
                     &c.pose,
                     c.iterations,
+                    timings,
                 );
-                timings.push("refine", sw.lap());
+                sw.lap();
                 cand
             }
         };
@@ -500,11 +509,17 @@ fn best_refined(
             t = ?cand.scene_from_model.translation.vector.as_slice(),
             "hypothesis"
         );
+        let clear = cand.accepted && cand.fitness >= config.decision.early_accept_fitness;
         if best
             .as_ref()
             .is_none_or(|b| rank(&cand, b) == std::cmp::Ordering::Less)
         {
             best = Some(cand);
+        }
+        // A clear match: the other hypotheses (ranked lower at the coarse level) are not
+        // refined.
+        if clear {
+            break;
         }
     }
     best.ok_or_else(|| {
@@ -662,8 +677,9 @@ fn ppf_coarse(
     }
     timings.push("global", sw.lap());
     let coarse_distance = coarse_cfg.max_correspondence_distance;
+    // Independent per hypothesis: scored in parallel, collected in order.
     let mut ranked: Vec<(f64, Isometry3)> = hypotheses
-        .iter()
+        .par_iter()
         .map(|p| (front_fitness(model, scene, p, coarse_distance), *p))
         .collect();
     ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
@@ -703,9 +719,12 @@ fn refine_and_score(
     config: &LocateConfig,
     coarse: &Isometry3,
     ransac_iterations: usize,
+    timings: &mut Timings,
 ) -> Candidate {
+    let mut sw = Stopwatch::start();
     let visible = expected_visible(model, scene, coarse);
     let local = local_scene(scene, model, model_tree, coarse);
+    timings.push("refine_local_scene", sw.lap());
     let fine = match &local.index {
         Some(local_index) if !visible.is_empty() => {
             let src: Vec<Point3f> = visible.iter().map(|&i| model.dense_points[i]).collect();
@@ -736,6 +755,7 @@ fn refine_and_score(
         }
         _ => *coarse,
     };
+    timings.push("refine_icp", sw.lap());
     // Expected visible: facing the sensor, not hidden by the part itself, and not hidden by
     // other things in the scene (a scene surface in front of the point on its viewing ray).
     let self_visible = expected_visible(model, scene, &fine);
@@ -765,6 +785,7 @@ fn refine_and_score(
         .collect();
     let unoccluded = visible.len() as f64 / self_visible.len().max(1) as f64;
     let s = score(model, &local, &fine, config.refine.fine_distance, &visible);
+    timings.push("refine_scoring", sw.lap());
     let accepted = s.fitness >= config.decision.min_fitness
         && s.rmse <= config.decision.max_rmse
         && see_through <= config.decision.max_see_through
