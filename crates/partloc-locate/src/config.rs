@@ -175,6 +175,10 @@ pub struct GlobalConfig {
     pub ppf_reference_stride: usize,
     /// Pose clusters of the voting verified (coarse score, then ICP on the best).
     pub ppf_hypotheses: usize,
+    /// Point pair feature bins holding more than this factor times the mean non-empty bin are
+    /// dropped: frequent features (a box's right angles) cost most votes and say least (0 keeps
+    /// all).
+    pub ppf_max_bucket_factor: f64,
     /// Inlier distance = factor x voxel.
     pub distance_factor: f64,
     /// Correspondences per sample (3 or 4).
@@ -200,6 +204,7 @@ impl Default for GlobalConfig {
             ppf_step_factor: 0.05,
             ppf_reference_stride: 5,
             ppf_hypotheses: 16,
+            ppf_max_bucket_factor: 2.0,
             distance_factor: 1.5,
             ransac_n: 3,
             edge_length_ratio: 0.9,
@@ -309,6 +314,9 @@ impl LocateConfig {
             return Err("global.edge_length_ratio must be in (0, 1)".into());
         }
         pos("global.ppf_step_factor", self.global.ppf_step_factor)?;
+        if self.global.ppf_max_bucket_factor.is_nan() || self.global.ppf_max_bucket_factor < 0.0 {
+            return Err("global.ppf_max_bucket_factor must be >= 0".into());
+        }
         if self.global.ppf_reference_stride == 0 || self.global.ppf_hypotheses == 0 {
             return Err(
                 "global.ppf_reference_stride and global.ppf_hypotheses must be at least 1".into(),

@@ -34,6 +34,7 @@ mod matching;
 mod model;
 mod pipeline;
 mod scene;
+pub mod symmetry;
 pub mod visibility;
 
 pub use config::{

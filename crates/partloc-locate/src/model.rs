@@ -3,7 +3,7 @@
 use crate::{GlobalMethod, LocateConfig, LocateError};
 use partloc_cloud::KdTree;
 use partloc_core::knn::NearestNeighbors;
-use partloc_core::{Point3f, PointCloud, TriangleMesh, Vector3f};
+use partloc_core::{Isometry3, Point3f, PointCloud, TriangleMesh, Vector3f};
 use partloc_registration::{PpfConfig, PpfModel};
 
 /// Where a model came from; decides how visibility is judged.
@@ -39,6 +39,11 @@ pub struct Model {
     pub features: Vec<[f32; 33]>,
     /// Point pair table (when the global method votes with point pairs for this model).
     pub ppf: Option<PpfModel>,
+    /// Axis of near rotational symmetry (CAD surfaces only; see [`crate::symmetry`]).
+    pub symmetry_axis: Option<crate::symmetry::SymmetryAxis>,
+    /// Near self-symmetries (model-frame transforms other than the identity) whose poses a
+    /// scan may confuse with the true one (CAD surfaces without a symmetry axis).
+    pub ambiguities: Vec<Isometry3>,
 }
 
 /// One point per cell of a grid of `step` (the first in the given order): a deterministic
@@ -69,6 +74,8 @@ pub(crate) fn ppf_config(diameter: f64, config: &LocateConfig) -> PpfConfig {
     c.distance_step = config.global.ppf_step_factor * diameter;
     c.reference_stride = config.global.ppf_reference_stride;
     c.max_hypotheses = config.global.ppf_hypotheses;
+    c.max_bucket_factor =
+        (config.global.ppf_max_bucket_factor > 0.0).then_some(config.global.ppf_max_bucket_factor);
     c
 }
 
@@ -189,6 +196,20 @@ impl Model {
             Vec::new()
         };
         let dense_normals = dense.normals.clone().unwrap_or_default();
+        // A partial view has no closed surface to be symmetric; the tolerance (1.5 % of the
+        // size) separates a flanged bushing with a tab (0.9 %) from a box-like relay (3.5 %).
+        let symmetry_axis = match kind {
+            ModelKind::Surface => {
+                crate::symmetry::near_symmetry_axis(&dense.points, &dense_normals, 0.015 * diameter)
+            }
+            ModelKind::PartialView => None,
+        };
+        let ambiguities = match (kind, &symmetry_axis) {
+            (ModelKind::Surface, None) => {
+                crate::symmetry::near_self_symmetries(&dense.points, 0.06 * diameter)
+            }
+            _ => Vec::new(),
+        };
         let ppf = if config.global.method == GlobalMethod::Ppf {
             let pc = ppf_config(diameter, config);
             let idx =
@@ -215,6 +236,8 @@ impl Model {
             normals: sparse_normals,
             features,
             ppf,
+            symmetry_axis,
+            ambiguities,
         })
     }
 

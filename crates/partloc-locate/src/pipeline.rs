@@ -271,6 +271,8 @@ struct Coarse {
     fitness: f64,
     rmse: f64,
     iterations: usize,
+    /// Order of refinement, highest first (the fitness, or minus the chamfer cost).
+    rank: f64,
 }
 
 /// Aligns one model to the scene.
@@ -403,6 +405,7 @@ fn align_model(
                     fitness: r.fitness,
                     rmse: r.inlier_rmse,
                     iterations: global.iterations,
+                    rank: r.fitness,
                 });
             }
         }
@@ -463,11 +466,7 @@ fn best_refined(
     let voxel = model.voxel;
     // Best coarse hypotheses first; drop near-duplicates (same pose within a voxel and 5 deg).
     // (The early exit above may have refined the best one already.)
-    coarse.sort_by(|a, b| {
-        b.fitness
-            .total_cmp(&a.fitness)
-            .then(a.rmse.total_cmp(&b.rmse))
-    });
+    coarse.sort_by(|a, b| b.rank.total_cmp(&a.rank).then(a.rmse.total_cmp(&b.rmse)));
     let mut distinct: Vec<Coarse> = Vec::new();
     for c in coarse {
         let dup = distinct.iter().any(|d| {
@@ -479,10 +478,11 @@ fn best_refined(
         }
     }
     let mut best: Option<Candidate> = None;
+    let top_fitness = distinct.iter().map(|c| c.fitness).fold(0.0, f64::max);
     for c in distinct.iter().take(config.refine.fine_candidates) {
         // A hypothesis far behind the best one at the coarse level is not worth refining.
-        if c.fitness < 0.7 * distinct[0].fitness {
-            break;
+        if c.fitness < 0.7 * top_fitness {
+            continue;
         }
         let cand = match refined.iter().find(|(p, _)| *p == c.pose) {
             Some((_, done)) => done.clone(),
@@ -520,6 +520,30 @@ fn best_refined(
         // refined.
         if clear {
             break;
+        }
+    }
+    if let Some(b) = &best
+        && let Some(pose) = disambiguate(model, scene, &b.scene_from_model)
+    {
+        let cand = refine_and_score(
+            model_index,
+            model,
+            model_tree,
+            scene,
+            config,
+            &pose,
+            b.ransac_iterations,
+            timings,
+        );
+        sw.lap();
+        tracing::debug!(
+            model = %model.name,
+            fitness = cand.fitness,
+            rmse = cand.rmse,
+            "near-symmetric alternative"
+        );
+        if rank(&cand, b) == std::cmp::Ordering::Less {
+            best = Some(cand);
         }
     }
     best.ok_or_else(|| {
@@ -702,11 +726,156 @@ fn ppf_coarse(
                 fitness,
                 rmse: r.inlier_rmse,
                 iterations: 0,
+                rank: fitness,
             });
         }
     }
     timings.push("coarse_icp", sw.lap());
+    // Refinement order by the chamfer cost, which (unlike the fitness of the model side alone)
+    // tells a box-like part from the same part turned end for end.
+    let costs: Vec<f64> = coarse
+        .par_iter()
+        .map(|c| {
+            ChamferCost::new(model, scene, &c.pose).map_or(f64::INFINITY, |ch| ch.cost(&c.pose))
+        })
+        .collect();
+    for (c, cost) in coarse.iter_mut().zip(costs) {
+        c.rank = -cost;
+    }
+    timings.push("hypothesis_scoring", sw.lap());
     Ok(coarse)
+}
+
+/// A truncated chamfer distance between a model at a pose and the scene around it: the mean
+/// squared distance, truncated at one voxel, from the model's dense points expected visible to
+/// the full-resolution scene, plus the same from the off-table scene points around the part to
+/// the model. Unlike the fitness, it sees what a near-symmetric part's small features say: a
+/// misplaced tab, or a part turned end for end, leaves both the model's feature and the scene's
+/// unexplained.
+struct ChamferCost<'a> {
+    model: &'a Model,
+    viewpoint: nalgebra::Point3<f64>,
+    scene_index: KdTree,
+    object: Vec<Point3f>,
+    model_index: KdTree,
+    tau2: f32,
+}
+
+impl<'a> ChamferCost<'a> {
+    fn new(model: &'a Model, scene: &Scene, pose: &Isometry3) -> Option<ChamferCost<'a>> {
+        let centre = model
+            .dense_points
+            .iter()
+            .fold(Vector3f::zeros(), |a, p| a + p.coords)
+            / model.dense_points.len().max(1) as f32;
+        let c = pose.cast::<f32>() * Point3f::from(centre);
+        let radius = (model.diameter * 0.5 + 3.0 * model.voxel) as f32;
+        let r2 = radius * radius;
+        let around: Vec<Point3f> = scene
+            .dense_points
+            .iter()
+            .filter(|p| (*p - c).norm_squared() <= r2)
+            .copied()
+            .collect();
+        let object: Vec<Point3f> = scene
+            .object_points
+            .iter()
+            .filter(|p| (*p - c).norm_squared() <= r2)
+            .copied()
+            .collect();
+        Some(ChamferCost {
+            model,
+            viewpoint: scene.viewpoint,
+            scene_index: KdTree::new(&around).ok()?,
+            object,
+            model_index: KdTree::new(&model.dense_points).ok()?,
+            tau2: (model.voxel * model.voxel) as f32,
+        })
+    }
+
+    fn cost(&self, pose: &Isometry3) -> f64 {
+        let m = self.model;
+        let visible = visible_points(
+            &m.dense_points,
+            &m.dense_normals,
+            pose,
+            &self.viewpoint,
+            m.voxel / 3.0,
+        );
+        if visible.is_empty() {
+            return f64::INFINITY;
+        }
+        let t = pose.cast::<f32>();
+        let model_side: f64 = visible
+            .iter()
+            .map(|&i| {
+                self.scene_index
+                    .nearest(&(t * m.dense_points[i]))
+                    .map_or(self.tau2, |n| n.dist2.min(self.tau2)) as f64
+            })
+            .sum::<f64>()
+            / visible.len() as f64;
+        let inv = pose.inverse().cast::<f32>();
+        let scene_side: f64 = self
+            .object
+            .iter()
+            .map(|q| {
+                self.model_index
+                    .nearest(&(inv * q))
+                    .map_or(self.tau2, |n| n.dist2.min(self.tau2)) as f64
+            })
+            .sum::<f64>()
+            / self.object.len().max(1) as f64;
+        model_side + scene_side
+    }
+}
+
+/// The pose among `pose`'s near-symmetric alternatives that best explains the scene by the
+/// [`ChamferCost`], when it is clearly (5 %) better than `pose` itself. Alternatives: for a model
+/// with a near-symmetry axis, every rotation about it (each 5 degrees, then each degree around
+/// the best); otherwise the model's own near self-symmetries (`Model::ambiguities`: half and
+/// quarter turns about its principal axes that map it nearly onto itself, such as a box-like
+/// part turned end for end).
+fn disambiguate(model: &Model, scene: &Scene, pose: &Isometry3) -> Option<Isometry3> {
+    if model.symmetry_axis.is_none() && model.ambiguities.is_empty() {
+        return None;
+    }
+    let chamfer = ChamferCost::new(model, scene, pose)?;
+    let own = chamfer.cost(pose);
+    let best = match &model.symmetry_axis {
+        Some(axis) => {
+            let step = 5f64.to_radians();
+            let coarse: Vec<f64> = (0..72)
+                .into_par_iter()
+                .map(|k| chamfer.cost(&(pose * axis.rotation(k as f64 * step))))
+                .collect();
+            let (k, _) = coarse
+                .iter()
+                .enumerate()
+                .min_by(|a, b| a.1.total_cmp(b.1).then(a.0.cmp(&b.0)))?;
+            (-4..=4)
+                .into_par_iter()
+                .map(|j| {
+                    let p = pose * axis.rotation(k as f64 * step + j as f64 * 1f64.to_radians());
+                    (chamfer.cost(&p), p)
+                })
+                .collect::<Vec<_>>()
+                .into_iter()
+                .min_by(|a, b| a.0.total_cmp(&b.0))?
+        }
+        None => model
+            .ambiguities
+            .par_iter()
+            .map(|a| {
+                let p = pose * a;
+                (chamfer.cost(&p), p)
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .min_by(|a, b| a.0.total_cmp(&b.0))?,
+    };
+    tracing::debug!(own, best = best.0, "disambiguation");
+    (best.0 < 0.95 * own).then_some(best.1)
 }
 
 /// Fine ICP of the dense model (its part expected visible) against the dense scene around the

@@ -44,6 +44,12 @@ pub struct PpfConfig {
     /// every flat face of the part, of its neighbours and of a bin says too; on a boxy part they
     /// are most of the pairs and would cost most of the voting. `None` keeps them.
     pub coplanar_tolerance: Option<f64>,
+    /// Feature bins holding more model pairs than this factor times the mean of the non-empty
+    /// bins are dropped from the table (`None` keeps all). A feature that many pairs share says
+    /// little about the pose (the right angles between the faces of a box-like part), while each
+    /// look-up of it casts that many votes: the frequent bins are most of the voting time and
+    /// little of its information, like stop words in a text index.
+    pub max_bucket_factor: Option<f64>,
     /// Every `reference_stride`-th scene point (in the given order) is a reference point.
     pub reference_stride: usize,
     /// Peaks kept per reference point.
@@ -66,6 +72,7 @@ impl PpfConfig {
             rotation_bins: 30,
             spread_votes: true,
             coplanar_tolerance: Some(12f64.to_radians()),
+            max_bucket_factor: Some(2.0),
             reference_stride: 5,
             peaks_per_reference: 3,
             cluster_rotation: 24f64.to_radians(),
@@ -100,6 +107,11 @@ impl PpfConfig {
         }
         if self.peaks_per_reference == 0 {
             return bad("peaks_per_reference", 0.0, "must be >= 1");
+        }
+        if let Some(f) = self.max_bucket_factor
+            && !(f.is_finite() && f > 0.0)
+        {
+            return bad("max_bucket_factor", f, "must be > 0");
         }
         if !(self.cluster_rotation >= 0.0 && self.cluster_translation >= 0.0) {
             return bad("cluster_rotation", self.cluster_rotation, "must be >= 0");
@@ -258,12 +270,26 @@ impl PpfModel {
         for e in per_ref.iter().flatten() {
             counts[e.0 as usize + 1] += 1;
         }
+        if let Some(factor) = config.max_bucket_factor {
+            let total: u64 = counts.iter().map(|&c| c as u64).sum();
+            let occupied = counts.iter().filter(|&&c| c > 0).count().max(1);
+            let cap = (factor * total as f64 / occupied as f64).ceil() as usize;
+            for c in counts.iter_mut() {
+                if *c as usize > cap {
+                    *c = 0;
+                }
+            }
+        }
+        let kept: Vec<bool> = counts[1..].iter().map(|&c| c > 0).collect();
         for k in 0..keys {
             counts[k + 1] += counts[k];
         }
         let mut fill = counts.clone();
         let mut entries = vec![(0u32, 0f32); counts[keys] as usize];
         for &(key, i, a) in per_ref.iter().flatten() {
+            if !kept[key as usize] {
+                continue;
+            }
             let slot = &mut fill[key as usize];
             entries[*slot as usize] = (i, a);
             *slot += 1;
@@ -286,6 +312,23 @@ impl PpfModel {
     /// Number of stored pairs.
     pub fn pair_count(&self) -> usize {
         self.entries.len()
+    }
+
+    /// Mean number of model pairs a scene pair's look-up meets, `sum(c^2) / sum(c)` over the
+    /// feature bins: the cost of one look-up, and a measure of how little a pair says.
+    pub fn mean_bucket_seen(&self) -> f64 {
+        let mut sum = 0u64;
+        let mut sum2 = 0u64;
+        for w in self.offsets.windows(2) {
+            let c = (w[1] - w[0]) as u64;
+            sum += c;
+            sum2 += c * c;
+        }
+        if sum == 0 {
+            0.0
+        } else {
+            sum2 as f64 / sum as f64
+        }
     }
 
     /// The configuration the table was built with.
