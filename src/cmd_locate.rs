@@ -35,6 +35,10 @@ pub struct LocateArgs {
     /// then counts those rows as estimates.
     #[arg(long, requires = "bop")]
     pub with_rejected: bool,
+    /// With `--bop`: look for this object (BOP id; repeatable) in every image instead of the
+    /// dataset's targets, e.g. to count false positives on images where it is absent.
+    #[arg(long = "find", requires = "bop", value_name = "OBJ_ID")]
+    pub find: Vec<u32>,
     /// TOML configuration (see config/locate.toml for every key and its default).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -73,14 +77,14 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
         config.seed = s;
     }
     if let (Some(root), Some(out)) = (&args.bop, &args.out) {
-        return crate::cmd_locate_bop::run(
-            root,
-            &args.split,
+        let options = crate::cmd_locate_bop::BopOptions {
+            split: &args.split,
             out,
-            &config,
-            args.render_png.as_deref(),
-            args.with_rejected,
-        );
+            render_dir: args.render_png.as_deref(),
+            with_rejected: args.with_rejected,
+            find: &args.find,
+        };
+        return crate::cmd_locate_bop::run(root, &options, &config);
     }
     let Some(scene_path) = args.scene.clone() else {
         bail!("--scene is required without --bop");

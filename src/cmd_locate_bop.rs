@@ -10,6 +10,20 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Instant;
 
+/// What `locate --bop` runs and writes.
+pub struct BopOptions<'a> {
+    /// The split folder.
+    pub split: &'a str,
+    /// Results CSV.
+    pub out: &'a Path,
+    /// Folder of pictures, if any.
+    pub render_dir: Option<&'a Path>,
+    /// Also write the best rejected pose of targets not found (negative score).
+    pub with_rejected: bool,
+    /// Objects to look for in every image instead of the targets (empty: the targets).
+    pub find: &'a [u32],
+}
+
 /// Runs the localization on every target of `test_targets_bop19.json` (or, without one, every
 /// ground-truth object of every image), with the dataset's CAD meshes as the only models, and
 /// writes BOP's results CSV (t in mm, time = wall seconds per image, scene preparation and every
@@ -19,14 +33,14 @@ use std::time::Instant;
 /// With `render_dir`, one PNG per image (`SCENE_IMAGE.png`, ids zero-padded to 6 digits) shows
 /// every found part in green and, for parts not found, the best rejected candidate in red with
 /// a red frame, over the image's RGB picture (or its depth as colour).
-pub fn run(
-    root: &Path,
-    split: &str,
-    out: &Path,
-    config: &LocateConfig,
-    render_dir: Option<&Path>,
-    with_rejected: bool,
-) -> Result<()> {
+pub fn run(root: &Path, options: &BopOptions, config: &LocateConfig) -> Result<()> {
+    let BopOptions {
+        split,
+        out,
+        render_dir,
+        with_rejected,
+        find,
+    } = *options;
     let dataset = BopDataset::open(root, split)?;
     if let Some(dir) = render_dir {
         std::fs::create_dir_all(dir)
@@ -36,6 +50,15 @@ pub fn run(
     // (scene, image) -> objects to find.
     let mut jobs: BTreeMap<(u32, u32), Vec<u32>> = BTreeMap::new();
     match &dataset.targets {
+        _ if !find.is_empty() => {
+            for s in &dataset.scenes {
+                for im in &s.images {
+                    jobs.entry((s.scene_id, im.im_id))
+                        .or_default()
+                        .extend_from_slice(find);
+                }
+            }
+        }
         Some(targets) => {
             for t in targets {
                 jobs.entry((t.scene_id, t.im_id))

@@ -79,6 +79,11 @@ pub struct Candidate {
     /// Fraction of the expected-visible model points that lie in space the sensor saw through
     /// (free-space violations).
     pub see_through: f64,
+    /// Fraction of the model's outline where the scene continues at its depth (computed for
+    /// candidates that pass the other thresholds; 0 for the others).
+    pub continuation: f64,
+    /// Two different poses explain the scene equally well (CAD models): not accepted.
+    pub ambiguous: bool,
     /// RANSAC iterations used.
     pub ransac_iterations: usize,
     /// True when the scores pass the decision thresholds.
@@ -448,6 +453,48 @@ fn align_model(
     )
 }
 
+/// Among refined CAD candidates with their chamfer costs: the accepted one with the lowest cost.
+/// When another accepted candidate at a different pose (over 10 degrees or two voxels away, and
+/// not a rotation about the model's symmetry axis, which is the same pose for the part) explains
+/// the scene within 5 % of that cost, the scan cannot tell them apart (a box-like part seen on
+/// its narrow side, turned end for end): the choice is marked ambiguous and not accepted.
+/// `None` when no candidate is accepted.
+fn choose_by_chamfer(model: &Model, pool: &[(Candidate, f64)]) -> Option<Candidate> {
+    let (best, cost) = pool
+        .iter()
+        .filter(|(c, _)| c.accepted)
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let same_part_pose = |a: &Isometry3, b: &Isometry3| {
+        let (dr, dt) = partloc_core::transform::pose_error(a, b);
+        if dr < 10f64.to_radians() && dt < 2.0 * model.voxel {
+            return true;
+        }
+        model.symmetry_axis.is_some_and(|axis| {
+            // b = a * R: R a rotation about the axis when it keeps the axis' point and the
+            // rotation's own axis is the symmetry axis.
+            let r = a.inverse() * b;
+            let moved = (r * axis.point - axis.point).norm();
+            let along = r
+                .rotation
+                .axis()
+                .is_none_or(|ax| ax.dot(&axis.direction).abs() > 0.99);
+            moved < 2.0 * model.voxel && along
+        })
+    };
+    let mut chosen = best.clone();
+    let rival = pool.iter().any(|(c, k)| {
+        c.accepted
+            && *k <= cost * 1.05
+            && !same_part_pose(&c.scene_from_model, &best.scene_from_model)
+    });
+    if rival {
+        tracing::debug!(model = %model.name, cost, "ambiguous: two poses explain the scene");
+        chosen.accepted = false;
+        chosen.ambiguous = true;
+    }
+    Some(chosen)
+}
+
 /// The best distinct coarse hypotheses (`refine.fine_candidates`) refined at full resolution
 /// and scored; the best by [`rank`] is the model's candidate. `refined` holds the ones already
 /// refined (by pose).
@@ -477,7 +524,15 @@ fn best_refined(
             distinct.push(c);
         }
     }
+    let surface = model.kind == ModelKind::Surface;
     let mut best: Option<Candidate> = None;
+    // CAD surfaces: every refined candidate with its chamfer cost, to pick by it and to see
+    // whether two different poses explain the scene equally well.
+    let mut pool: Vec<(Candidate, f64)> = Vec::new();
+    let chamfer_of = |c: &Candidate| {
+        ChamferCost::new(model, scene, &c.scene_from_model)
+            .map_or(f64::INFINITY, |ch| ch.cost(&c.scene_from_model))
+    };
     let top_fitness = distinct.iter().map(|c| c.fitness).fold(0.0, f64::max);
     for c in distinct.iter().take(config.refine.fine_candidates) {
         // A hypothesis far behind the best one at the coarse level is not worth refining.
@@ -510,15 +565,19 @@ fn best_refined(
             "hypothesis"
         );
         let clear = cand.accepted && cand.fitness >= config.decision.early_accept_fitness;
+        if surface {
+            let cost = chamfer_of(&cand);
+            pool.push((cand.clone(), cost));
+        }
         if best
             .as_ref()
             .is_none_or(|b| rank(&cand, b) == std::cmp::Ordering::Less)
         {
             best = Some(cand);
         }
-        // A clear match: the other hypotheses (ranked lower at the coarse level) are not
-        // refined.
-        if clear {
+        // A clear match of a recorded view: the other hypotheses (ranked lower at the coarse
+        // level) are not refined.
+        if clear && !surface {
             break;
         }
     }
@@ -542,10 +601,18 @@ fn best_refined(
             rmse = cand.rmse,
             "near-symmetric alternative"
         );
+        if surface {
+            let cost = chamfer_of(&cand);
+            pool.push((cand.clone(), cost));
+        }
         if rank(&cand, b) == std::cmp::Ordering::Less {
             best = Some(cand);
         }
     }
+    if surface && let Some(chosen) = choose_by_chamfer(model, &pool) {
+        best = Some(chosen);
+    }
+    timings.push("hypothesis_scoring", sw.lap());
     best.ok_or_else(|| {
         LocateError::Other(format!(
             "global registration found no hypothesis for model '{}'",
@@ -954,11 +1021,39 @@ fn refine_and_score(
         .collect();
     let unoccluded = visible.len() as f64 / self_visible.len().max(1) as f64;
     let s = score(model, &local, &fine, config.refine.fine_distance, &visible);
-    timings.push("refine_scoring", sw.lap());
-    let accepted = s.fitness >= config.decision.min_fitness
+    let mut accepted = s.fitness >= config.decision.min_fitness
         && s.rmse <= config.decision.max_rmse
         && see_through <= config.decision.max_see_through
         && unoccluded >= config.decision.min_unoccluded;
+    let mut continuation = 0.0;
+    // CAD surfaces only: a recorded view carries the bits of table and clutter its segmentation
+    // left around the part, which continue the scene at its outline by construction.
+    if accepted && model.kind == ModelKind::Surface {
+        let table = scene.plane;
+        let band = scene.plane_band;
+        let c = crate::visibility::silhouette_continuation(
+            &world,
+            &local.around,
+            &scene.viewpoint,
+            (model.voxel / dist) as f32,
+            (1.5 * model.voxel) as f32,
+            |p| table.is_some_and(|(n, d)| (n.dot(&p.coords.cast::<f64>()) + d).abs() <= band),
+        );
+        // Judged only with enough evidence: around a part on a table the ring is mostly table.
+        continuation = if c.continued + c.edge >= 20 {
+            c.fraction()
+        } else {
+            0.0
+        };
+        tracing::debug!(
+            continued = c.continued,
+            edge = c.edge,
+            fitness = s.fitness,
+            "outline continuation"
+        );
+        accepted = continuation <= config.decision.max_continuation;
+    }
+    timings.push("refine_scoring", sw.lap());
     Candidate {
         model_index,
         model_name: model.name.clone(),
@@ -970,6 +1065,8 @@ fn refine_and_score(
         visible_points: s.visible,
         model_points: model.dense_points.len(),
         see_through,
+        continuation,
+        ambiguous: false,
         ransac_iterations,
         accepted,
     }

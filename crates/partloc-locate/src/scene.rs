@@ -38,6 +38,8 @@ pub struct Scene {
     pub clusters: Vec<Vec<usize>>,
     /// Table plane `n . p + d = 0` with `n` towards the sensor, if one was found.
     pub plane: Option<(nalgebra::Vector3<f64>, f64)>,
+    /// Points within this distance of the plane (metres) count as the table.
+    pub plane_band: f64,
     /// Diameter (bounding-box diagonal) of the cleaned scene.
     pub diameter: f64,
     /// Stage timings.
@@ -148,6 +150,7 @@ impl Scene {
 
         // The table: the dominant plane; removed only for feature matching.
         let mut plane = None;
+        let mut plane_band = 0.0;
         let mut object_points = None;
         if config.plane.enabled
             && let Some(fit) = partloc_cloud::plane::segment_plane(
@@ -176,6 +179,7 @@ impl Scene {
             let rms = (sum2 / fit.inliers.len().max(1) as f64).sqrt();
             let thr = (3.0 * rms).clamp(0.001, config.plane.distance_threshold);
             tracing::debug!(rms, band = thr, "table plane");
+            plane_band = thr;
             object_points = Some(
                 grid.points
                     .iter()
@@ -237,6 +241,7 @@ impl Scene {
             object_features,
             object_index,
             plane,
+            plane_band,
             diameter,
             timings,
         })

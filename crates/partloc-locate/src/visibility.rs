@@ -246,3 +246,213 @@ mod see_through_tests {
         assert!(see_through_fraction(&behind, &wall, &vp, cell, 0.006) < 0.01);
     }
 }
+
+/// What the scene shows just outside a model's silhouette (see [`silhouette_continuation`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Continuation {
+    /// Ring cells whose scene surface continues the model's boundary at its depth.
+    pub continued: usize,
+    /// Ring cells whose scene surface lies behind the boundary: a depth edge, as a real object's
+    /// outline makes.
+    pub edge: usize,
+}
+
+impl Continuation {
+    /// `continued / (continued + edge)`; 0 without evidence either way.
+    pub fn fraction(&self) -> f64 {
+        let n = self.continued + self.edge;
+        if n == 0 {
+            0.0
+        } else {
+            self.continued as f64 / n as f64
+        }
+    }
+}
+
+/// Checks the outline of a model placed in the scene: a real object's outline is a depth edge
+/// (what the sensor sees just outside it lies behind it, or in front when something occludes
+/// it), while a model wrongly fitted onto a face of something larger, say a part's side onto a
+/// box, has that larger surface continuing outside its outline at the same depth.
+///
+/// `model` are the model's expected-visible points in the scene frame, `scene` the scene's points
+/// around it. Both are binned on an angular grid of `cell_rad` around the direction from
+/// `viewpoint` to the model's centre, keeping the nearest range per cell. The model's occupied
+/// cells, closed by one cell (to fill the gaps of its sampling and small openings), are its
+/// silhouette; the cells within two of it are the ring. A ring cell's nearest scene range is
+/// compared with the nearest model range of the silhouette cells within two: within
+/// `tolerance` it continues the model, farther it is an edge, nearer it is an occluder (not
+/// counted); cells without scene data say nothing. Scene points for which `ignore` holds (the
+/// table the part rests on, which touches every resting part's outline) are left out.
+pub fn silhouette_continuation(
+    model: &[Point3f],
+    scene: &[Point3f],
+    viewpoint: &nalgebra::Point3<f64>,
+    cell_rad: f32,
+    tolerance: f32,
+    ignore: impl Fn(&Point3f) -> bool,
+) -> Continuation {
+    if model.is_empty() || !(cell_rad > 0.0) {
+        return Continuation::default();
+    }
+    let vp = viewpoint.cast::<f32>();
+    let centre = model.iter().fold(Vector3f::zeros(), |a, p| a + p.coords) / model.len() as f32;
+    let axis = centre - vp.coords;
+    let Some(z) = axis.try_normalize(1e-9) else {
+        return Continuation::default();
+    };
+    let helper = if z.x.abs() < 0.9 {
+        Vector3f::x()
+    } else {
+        Vector3f::y()
+    };
+    let x = z.cross(&helper).normalize();
+    let y = z.cross(&x);
+    let project = |p: &Point3f| -> Option<(i64, i64, f32)> {
+        let d = p - vp;
+        let dz = d.dot(&z);
+        if dz <= 0.0 {
+            return None;
+        }
+        Some((
+            (d.dot(&x) / dz / cell_rad).floor() as i64,
+            (d.dot(&y) / dz / cell_rad).floor() as i64,
+            d.norm(),
+        ))
+    };
+    let cells: Vec<(i64, i64, f32)> = model.iter().filter_map(project).collect();
+    if cells.is_empty() {
+        return Continuation::default();
+    }
+    let margin = 4;
+    let (mut u0, mut v0, mut u1, mut v1) = (i64::MAX, i64::MAX, i64::MIN, i64::MIN);
+    for &(u, v, _) in &cells {
+        u0 = u0.min(u);
+        v0 = v0.min(v);
+        u1 = u1.max(u);
+        v1 = v1.max(v);
+    }
+    let (u0, v0) = (u0 - margin, v0 - margin);
+    let w = (u1 + margin - u0 + 1) as usize;
+    let h = (v1 + margin - v0 + 1) as usize;
+    if w * h > 4_000_000 {
+        return Continuation::default();
+    }
+    let at = |u: i64, v: i64| -> Option<usize> {
+        let (i, j) = (u - u0, v - v0);
+        (i >= 0 && j >= 0 && (i as usize) < w && (j as usize) < h)
+            .then(|| j as usize * w + i as usize)
+    };
+    let mut depth = vec![f32::INFINITY; w * h];
+    for &(u, v, r) in &cells {
+        if let Some(k) = at(u, v) {
+            depth[k] = depth[k].min(r);
+        }
+    }
+    // Closing by one cell: dilate, then keep only the cells whose whole 3x3 block is in the
+    // dilation. A filled gap takes the nearest range around it.
+    let occupied = |d: &[f32], u: i64, v: i64| at(u, v).is_some_and(|k| d[k].is_finite());
+    let mut dilated = vec![false; w * h];
+    for j in 0..h as i64 {
+        for i in 0..w as i64 {
+            let (u, v) = (i + u0, j + v0);
+            let any = (-1..=1).any(|dv| (-1..=1).any(|du| occupied(&depth, u + du, v + dv)));
+            dilated[j as usize * w + i as usize] = any;
+        }
+    }
+    let mut silhouette = depth.clone();
+    for j in 0..h as i64 {
+        for i in 0..w as i64 {
+            let k = j as usize * w + i as usize;
+            if silhouette[k].is_finite() {
+                continue;
+            }
+            let (u, v) = (i + u0, j + v0);
+            let closed = (-1..=1)
+                .all(|dv| (-1..=1).all(|du| at(u + du, v + dv).is_some_and(|n| dilated[n])));
+            if closed {
+                let mut m = f32::INFINITY;
+                for dv in -1..=1 {
+                    for du in -1..=1 {
+                        if let Some(n) = at(u + du, v + dv) {
+                            m = m.min(depth[n]);
+                        }
+                    }
+                }
+                silhouette[k] = m;
+            }
+        }
+    }
+    let mut scene_depth = vec![f32::INFINITY; w * h];
+    for p in scene {
+        if ignore(p) {
+            continue;
+        }
+        if let Some((u, v, r)) = project(p)
+            && let Some(k) = at(u, v)
+        {
+            scene_depth[k] = scene_depth[k].min(r);
+        }
+    }
+    let mut out = Continuation::default();
+    for j in 0..h as i64 {
+        for i in 0..w as i64 {
+            let k = j as usize * w + i as usize;
+            let s = scene_depth[k];
+            if silhouette[k].is_finite() || !s.is_finite() {
+                continue;
+            }
+            let (u, v) = (i + u0, j + v0);
+            let mut boundary = f32::INFINITY;
+            for dv in -2..=2 {
+                for du in -2..=2 {
+                    if let Some(n) = at(u + du, v + dv) {
+                        boundary = boundary.min(silhouette[n]);
+                    }
+                }
+            }
+            if !boundary.is_finite() {
+                continue;
+            }
+            if (s - boundary).abs() <= tolerance {
+                out.continued += 1;
+            } else if s > boundary {
+                out.edge += 1;
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod continuation_tests {
+    use super::*;
+
+    fn sheet(x0: f32, x1: f32, y0: f32, y1: f32, z: f32, step: f32) -> Vec<Point3f> {
+        let mut p = Vec::new();
+        let (nx, ny) = (((x1 - x0) / step) as i32, ((y1 - y0) / step) as i32);
+        for i in 0..=nx {
+            for j in 0..=ny {
+                p.push(Point3f::new(x0 + i as f32 * step, y0 + j as f32 * step, z));
+            }
+        }
+        p
+    }
+
+    #[test]
+    fn a_patch_on_a_larger_face_continues_a_box_on_a_far_table_is_an_edge() {
+        let vp = nalgebra::Point3::origin();
+        let model = sheet(-0.02, 0.02, -0.02, 0.02, 0.5, 0.001);
+        // Scene 1: one large face at the model's depth.
+        let wall = sheet(-0.1, 0.1, -0.1, 0.1, 0.5, 0.001);
+        let c = silhouette_continuation(&model, &wall, &vp, 0.004, 0.006, |_| false);
+        assert!(c.fraction() > 0.95, "{c:?}");
+        // Scene 2: the patch itself, and a background 10 cm behind.
+        let mut scene = model.clone();
+        scene.extend(sheet(-0.1, 0.1, -0.1, 0.1, 0.6, 0.001));
+        let c = silhouette_continuation(&model, &scene, &vp, 0.004, 0.006, |_| false);
+        assert!(c.fraction() < 0.05 && c.edge > 20, "{c:?}");
+        // Ignored points (the table) say nothing.
+        let c = silhouette_continuation(&model, &wall, &vp, 0.004, 0.006, |p| p.z > 0.4);
+        assert_eq!(c, Continuation::default());
+    }
+}
