@@ -291,7 +291,7 @@ pub fn silhouette_continuation(
     tolerance: f32,
     ignore: impl Fn(&Point3f) -> bool,
 ) -> Continuation {
-    if model.is_empty() || !(cell_rad > 0.0) {
+    if model.is_empty() || cell_rad.is_nan() || cell_rad <= 0.0 {
         return Continuation::default();
     }
     let vp = viewpoint.cast::<f32>();
