@@ -201,8 +201,8 @@ fn bench_dir() -> Option<PathBuf> {
 }
 
 /// `locate --bop` on the relay's synthetic set with the CAD mesh as the only model: every pose
-/// it reports is right (5 deg / 5 mm), and it finds at least the 8 of 20 it found when this test
-/// was written (the issue's target is 19 of 20; see the README's status).
+/// it reports is right (5 deg / 5 mm), and it finds at least 19 of the 20 (20 when this test was
+/// last tightened; one of margin for floating-point differences between machines).
 #[test]
 fn locate_bop_reports_only_right_poses_from_the_cad_mesh() {
     let Some(bench) = bench_dir() else { return };
@@ -241,6 +241,93 @@ fn locate_bop_reports_only_right_poses_from_the_cad_mesh() {
         );
         right += 1;
     }
-    assert!(right >= 8, "only {right} of 20 found");
+    assert!(right >= 19, "only {right} of 20 found");
     std::fs::remove_file(&out).ok();
+}
+
+/// Runs `locate --bop` with extra arguments and returns the results.
+fn locate_bop(root: &Path, extra: &[&str]) -> Vec<partloc_io::bop::BopResult> {
+    let out = std::env::temp_dir().join(format!(
+        "partloc-bop-{}-{}.csv",
+        std::process::id(),
+        root.file_name().and_then(|n| n.to_str()).unwrap_or("set")
+    ));
+    let run = partloc()
+        .args(["locate", "--bop"])
+        .arg(root)
+        .arg("--out")
+        .arg(&out)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let results = partloc_io::bop::read_results_csv(&out).unwrap();
+    std::fs::remove_file(&out).ok();
+    results
+}
+
+/// The three parametric parts of `parts_single_v1` (an L-bracket, a relay-like box with pins, a
+/// flanged bushing with a tab), CAD meshes only: at least 54 of the 60 targets right within
+/// 5 deg / 5 mm (55 when written; the issue's target is 57), and at most 3 wrong poses reported as
+/// found (3 when written: the bracket turned end for end on a view of its narrow side, and the
+/// bushing about 5 deg off about its axis).
+#[test]
+fn locate_bop_finds_the_three_parametric_parts() {
+    let Some(bench) = bench_dir() else { return };
+    let root = bench.join("parts_single_v1");
+    let results = locate_bop(&root, &[]);
+    let dataset = partloc_io::bop::BopDataset::open(&root, "test").unwrap();
+    let (mut right, mut wrong) = (0, Vec::new());
+    for r in &results {
+        let im = dataset
+            .scene(r.scene_id)
+            .and_then(|s| s.images.iter().find(|i| i.im_id == r.im_id))
+            .unwrap();
+        let gt = im.gt.iter().find(|g| g.obj_id == r.obj_id).unwrap();
+        let (dr, dt) =
+            partloc_core::transform::pose_error(&r.camera_from_model, &gt.camera_from_model);
+        if dr.to_degrees() < 5.0 && dt < 0.005 {
+            right += 1;
+        } else {
+            wrong.push((r.obj_id, r.im_id, dr.to_degrees(), dt * 1e3));
+        }
+    }
+    eprintln!("{right} of 60 right; wrong: {wrong:?}");
+    assert!(right >= 54, "only {right} of 60 right");
+    assert!(wrong.len() <= 3, "wrong poses reported as found: {wrong:?}");
+}
+
+/// No part, only distractor primitives on the table (100 images rendered by `partloc synth
+/// --mode absent`, seed 7): the relay's CAD mesh is reported found in at most 5 of them (3 when
+/// written; the issue asks for at most 1).
+#[test]
+fn absent_part_is_not_found() {
+    let Some(data) = data_dir() else { return };
+    let root = std::env::temp_dir().join(format!("partloc-absent-{}", std::process::id()));
+    let synth = partloc()
+        .args([
+            "synth", "--mode", "absent", "--images", "100", "--seed", "7", "--model",
+        ])
+        .arg(data.join("clouds/models/relay_cad_mesh_m.ply"))
+        .arg("--out")
+        .arg(&root)
+        .output()
+        .unwrap();
+    assert!(
+        synth.status.success(),
+        "{}",
+        String::from_utf8_lossy(&synth.stderr)
+    );
+    let results = locate_bop(&root, &["--find", "1"]);
+    std::fs::remove_dir_all(&root).ok();
+    let found: Vec<(u32, f64)> = results.iter().map(|r| (r.im_id, r.score)).collect();
+    assert!(
+        found.len() <= 5,
+        "found in {} of 100 images: {found:?}",
+        found.len()
+    );
 }
