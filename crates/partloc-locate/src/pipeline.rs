@@ -304,10 +304,23 @@ fn align_model(
         let targets = neighbourhood_targets(model, scene, config);
         let model_tree =
             KdTree::new(&model.points).map_err(|e| LocateError::Other(e.to_string()))?;
-        let coarse = ppf_coarse(model, ppf, scene, &targets, config, &coarse_cfg, timings)?;
+        let mut sw0 = Stopwatch::start();
+        let chamfer = ChamferCost::new(model, scene, &target_centres(model, scene, &targets));
+        timings.push("chamfer_index", sw0.lap());
+        let coarse = ppf_coarse(
+            model,
+            chamfer.as_ref(),
+            ppf,
+            scene,
+            &targets,
+            config,
+            &coarse_cfg,
+            timings,
+        )?;
         return best_refined(
             model_index,
             model,
+            chamfer.as_ref(),
             &model_tree,
             scene,
             config,
@@ -440,9 +453,11 @@ fn align_model(
             }
         }
     }
+    let chamfer = ChamferCost::new(model, scene, &target_centres(model, scene, &targets));
     best_refined(
         model_index,
         model,
+        chamfer.as_ref(),
         &model_tree,
         scene,
         config,
@@ -502,6 +517,7 @@ fn choose_by_chamfer(model: &Model, pool: &[(Candidate, f64)]) -> Option<Candida
 fn best_refined(
     model_index: usize,
     model: &Model,
+    chamfer: Option<&ChamferCost>,
     model_tree: &KdTree,
     scene: &Scene,
     config: &LocateConfig,
@@ -529,10 +545,8 @@ fn best_refined(
     // CAD surfaces: every refined candidate with its chamfer cost, to pick by it and to see
     // whether two different poses explain the scene equally well.
     let mut pool: Vec<(Candidate, f64)> = Vec::new();
-    let chamfer_of = |c: &Candidate| {
-        ChamferCost::new(model, scene, &c.scene_from_model)
-            .map_or(f64::INFINITY, |ch| ch.cost(&c.scene_from_model))
-    };
+    let chamfer_of =
+        |c: &Candidate| chamfer.map_or(f64::INFINITY, |ch| ch.cost(&c.scene_from_model));
     let top_fitness = distinct.iter().map(|c| c.fitness).fold(0.0, f64::max);
     for c in distinct.iter().take(config.refine.fine_candidates) {
         // A hypothesis far behind the best one at the coarse level is not worth refining.
@@ -582,7 +596,8 @@ fn best_refined(
         }
     }
     if let Some(b) = &best
-        && let Some(pose) = disambiguate(model, scene, &b.scene_from_model)
+        && let Some(ch) = chamfer
+        && let Some(pose) = disambiguate(model, ch, &b.scene_from_model)
     {
         let cand = refine_and_score(
             model_index,
@@ -612,7 +627,7 @@ fn best_refined(
     if surface && let Some(chosen) = choose_by_chamfer(model, &pool) {
         best = Some(chosen);
     }
-    timings.push("hypothesis_scoring", sw.lap());
+    timings.push("chamfer_choice", sw.lap());
     best.ok_or_else(|| {
         LocateError::Other(format!(
             "global registration found no hypothesis for model '{}'",
@@ -643,6 +658,21 @@ fn search_targets(model: &Model, scene: &Scene, config: &LocateConfig) -> Vec<(f
         targets.push((f64::INFINITY, (0..scene.object_points.len()).collect()));
     }
     targets
+}
+
+/// Points that cover the search targets: one per cell of half the model's diameter (any target
+/// point lies within about half a diameter of one of them, however large the target).
+fn target_centres(model: &Model, scene: &Scene, targets: &[(f64, Vec<usize>)]) -> Vec<Point3f> {
+    let mut centres = Vec::new();
+    for (_, t) in targets {
+        let reps = crate::model::grid_representatives(
+            &scene.object_points,
+            t.iter().copied(),
+            0.5 * model.diameter,
+        );
+        centres.extend(reps.into_iter().map(|i| scene.object_points[i]));
+    }
+    centres
 }
 
 /// Targets of the point pair voting: the off-table points within `0.6 x diameter` of the centre
@@ -734,8 +764,10 @@ fn front_fitness(model: &Model, scene: &Scene, pose: &Isometry3, max_distance: f
 
 /// Point pair voting on every target, the clusters of poses ranked by their front fitness, the
 /// best `refine.fine_candidates * 3` refined by the coarse ICP and ranked again.
+#[allow(clippy::too_many_arguments)]
 fn ppf_coarse(
     model: &Model,
+    chamfer: Option<&ChamferCost>,
     ppf: &partloc_registration::PpfModel,
     scene: &Scene,
     targets: &[(f64, Vec<usize>)],
@@ -802,14 +834,12 @@ fn ppf_coarse(
     // tells a box-like part from the same part turned end for end.
     let costs: Vec<f64> = coarse
         .par_iter()
-        .map(|c| {
-            ChamferCost::new(model, scene, &c.pose).map_or(f64::INFINITY, |ch| ch.cost(&c.pose))
-        })
+        .map(|c| chamfer.map_or(f64::INFINITY, |ch| ch.cost(&c.pose)))
         .collect();
     for (c, cost) in coarse.iter_mut().zip(costs) {
         c.rank = -cost;
     }
-    timings.push("hypothesis_scoring", sw.lap());
+    timings.push("chamfer_order", sw.lap());
     Ok(coarse)
 }
 
@@ -822,40 +852,43 @@ fn ppf_coarse(
 struct ChamferCost<'a> {
     model: &'a Model,
     viewpoint: nalgebra::Point3<f64>,
+    /// Full-resolution scene points around every search target.
     scene_index: KdTree,
-    object: Vec<Point3f>,
+    /// The off-table voxel points (the scene side of the cost takes those near the pose).
+    object: &'a [Point3f],
     model_index: KdTree,
+    /// Centre of the model's dense points (model frame).
+    model_centre: Point3f,
     tau2: f32,
 }
 
 impl<'a> ChamferCost<'a> {
-    fn new(model: &'a Model, scene: &Scene, pose: &Isometry3) -> Option<ChamferCost<'a>> {
-        let centre = model
-            .dense_points
-            .iter()
-            .fold(Vector3f::zeros(), |a, p| a + p.coords)
-            / model.dense_points.len().max(1) as f32;
-        let c = pose.cast::<f32>() * Point3f::from(centre);
-        let radius = (model.diameter * 0.5 + 3.0 * model.voxel) as f32;
+    /// Indexes the scene around the search targets (their centres `centres`) once, for every
+    /// pose the search will score: the model's reach (half its diameter and three voxels) plus a
+    /// quarter diameter of slack for what the refinement moves.
+    fn new(model: &'a Model, scene: &'a Scene, centres: &[Point3f]) -> Option<ChamferCost<'a>> {
+        let model_centre = Point3f::from(
+            model
+                .dense_points
+                .iter()
+                .fold(Vector3f::zeros(), |a, p| a + p.coords)
+                / model.dense_points.len().max(1) as f32,
+        );
+        let radius = (model.diameter * 0.75 + 3.0 * model.voxel) as f32;
         let r2 = radius * radius;
         let around: Vec<Point3f> = scene
             .dense_points
             .iter()
-            .filter(|p| (*p - c).norm_squared() <= r2)
-            .copied()
-            .collect();
-        let object: Vec<Point3f> = scene
-            .object_points
-            .iter()
-            .filter(|p| (*p - c).norm_squared() <= r2)
+            .filter(|p| centres.iter().any(|c| (*p - c).norm_squared() <= r2))
             .copied()
             .collect();
         Some(ChamferCost {
             model,
             viewpoint: scene.viewpoint,
             scene_index: KdTree::new(&around).ok()?,
-            object,
+            object: &scene.object_points,
             model_index: KdTree::new(&model.dense_points).ok()?,
+            model_centre,
             tau2: (model.voxel * model.voxel) as f32,
         })
     }
@@ -883,16 +916,21 @@ impl<'a> ChamferCost<'a> {
             .sum::<f64>()
             / visible.len() as f64;
         let inv = pose.inverse().cast::<f32>();
-        let scene_side: f64 = self
-            .object
-            .iter()
-            .map(|q| {
-                self.model_index
-                    .nearest(&(inv * q))
-                    .map_or(self.tau2, |n| n.dist2.min(self.tau2)) as f64
-            })
-            .sum::<f64>()
-            / self.object.len().max(1) as f64;
+        let c = t * self.model_centre;
+        let radius = (m.diameter * 0.5 + 3.0 * m.voxel) as f32;
+        let r2 = radius * radius;
+        let (mut sum, mut count) = (0.0f64, 0usize);
+        for q in self.object {
+            if (q - c).norm_squared() > r2 {
+                continue;
+            }
+            count += 1;
+            sum += self
+                .model_index
+                .nearest(&(inv * q))
+                .map_or(self.tau2, |n| n.dist2.min(self.tau2)) as f64;
+        }
+        let scene_side = sum / count.max(1) as f64;
         model_side + scene_side
     }
 }
@@ -903,11 +941,10 @@ impl<'a> ChamferCost<'a> {
 /// the best); otherwise the model's own near self-symmetries (`Model::ambiguities`: half and
 /// quarter turns about its principal axes that map it nearly onto itself, such as a box-like
 /// part turned end for end).
-fn disambiguate(model: &Model, scene: &Scene, pose: &Isometry3) -> Option<Isometry3> {
+fn disambiguate(model: &Model, chamfer: &ChamferCost, pose: &Isometry3) -> Option<Isometry3> {
     if model.symmetry_axis.is_none() && model.ambiguities.is_empty() {
         return None;
     }
-    let chamfer = ChamferCost::new(model, scene, pose)?;
     let own = chamfer.cost(pose);
     let best = match &model.symmetry_axis {
         Some(axis) => {
