@@ -182,11 +182,19 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
                 }
             }
             (None, Some(b)) => println!(
-                "not found (best: {} with fitness {:.3}, rmse {:.2} mm; thresholds {:.2} / {:.2} mm)",
+                "not found (best: {} with fitness {:.3}, rmse {:.2} mm, see-through {:.3}, outline continuation {:.2}{}; thresholds: fitness {:.2} (CAD {:.2}), rmse {:.2} mm)",
                 b.model_name,
                 b.fitness,
                 b.rmse * 1e3,
+                b.see_through,
+                b.continuation,
+                if b.ambiguous {
+                    ", ambiguous: another pose explains the scene as well"
+                } else {
+                    ""
+                },
                 config.decision.min_fitness,
+                config.decision.min_fitness_cad,
                 config.decision.max_rmse * 1e3
             ),
             (None, None) => println!("not found (no hypothesis)"),

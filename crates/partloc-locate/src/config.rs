@@ -246,8 +246,12 @@ impl Default for RefineConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DecisionConfig {
-    /// Minimum inlier fraction of the model points expected to be visible.
+    /// Minimum inlier fraction of the model points expected to be visible (recorded views).
     pub min_fitness: f64,
+    /// The same for CAD surfaces, whose expected-visible points leave out a voxel along the
+    /// silhouette (where depth sensors drop pixels), so that the fraction is higher for a right
+    /// pose and the bar can be too.
+    pub min_fitness_cad: f64,
     /// Maximum inlier RMSE (metres).
     pub max_rmse: f64,
     /// Maximum fraction of expected-visible model points in space the sensor saw through.
@@ -266,6 +270,7 @@ impl Default for DecisionConfig {
     fn default() -> Self {
         DecisionConfig {
             min_fitness: 0.92,
+            min_fitness_cad: 0.95,
             max_rmse: 0.0025,
             max_see_through: 0.05,
             min_unoccluded: 0.3,
@@ -335,8 +340,10 @@ impl LocateConfig {
             self.refine.coarse_distance_factor,
         )?;
         pos("refine.fine_distance", self.refine.fine_distance)?;
-        if !(0.0..=1.0).contains(&self.decision.min_fitness) {
-            return Err("decision.min_fitness must be in [0, 1]".into());
+        if !(0.0..=1.0).contains(&self.decision.min_fitness)
+            || !(0.0..=1.0).contains(&self.decision.min_fitness_cad)
+        {
+            return Err("decision.min_fitness and min_fitness_cad must be in [0, 1]".into());
         }
         pos("decision.max_rmse", self.decision.max_rmse)?;
         if let (Some(a), Some(b)) = (self.scene.crop_min, self.scene.crop_max)

@@ -1057,8 +1057,40 @@ fn refine_and_score(
         .map(|(&i, _)| i)
         .collect();
     let unoccluded = visible.len() as f64 / self_visible.len().max(1) as f64;
+    // A CAD surface's outline is where a depth sensor loses pixels (edge dropout, mixed pixels
+    // filtered out): the points within a voxel of the silhouette are not counted as expected.
+    let visible = if model.kind == ModelKind::Surface {
+        let keep = crate::visibility::interior_of_silhouette(
+            &world,
+            &scene.viewpoint,
+            (model.voxel / dist) as f32,
+        );
+        let interior: Vec<usize> = self_visible
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(&i, _)| i)
+            .collect();
+        let set: std::collections::HashSet<usize> = interior.into_iter().collect();
+        let v: Vec<usize> = visible
+            .iter()
+            .copied()
+            .filter(|i| set.contains(i))
+            .collect();
+        if v.len() * 4 >= visible.len() {
+            v
+        } else {
+            visible
+        }
+    } else {
+        visible
+    };
     let s = score(model, &local, &fine, config.refine.fine_distance, &visible);
-    let mut accepted = s.fitness >= config.decision.min_fitness
+    let min_fitness = match model.kind {
+        ModelKind::Surface => config.decision.min_fitness_cad,
+        ModelKind::PartialView => config.decision.min_fitness,
+    };
+    let mut accepted = s.fitness >= min_fitness
         && s.rmse <= config.decision.max_rmse
         && see_through <= config.decision.max_see_through
         && unoccluded >= config.decision.min_unoccluded;

@@ -247,6 +247,53 @@ mod see_through_tests {
     }
 }
 
+/// For each of `points` (scene frame), whether it lies inside the silhouette they make seen from
+/// `viewpoint`, not on its border: binned on an angular grid of `cell_rad`, a point is interior
+/// when the 8 cells around its own are occupied too.
+pub fn interior_of_silhouette(
+    points: &[Point3f],
+    viewpoint: &nalgebra::Point3<f64>,
+    cell_rad: f32,
+) -> Vec<bool> {
+    if points.is_empty() || cell_rad.is_nan() || cell_rad <= 0.0 {
+        return vec![true; points.len()];
+    }
+    let vp = viewpoint.cast::<f32>();
+    let centre = points.iter().fold(Vector3f::zeros(), |a, p| a + p.coords) / points.len() as f32;
+    let Some(z) = (centre - vp.coords).try_normalize(1e-9) else {
+        return vec![true; points.len()];
+    };
+    let helper = if z.x.abs() < 0.9 {
+        Vector3f::x()
+    } else {
+        Vector3f::y()
+    };
+    let x = z.cross(&helper).normalize();
+    let y = z.cross(&x);
+    let cells: Vec<Option<(i64, i64)>> = points
+        .iter()
+        .map(|p| {
+            let d = p - vp;
+            let dz = d.dot(&z);
+            (dz > 0.0).then(|| {
+                (
+                    (d.dot(&x) / dz / cell_rad).floor() as i64,
+                    (d.dot(&y) / dz / cell_rad).floor() as i64,
+                )
+            })
+        })
+        .collect();
+    let occupied: std::collections::HashSet<(i64, i64)> = cells.iter().flatten().copied().collect();
+    cells
+        .iter()
+        .map(|c| {
+            c.is_some_and(|(u, v)| {
+                (-1..=1).all(|dv| (-1..=1).all(|du| occupied.contains(&(u + du, v + dv))))
+            })
+        })
+        .collect()
+}
+
 /// What the scene shows just outside a model's silhouette (see [`silhouette_continuation`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Continuation {

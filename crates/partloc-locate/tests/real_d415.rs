@@ -219,3 +219,44 @@ fn same_answer_on_one_and_two_threads() {
     let b = go(2);
     assert_eq!(a.candidates, b.candidates);
 }
+
+/// The relay's CAD mesh as the only model in the real D415 x sweep: found in all four scenes,
+/// consecutive poses 20 mm apart within 3 mm (the step's length, and its x component) and within
+/// 2 degrees. Measured when written: steps [21.5, -1.0, 1.0], [18.9, 3.1, 1.0] and
+/// [22.0, -0.6, -0.2] mm; the templates see the same 2.5-3 mm sideways drift in the second step
+/// (the part was moved by hand), so the step is not compared with (20, 0, 0) as a vector.
+#[test]
+fn cad_mesh_reproduces_the_x_sweep() {
+    let Some(data) = data_dir() else { return };
+    let config = LocateConfig::default();
+    let mesh = partloc_io::read_mesh(data.join("clouds/models/relay_cad_mesh_m.ply")).unwrap();
+    let model = Model::from_mesh("relay_cad_mesh_m", &mesh, &config).unwrap();
+    let poses: Vec<Isometry3<f64>> = (0..4)
+        .map(|i| {
+            let cloud = scene_cloud(&data, &format!("d415_x_sweep/scene_{i}_base_link.pcd"));
+            let scene = Scene::prepare(&cloud, model.voxel, &config).unwrap();
+            let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();
+            r.found
+                .unwrap_or_else(|| panic!("x sweep scene {i}: CAD mesh not found"))
+                .scene_from_model
+        })
+        .collect();
+    for i in 1..4 {
+        let step = poses[i].translation.vector - poses[i - 1].translation.vector;
+        let dr = angle_deg(&poses[i], &poses[i - 1]);
+        eprintln!(
+            "CAD x sweep {}->{}: step [{:.2}, {:.2}, {:.2}] mm, rotation {:.2} deg",
+            i - 1,
+            i,
+            step.x * 1e3,
+            step.y * 1e3,
+            step.z * 1e3,
+            dr
+        );
+        assert!(
+            (step.norm() - 0.020).abs() < 0.003 && (step.x - 0.020).abs() < 0.003,
+            "step {i}: {step:?}"
+        );
+        assert!(dr < 2.0, "step {i}: rotation differs by {dr:.2} deg");
+    }
+}
