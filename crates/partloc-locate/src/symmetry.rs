@@ -34,6 +34,21 @@ impl SymmetryAxis {
     }
 }
 
+/// Centroid and principal axes (eigenvectors of the covariance, as columns) of `points`.
+fn principal_axes(points: &[Point3f]) -> (Vector3<f64>, nalgebra::Matrix3<f64>) {
+    let n = points.len().max(1) as f64;
+    let c = points
+        .iter()
+        .fold(Vector3::zeros(), |a, p| a + p.coords.cast::<f64>())
+        / n;
+    let mut cov = nalgebra::Matrix3::zeros();
+    for p in points {
+        let d = p.coords.cast::<f64>() - c;
+        cov += d * d.transpose();
+    }
+    (c, (cov / n).symmetric_eigen().eigenvectors)
+}
+
 /// Rotations tested: none of them maps a part with 2-, 3-, 4- or 6-fold symmetry (a box, a
 /// hexagonal nut, four bolt holes) onto itself, so only parts close to a surface of revolution
 /// pass.
@@ -137,17 +152,7 @@ pub fn near_symmetry_axis(
     if points.len() < 20 {
         return None;
     }
-    let n = points.len() as f64;
-    let c = points
-        .iter()
-        .fold(Vector3::zeros(), |a, p| a + p.coords.cast::<f64>())
-        / n;
-    let mut cov = nalgebra::Matrix3::zeros();
-    for p in points {
-        let d = p.coords.cast::<f64>() - c;
-        cov += d * d.transpose();
-    }
-    let eig = (cov / n).symmetric_eigen();
+    let (c, axes) = principal_axes(points);
     if normals.len() != points.len() {
         return None;
     }
@@ -155,7 +160,7 @@ pub fn near_symmetry_axis(
     let size = partloc_core::cloud::Aabb::from_points(points.iter())?.diagonal() as f64;
     let mut best: Option<SymmetryAxis> = None;
     for k in 0..3 {
-        let direction = Unit::new_normalize(eig.eigenvectors.column(k).into_owned());
+        let direction = Unit::new_normalize(axes.column(k).into_owned());
         let start = SymmetryAxis {
             point: Point3::from(c),
             direction,
@@ -179,16 +184,7 @@ pub fn near_self_symmetries(points: &[Point3f], tolerance: f64) -> Vec<Isometry3
         return Vec::new();
     }
     let n = points.len() as f64;
-    let c = points
-        .iter()
-        .fold(Vector3::zeros(), |a, p| a + p.coords.cast::<f64>())
-        / n;
-    let mut cov = nalgebra::Matrix3::zeros();
-    for p in points {
-        let d = p.coords.cast::<f64>() - c;
-        cov += d * d.transpose();
-    }
-    let eig = (cov / n).symmetric_eigen();
+    let (c, axes) = principal_axes(points);
     let Ok(tree) = KdTree::new(points) else {
         return Vec::new();
     };
@@ -196,7 +192,7 @@ pub fn near_self_symmetries(points: &[Point3f], tolerance: f64) -> Vec<Isometry3
     for k in 0..3 {
         let axis = SymmetryAxis {
             point: Point3::from(c),
-            direction: Unit::new_normalize(eig.eigenvectors.column(k).into_owned()),
+            direction: Unit::new_normalize(axes.column(k).into_owned()),
             mean_deviation: 0.0,
         };
         for deg in [90.0f64, 180.0, 270.0] {

@@ -247,6 +247,56 @@ mod see_through_tests {
     }
 }
 
+/// An angular image around the direction from a viewpoint to a set of points: the pixel of a
+/// point is its direction's tangent coordinates divided by the cell size (radians).
+struct ViewFrame {
+    viewpoint: Point3f,
+    x: Vector3f,
+    y: Vector3f,
+    z: Vector3f,
+    cell_rad: f32,
+}
+
+impl ViewFrame {
+    /// Looking from `viewpoint` at the centroid of `points`; `None` when they coincide with it.
+    fn new(points: &[Point3f], viewpoint: &nalgebra::Point3<f64>, cell_rad: f32) -> Option<Self> {
+        if points.is_empty() || cell_rad.is_nan() || cell_rad <= 0.0 {
+            return None;
+        }
+        let vp = viewpoint.cast::<f32>();
+        let centre =
+            points.iter().fold(Vector3f::zeros(), |a, p| a + p.coords) / points.len() as f32;
+        let z = (centre - vp.coords).try_normalize(1e-9)?;
+        let helper = if z.x.abs() < 0.9 {
+            Vector3f::x()
+        } else {
+            Vector3f::y()
+        };
+        let x = z.cross(&helper).normalize();
+        let y = z.cross(&x);
+        Some(ViewFrame {
+            viewpoint: vp,
+            x,
+            y,
+            z,
+            cell_rad,
+        })
+    }
+
+    /// Pixel and range of `p`; `None` behind the viewpoint.
+    fn project(&self, p: &Point3f) -> Option<(i64, i64, f32)> {
+        let d = p - self.viewpoint;
+        let dz = d.dot(&self.z);
+        (dz > 0.0).then(|| {
+            (
+                (d.dot(&self.x) / dz / self.cell_rad).floor() as i64,
+                (d.dot(&self.y) / dz / self.cell_rad).floor() as i64,
+                d.norm(),
+            )
+        })
+    }
+}
+
 /// For each of `points` (scene frame), whether it lies inside the silhouette they make seen from
 /// `viewpoint`, not on its border: binned on an angular grid of `cell_rad`, a point is interior
 /// when the 8 cells around its own are occupied too.
@@ -255,33 +305,12 @@ pub fn interior_of_silhouette(
     viewpoint: &nalgebra::Point3<f64>,
     cell_rad: f32,
 ) -> Vec<bool> {
-    if points.is_empty() || cell_rad.is_nan() || cell_rad <= 0.0 {
-        return vec![true; points.len()];
-    }
-    let vp = viewpoint.cast::<f32>();
-    let centre = points.iter().fold(Vector3f::zeros(), |a, p| a + p.coords) / points.len() as f32;
-    let Some(z) = (centre - vp.coords).try_normalize(1e-9) else {
+    let Some(frame) = ViewFrame::new(points, viewpoint, cell_rad) else {
         return vec![true; points.len()];
     };
-    let helper = if z.x.abs() < 0.9 {
-        Vector3f::x()
-    } else {
-        Vector3f::y()
-    };
-    let x = z.cross(&helper).normalize();
-    let y = z.cross(&x);
     let cells: Vec<Option<(i64, i64)>> = points
         .iter()
-        .map(|p| {
-            let d = p - vp;
-            let dz = d.dot(&z);
-            (dz > 0.0).then(|| {
-                (
-                    (d.dot(&x) / dz / cell_rad).floor() as i64,
-                    (d.dot(&y) / dz / cell_rad).floor() as i64,
-                )
-            })
-        })
+        .map(|p| frame.project(p).map(|(u, v, _)| (u, v)))
         .collect();
     let occupied: std::collections::HashSet<(i64, i64)> = cells.iter().flatten().copied().collect();
     cells
@@ -338,34 +367,10 @@ pub fn silhouette_continuation(
     tolerance: f32,
     ignore: impl Fn(&Point3f) -> bool,
 ) -> Continuation {
-    if model.is_empty() || cell_rad.is_nan() || cell_rad <= 0.0 {
-        return Continuation::default();
-    }
-    let vp = viewpoint.cast::<f32>();
-    let centre = model.iter().fold(Vector3f::zeros(), |a, p| a + p.coords) / model.len() as f32;
-    let axis = centre - vp.coords;
-    let Some(z) = axis.try_normalize(1e-9) else {
+    let Some(frame) = ViewFrame::new(model, viewpoint, cell_rad) else {
         return Continuation::default();
     };
-    let helper = if z.x.abs() < 0.9 {
-        Vector3f::x()
-    } else {
-        Vector3f::y()
-    };
-    let x = z.cross(&helper).normalize();
-    let y = z.cross(&x);
-    let project = |p: &Point3f| -> Option<(i64, i64, f32)> {
-        let d = p - vp;
-        let dz = d.dot(&z);
-        if dz <= 0.0 {
-            return None;
-        }
-        Some((
-            (d.dot(&x) / dz / cell_rad).floor() as i64,
-            (d.dot(&y) / dz / cell_rad).floor() as i64,
-            d.norm(),
-        ))
-    };
+    let project = |p: &Point3f| frame.project(p);
     let cells: Vec<(i64, i64, f32)> = model.iter().filter_map(project).collect();
     if cells.is_empty() {
         return Continuation::default();
