@@ -787,7 +787,11 @@ fn ppf_coarse(
         let pts: Vec<Point3f> = sub.iter().map(|&i| scene.object_points[i]).collect();
         let nrm: Vec<Vector3f> = sub.iter().map(|&i| scene.object_normals[i]).collect();
         let index = KdTree::new(&pts).map_err(|e| LocateError::Other(e.to_string()))?;
-        let found = partloc_registration::ppf_match(ppf, &pts, &nrm, &index, None)
+        // A small target (a part seen edge-on, or mostly hidden) has few pairs: every point
+        // votes as a reference there, which costs little and finds poses the thinned set misses.
+        let all: Vec<usize> = (0..pts.len()).collect();
+        let references = (pts.len() < 150).then_some(all.as_slice());
+        let found = partloc_registration::ppf_match(ppf, &pts, &nrm, &index, references)
             .map_err(|e| LocateError::Other(e.to_string()))?;
         tracing::debug!(
             model = %model.name,

@@ -427,7 +427,7 @@ struct Peak {
 /// `scene_points` and `scene_normals` (unit, any orientation consistent with the model's: both
 /// towards the outside of the surface) should be sampled at about the model's
 /// `distance_step`; `scene_index` indexes `scene_points`. `references` lists the scene points
-/// used as references (all of them if `None`, then thinned by `reference_stride`).
+/// used as references, as given; `None` takes every `reference_stride`-th point.
 pub fn ppf_match<N: NearestNeighbors>(
     model: &PpfModel,
     scene_points: &[Point3f],
@@ -454,7 +454,7 @@ pub fn ppf_match<N: NearestNeighbors>(
     }
     let all: Vec<usize>;
     let refs: Vec<usize> = match references {
-        Some(r) => r.iter().copied().step_by(config.reference_stride).collect(),
+        Some(r) => r.to_vec(),
         None => {
             all = (0..scene_points.len())
                 .step_by(config.reference_stride)
