@@ -15,6 +15,7 @@
 //! `SearchHybrid`) and PCL's `KdTreeFLANN` except for the deterministic tie order.
 
 use std::num::NonZeroUsize;
+use std::sync::OnceLock;
 
 use kiddo::SquaredEuclidean;
 use partloc_core::Point3f;
@@ -42,6 +43,8 @@ pub struct KdTree {
     original: Option<Vec<u32>>,
     /// Length of the slice the tree was built from.
     len: usize,
+    /// The exact nearest-point tree, built on the first [`NearestNeighbors::nearest`] call.
+    exact: OnceLock<ExactTree>,
 }
 
 impl std::fmt::Debug for KdTree {
@@ -101,6 +104,7 @@ impl KdTree {
             points: compact,
             original,
             len: points.len(),
+            exact: OnceLock::new(),
         })
     }
 
@@ -216,15 +220,34 @@ impl KdTree {
     }
 }
 
+impl KdTree {
+    /// The nearest point through the general bounded k-nearest search (`k = 1`): the previous
+    /// implementation of [`NearestNeighbors::nearest`], kept as the fallback for distances that
+    /// overflow and as the baseline of the benchmarks.
+    #[doc(hidden)]
+    pub fn nearest_via_knn(&self, query: &Point3f) -> Option<Neighbor> {
+        let mut out = Vec::with_capacity(2);
+        self.knn_bounded(query, 1, f32::INFINITY, &mut out);
+        out.first().copied()
+    }
+}
+
 impl NearestNeighbors for KdTree {
     fn len(&self) -> usize {
         self.len
     }
 
     fn nearest(&self, query: &Point3f) -> Option<Neighbor> {
-        let mut out = Vec::with_capacity(2);
-        self.knn_bounded(query, 1, f32::INFINITY, &mut out);
-        out.first().copied()
+        if self.points.is_empty() || !is_finite(query) {
+            return None;
+        }
+        let exact = self
+            .exact
+            .get_or_init(|| ExactTree::new(&self.points, self.original.as_deref()));
+        exact.nearest(query).map(|(index, dist2)| Neighbor {
+            index: index as usize,
+            dist2,
+        })
     }
 
     fn knn(&self, query: &Point3f, k: usize, out: &mut Vec<Neighbor>) {
@@ -288,6 +311,180 @@ impl NearestNeighbors for KdTree {
         }
         sort_neighbors(out);
     }
+}
+
+/// Points per leaf of [`ExactTree`] (about; leaves hold `n / 2^depth` points).
+const EXACT_LEAF: usize = 16;
+
+/// One split of [`ExactTree`]: points of the left child have `coord[axis] <= split`, those of
+/// the right child `>= split`.
+#[derive(Clone, Copy)]
+struct Split {
+    value: f32,
+    axis: u32,
+}
+
+/// A small kd-tree for exact nearest-point queries in one pass.
+///
+/// kiddo's `nearest_one` ranks by its own distance and keeps one of several equal points, so
+/// using it exactly needs a second (radius) search for ties; this tree instead compares our
+/// own `f32` distance with the `(distance, original index)` order of `BruteForce` in the
+/// leaves, and prunes a subtree only when its lower bound exceeds [`inflate`]`(best)`, so that
+/// no point tied with (or, by rounding, below) the best is ever skipped.
+///
+/// Layout: a complete binary tree of `2^depth` leaves in heap order (node 1 is the root, the
+/// children of `i` are `2i` and `2i + 1`, leaf `j` is node `2^depth + j`); the median split on
+/// the axis of largest extent; leaf points stored by coordinate (structure of arrays) in leaf
+/// order with their original indices.
+struct ExactTree {
+    /// `splits[i]` for inner node `i` (`splits[0]` unused).
+    splits: Vec<Split>,
+    /// Points of leaf `j` are `leaf_start[j]..leaf_start[j + 1]`.
+    leaf_start: Vec<u32>,
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
+    index: Vec<u32>,
+    /// Number of leaves (a power of two).
+    leaves: usize,
+}
+
+impl ExactTree {
+    /// `points` are finite; `original` maps them to original indices (identity when `None`).
+    fn new(points: &[Point3f], original: Option<&[u32]>) -> ExactTree {
+        let leaves = points.len().div_ceil(EXACT_LEAF).max(1).next_power_of_two();
+        let mut order: Vec<u32> = (0..points.len() as u32).collect();
+        let mut splits = vec![
+            Split {
+                value: 0.0,
+                axis: 0
+            };
+            leaves
+        ];
+        let mut leaf_start = vec![0u32; leaves + 1];
+        // Iterative build: (node, start, end) ranges of `order`.
+        let mut stack = vec![(1usize, 0usize, points.len())];
+        while let Some((node, lo, hi)) = stack.pop() {
+            if node >= leaves {
+                leaf_start[node - leaves] = lo as u32;
+                leaf_start[node - leaves + 1] = hi as u32;
+                continue;
+            }
+            let range = &mut order[lo..hi];
+            let axis = widest_axis(points, range);
+            let mid = range.len() / 2;
+            let value = if range.is_empty() {
+                0.0
+            } else {
+                let coord = |i: &u32| points[*i as usize][axis];
+                range.select_nth_unstable_by(mid, |a, b| coord(a).total_cmp(&coord(b)));
+                coord(&range[mid])
+            };
+            splits[node] = Split {
+                value,
+                axis: axis as u32,
+            };
+            stack.push((2 * node + 1, lo + mid, hi));
+            stack.push((2 * node, lo, lo + mid));
+        }
+        let pick = |f: fn(&Point3f) -> f32| order.iter().map(|&i| f(&points[i as usize])).collect();
+        ExactTree {
+            splits,
+            leaf_start,
+            xs: pick(|p| p.x),
+            ys: pick(|p| p.y),
+            zs: pick(|p| p.z),
+            index: order
+                .iter()
+                .map(|&i| original.map_or(i, |o| o[i as usize]))
+                .collect(),
+            leaves,
+        }
+    }
+
+    /// The nearest point by (our `f32` squared distance, original index): `(index, dist2)`;
+    /// `None` when every distance overflows. `query` is finite.
+    fn nearest(&self, query: &Point3f) -> Option<(u32, f32)> {
+        let q = [query.x, query.y, query.z];
+        let mut best = (f32::INFINITY, u32::MAX);
+        self.search(1, &q, [0.0; 3], &mut best);
+        best.0.is_finite().then_some((best.1, best.0))
+    }
+
+    /// Depth-first search of `node`, whose points are at least `sum(off2)` (per-axis squared
+    /// offsets of the query from the node's cell) from the query.
+    fn search(&self, node: usize, q: &[f32; 3], off2: [f32; 3], best: &mut (f32, u32)) {
+        if node >= self.leaves {
+            self.scan_leaf(node - self.leaves, q, best);
+            return;
+        }
+        let Split { value, axis } = self.splits[node];
+        let axis = axis as usize;
+        let diff = q[axis] - value;
+        let (near, far) = if diff < 0.0 {
+            (2 * node, 2 * node + 1)
+        } else {
+            (2 * node + 1, 2 * node)
+        };
+        self.search(near, q, off2, best);
+        let mut far_off2 = off2;
+        far_off2[axis] = off2[axis].max(diff * diff);
+        let bound = far_off2[0] + far_off2[1] + far_off2[2];
+        // Only a bound clearly above the best may prune: points tied with the best (smaller
+        // index wins) must still be seen; see `inflate`.
+        if bound <= inflate(best.0) {
+            self.search(far, q, far_off2, best);
+        }
+    }
+
+    #[inline]
+    fn scan_leaf(&self, leaf: usize, q: &[f32; 3], best: &mut (f32, u32)) {
+        let lo = self.leaf_start[leaf] as usize;
+        let hi = self.leaf_start[leaf + 1] as usize;
+        let (xs, ys, zs, index) = (
+            &self.xs[lo..hi],
+            &self.ys[lo..hi],
+            &self.zs[lo..hi],
+            &self.index[lo..hi],
+        );
+        for i in 0..index.len() {
+            let d = dist2(xs[i], ys[i], zs[i], q);
+            if d < best.0 || (d == best.0 && index[i] < best.1) {
+                *best = (d, index[i]);
+            }
+        }
+    }
+}
+
+/// Our squared distance, bit for bit `(p - q).norm_squared()` of nalgebra (for 3-vectors
+/// `0 + ((x*x + y*y) + z*z)`, and `0 + s == s` for `s >= 0`).
+#[inline(always)]
+fn dist2(px: f32, py: f32, pz: f32, q: &[f32; 3]) -> f32 {
+    let dx = px - q[0];
+    let dy = py - q[1];
+    let dz = pz - q[2];
+    dx * dx + dy * dy + dz * dz
+}
+
+/// The axis along which the points of `range` spread the most (0 for an empty range).
+fn widest_axis(points: &[Point3f], range: &[u32]) -> usize {
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for &i in range {
+        let p = &points[i as usize];
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let extent = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
+    let mut axis = 0;
+    for a in 1..3 {
+        if extent[a] > extent[axis] {
+            axis = a;
+        }
+    }
+    axis
 }
 
 #[cfg(test)]

@@ -106,3 +106,141 @@ fn non_finite_query_returns_nothing() {
     tree.within_radius(&q, f32::INFINITY, &mut out);
     assert!(out.is_empty());
 }
+
+/// Integer lattice points scaled by `step` (exact ties for lattice and half-lattice queries).
+fn lattice_point(x: i32, y: i32, z: i32, step: f32) -> Point3f {
+    Point3f::new(x as f32 * step, y as f32 * step, z as f32 * step)
+}
+
+/// Clouds for `nearest`: lattice points (ties), each possibly repeated (duplicates at
+/// different indices), NaN / infinite points, and continuous points, in random order.
+fn nearest_cloud() -> impl Strategy<Value = Vec<Point3f>> {
+    prop::collection::vec(
+        (
+            (0..5i32, 0..5i32, 0..5i32),
+            0..12u8,
+            1..4usize,
+            (-1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0),
+        ),
+        0..200,
+    )
+    .prop_map(|v| {
+        let mut pts = vec![];
+        for ((x, y, z), kind, copies, (jx, jy, jz)) in v {
+            let p = match kind {
+                0 => Point3f::new(f32::NAN, y as f32, z as f32),
+                1 => Point3f::new(x as f32, f32::INFINITY, z as f32),
+                2..=4 => Point3f::new(
+                    (x as f32 + jx) * 0.01,
+                    (y as f32 + jy) * 0.01,
+                    (z as f32 + jz) * 0.01,
+                ),
+                _ => lattice_point(x, y, z, 0.01),
+            };
+            pts.extend(std::iter::repeat_n(p, copies));
+        }
+        pts
+    })
+}
+
+/// Queries on the lattice, half-way between lattice points (up to 8 equidistant points), or
+/// anywhere in and around the lattice's box.
+fn nearest_query() -> impl Strategy<Value = Point3f> {
+    prop_oneof![
+        (-1..10i32, -1..10i32, -1..10i32).prop_map(|(x, y, z)| lattice_point(x, y, z, 0.005)),
+        (-0.02f32..0.06, -0.02f32..0.06, -0.02f32..0.06)
+            .prop_map(|(x, y, z)| Point3f::new(x, y, z)),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// Duplicates, lattice ties, NaN points: `nearest` equals brute force exactly.
+    #[test]
+    fn nearest_equals_brute_force_with_ties(
+        pts in nearest_cloud(),
+        queries in prop::collection::vec(nearest_query(), 1..16),
+    ) {
+        let tree = KdTree::new(&pts).unwrap();
+        let bf = BruteForce::new(&pts);
+        for q in &queries {
+            prop_assert_eq!(tree.nearest(q), bf.nearest(q), "query {:?}", q);
+            prop_assert_eq!(tree.nearest_via_knn(q), bf.nearest(q), "query {:?}", q);
+        }
+    }
+
+    /// Dense lattices (more points than one kd-tree leaf in every direction), queries on
+    /// lattice points, edge / face / cell centres: many exact ties spread over leaves.
+    #[test]
+    fn nearest_equals_brute_force_on_dense_lattice(
+        side in 2..14i32,
+        step in prop_oneof![Just(0.01f32), Just(0.004f32), Just(1.0f32), 0.001f32..0.1],
+        shuffle_seed in 0u64..1000,
+        queries in prop::collection::vec((-2..30i32, -2..30i32, -2..30i32), 1..32),
+    ) {
+        let mut pts = vec![];
+        for x in 0..side {
+            for y in 0..side {
+                for z in 0..side {
+                    pts.push(lattice_point(x, y, z, step));
+                }
+            }
+        }
+        // A deterministic shuffle so that original indices do not follow the tree layout.
+        let n = pts.len() as u64;
+        for i in (1..pts.len()).rev() {
+            let j = ((i as u64 * 2_654_435_761 + shuffle_seed) % n) as usize % (i + 1);
+            pts.swap(i, j);
+        }
+        let tree = KdTree::new(&pts).unwrap();
+        let bf = BruteForce::new(&pts);
+        for &(x, y, z) in &queries {
+            let q = lattice_point(x, y, z, step * 0.5);
+            prop_assert_eq!(tree.nearest(&q), bf.nearest(&q), "query {:?}", q);
+        }
+    }
+
+    /// Random clouds with random queries near and far from them.
+    #[test]
+    fn nearest_equals_brute_force_continuous(
+        pts in prop::collection::vec((-1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0), 1..3000),
+        queries in prop::collection::vec((-3.0f32..3.0, -3.0f32..3.0, -3.0f32..3.0), 1..32),
+    ) {
+        let pts: Vec<Point3f> = pts.into_iter().map(|(x, y, z)| Point3f::new(x, y, z)).collect();
+        let tree = KdTree::new(&pts).unwrap();
+        let bf = BruteForce::new(&pts);
+        for (i, &(x, y, z)) in queries.iter().enumerate() {
+            // Every other query sits on a cloud point (distance 0).
+            let q = if i % 2 == 0 { pts[i * 7919 % pts.len()] } else { Point3f::new(x, y, z) };
+            prop_assert_eq!(tree.nearest(&q), bf.nearest(&q), "query {:?}", q);
+        }
+    }
+}
+
+#[test]
+fn nearest_prefers_smallest_index_among_duplicates_and_equidistant() {
+    // 40 copies of two mirrored points (more than a kd-tree leaf), the query half-way.
+    let mut pts = vec![];
+    for _ in 0..40 {
+        pts.push(Point3f::new(0.3, 0.0, 0.0));
+        pts.push(Point3f::new(-0.1, 0.0, 0.0));
+    }
+    pts.push(Point3f::new(0.1, 0.2, 0.0));
+    let tree = KdTree::new(&pts).unwrap();
+    let q = Point3f::new(0.1, 0.0, 0.0);
+    let bf = BruteForce::new(&pts);
+    assert_eq!(tree.nearest(&q), bf.nearest(&q));
+    // A NaN point and an overflowing point (squared distance +inf) are never returned.
+    let pts = vec![
+        Point3f::new(f32::NAN, 0.0, 0.0),
+        Point3f::new(3.0e38, 0.0, 0.0),
+        Point3f::new(-3.0e38, 0.0, 0.0),
+    ];
+    let tree = KdTree::new(&pts).unwrap();
+    let bf = BruteForce::new(&pts);
+    assert_eq!(bf.nearest(&Point3f::origin()), None);
+    assert_eq!(tree.nearest(&Point3f::origin()), None);
+    let q = Point3f::new(2.0e38, 0.0, 0.0);
+    assert_eq!(tree.nearest(&q), bf.nearest(&q));
+}

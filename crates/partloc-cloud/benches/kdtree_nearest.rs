@@ -1,0 +1,82 @@
+//! `KdTree::nearest` against its previous implementation (`nearest_via_knn`: a bounded
+//! 2-nearest search plus a `Vec` per call), measured in the same run
+//! (`cargo bench -p partloc-cloud --bench kdtree_nearest`).
+//!
+//! The cloud is a wavy height field (a part-like surface, 0.4 m x 0.4 m, +-2 cm waves)
+//! sampled at 20k and 300k random points; the queries are other samples of the same surface
+//! displaced by up to 1 mm along z, as in ICP correspondences and model scoring.
+
+use divan::Bencher;
+use partloc_cloud::KdTree;
+use partloc_core::Point3f;
+use partloc_core::knn::NearestNeighbors;
+use rand::{RngExt, SeedableRng};
+
+fn main() {
+    divan::main();
+}
+
+const QUERIES: usize = 10_000;
+
+fn height(x: f32, y: f32) -> f32 {
+    0.02 * (x * 30.0).sin() * (y * 20.0).cos()
+}
+
+/// `n` samples of the surface, each displaced along z by a uniform offset in `+-noise`.
+fn surface(n: usize, noise: f32, seed: u64) -> Vec<Point3f> {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let x = rng.random::<f32>() * 0.4;
+            let y = rng.random::<f32>() * 0.4;
+            let dz = (rng.random::<f32>() * 2.0 - 1.0) * noise;
+            Point3f::new(x, y, height(x, y) + dz)
+        })
+        .collect()
+}
+
+fn setup(n: usize) -> (KdTree, Vec<Point3f>) {
+    let tree = KdTree::new(&surface(n, 0.0, 1)).unwrap_or_else(|e| panic!("{e}"));
+    // The first `nearest` builds the exact nearest-point tree; keep that out of the timing.
+    let _ = tree.nearest(&Point3f::origin());
+    (tree, surface(QUERIES, 0.001, 2))
+}
+
+const SIZES: [usize; 2] = [20_000, 300_000];
+
+/// The current `nearest`: kiddo `nearest_one` plus an exact tie check.
+#[divan::bench(args = SIZES)]
+fn nearest_10000_queries(b: Bencher, n: usize) {
+    let (tree, q) = setup(n);
+    b.bench_local(|| {
+        q.iter()
+            .filter_map(|p| tree.nearest(p))
+            .fold(0usize, |s, n| s.wrapping_add(n.index))
+    });
+}
+
+/// The previous `nearest` (baseline).
+#[divan::bench(args = SIZES)]
+fn nearest_via_knn_10000_queries(b: Bencher, n: usize) {
+    let (tree, q) = setup(n);
+    b.bench_local(|| {
+        q.iter()
+            .filter_map(|p| tree.nearest_via_knn(p))
+            .fold(0usize, |s, n| s.wrapping_add(n.index))
+    });
+}
+
+/// k-nearest with k = 12 (normals), for reference.
+#[divan::bench(args = SIZES)]
+fn knn12_10000_queries(b: Bencher, n: usize) {
+    let (tree, q) = setup(n);
+    let mut out = Vec::new();
+    b.bench_local(|| {
+        let mut s = 0usize;
+        for p in &q {
+            tree.knn(p, 12, &mut out);
+            s = s.wrapping_add(out.len());
+        }
+        s
+    });
+}
