@@ -11,6 +11,13 @@
 //! near-ties at the boundary, e.g. duplicate points) all points up to the `k`-th distance are
 //! collected with a radius query and the smallest `k` by (distance, index) are kept.
 //!
+//! [`NearestNeighbors::nearest`] (ICP correspondences, scoring: the hottest query) does not go
+//! through kiddo: a second, small kd-tree (`ExactTree`, built on the first call) compares our
+//! own distances with the `(distance, index)` order in its leaves and prunes only cells whose
+//! lower bound is clearly above the best, so the exact answer comes out of one pass, with no
+//! tie check and no allocation (about 2.5-3x faster than a 2-nearest kiddo query plus the
+//! tie check; `benches/kdtree_nearest.rs`).
+//!
 //! Semantics match Open3D's `KDTreeFlann` (`SearchKNN`, `SearchRadius` with inclusive radius,
 //! `SearchHybrid`) and PCL's `KdTreeFLANN` except for the deterministic tie order.
 
@@ -313,7 +320,7 @@ impl NearestNeighbors for KdTree {
     }
 }
 
-/// Points per leaf of [`ExactTree`] (about; leaves hold `n / 2^depth` points).
+/// Most points per leaf of [`ExactTree`].
 const EXACT_LEAF: usize = 16;
 
 /// One split of [`ExactTree`]: points of the left child have `coord[axis] <= split`, those of
@@ -332,18 +339,16 @@ struct Split {
 /// leaves, and prunes a subtree only when its lower bound exceeds [`inflate`]`(best)`, so that
 /// no point tied with (or, by rounding, below) the best is ever skipped.
 ///
-/// Layout: a complete binary tree of `2^depth` leaves in heap order (node 1 is the root, the
-/// children of `i` are `2i` and `2i + 1`, leaf `j` is node `2^depth + j`); the median split on
-/// the axis of largest extent; leaf points stored by coordinate (structure of arrays) in leaf
-/// order with their original indices.
+/// Layout: a complete binary tree of `L = 2^depth` leaves in heap order (node 1 is the root,
+/// the children of `i` are `2i` and `2i + 1`, leaf `j` is node `L + j`); leaf `j` holds the
+/// points `j n / L .. (j + 1) n / L` (at most [`EXACT_LEAF`]) of the points stored in leaf
+/// order, so that its bounds need no lookup; splits are medians on the axis of largest extent.
 struct ExactTree {
     /// `splits[i]` for inner node `i` (`splits[0]` unused).
     splits: Vec<Split>,
-    /// Points of leaf `j` are `leaf_start[j]..leaf_start[j + 1]`.
-    leaf_start: Vec<u32>,
-    xs: Vec<f32>,
-    ys: Vec<f32>,
-    zs: Vec<f32>,
+    /// Coordinates in leaf order (contiguous per leaf: one or a few cache lines).
+    coords: Vec<[f32; 3]>,
+    /// Original index of each point of `coords` (read only when a point may become the best).
     index: Vec<u32>,
     /// Number of leaves (a power of two).
     leaves: usize,
@@ -352,8 +357,9 @@ struct ExactTree {
 impl ExactTree {
     /// `points` are finite; `original` maps them to original indices (identity when `None`).
     fn new(points: &[Point3f], original: Option<&[u32]>) -> ExactTree {
-        let leaves = points.len().div_ceil(EXACT_LEAF).max(1).next_power_of_two();
-        let mut order: Vec<u32> = (0..points.len() as u32).collect();
+        let n = points.len();
+        let leaves = n.div_ceil(EXACT_LEAF).max(1).next_power_of_two();
+        let mut order: Vec<u32> = (0..n as u32).collect();
         let mut splits = vec![
             Split {
                 value: 0.0,
@@ -361,39 +367,43 @@ impl ExactTree {
             };
             leaves
         ];
-        let mut leaf_start = vec![0u32; leaves + 1];
-        // Iterative build: (node, start, end) ranges of `order`.
-        let mut stack = vec![(1usize, 0usize, points.len())];
-        while let Some((node, lo, hi)) = stack.pop() {
-            if node >= leaves {
-                leaf_start[node - leaves] = lo as u32;
-                leaf_start[node - leaves + 1] = hi as u32;
+        // Iterative build: node `node` at depth `level` covers leaves `first..first + count`.
+        let mut stack = vec![(1usize, 0usize, leaves)];
+        while let Some((node, first, count)) = stack.pop() {
+            if count == 1 {
                 continue;
             }
+            let (lo, hi) = (
+                leaf_start(first, n, leaves),
+                leaf_start(first + count, n, leaves),
+            );
+            let mid = leaf_start(first + count / 2, n, leaves);
             let range = &mut order[lo..hi];
             let axis = widest_axis(points, range);
-            let mid = range.len() / 2;
-            let value = if range.is_empty() {
-                0.0
-            } else {
+            let value = if mid < hi {
                 let coord = |i: &u32| points[*i as usize][axis];
-                range.select_nth_unstable_by(mid, |a, b| coord(a).total_cmp(&coord(b)));
-                coord(&range[mid])
+                range.select_nth_unstable_by(mid - lo, |a, b| coord(a).total_cmp(&coord(b)));
+                coord(&range[mid - lo])
+            } else {
+                // An empty right half (fewer points than leaves): nothing to bound.
+                f32::INFINITY
             };
             splits[node] = Split {
                 value,
                 axis: axis as u32,
             };
-            stack.push((2 * node + 1, lo + mid, hi));
-            stack.push((2 * node, lo, lo + mid));
+            stack.push((2 * node + 1, first + count / 2, count / 2));
+            stack.push((2 * node, first, count / 2));
         }
-        let pick = |f: fn(&Point3f) -> f32| order.iter().map(|&i| f(&points[i as usize])).collect();
         ExactTree {
             splits,
-            leaf_start,
-            xs: pick(|p| p.x),
-            ys: pick(|p| p.y),
-            zs: pick(|p| p.z),
+            coords: order
+                .iter()
+                .map(|&i| {
+                    let p = &points[i as usize];
+                    [p.x, p.y, p.z]
+                })
+                .collect(),
             index: order
                 .iter()
                 .map(|&i| original.map_or(i, |o| o[i as usize]))
@@ -404,56 +414,70 @@ impl ExactTree {
 
     /// The nearest point by (our `f32` squared distance, original index): `(index, dist2)`;
     /// `None` when every distance overflows. `query` is finite.
+    ///
+    /// Depth-first: a branch-free descent to the query's leaf that stacks each far child with
+    /// the lower bound of its cell (per-axis squared offsets, Arya & Mount 1993, "Algorithms
+    /// for fast vector quantization"), then the stacked cells deepest first while their
+    /// bound is within [`inflate`]`(best)`.
     fn nearest(&self, query: &Point3f) -> Option<(u32, f32)> {
         let q = [query.x, query.y, query.z];
         let mut best = (f32::INFINITY, u32::MAX);
-        self.search(1, &q, [0.0; 3], &mut best);
-        best.0.is_finite().then_some((best.1, best.0))
-    }
-
-    /// Depth-first search of `node`, whose points are at least `sum(off2)` (per-axis squared
-    /// offsets of the query from the node's cell) from the query.
-    fn search(&self, node: usize, q: &[f32; 3], off2: [f32; 3], best: &mut (f32, u32)) {
-        if node >= self.leaves {
-            self.scan_leaf(node - self.leaves, q, best);
-            return;
-        }
-        let Split { value, axis } = self.splits[node];
-        let axis = axis as usize;
-        let diff = q[axis] - value;
-        let (near, far) = if diff < 0.0 {
-            (2 * node, 2 * node + 1)
-        } else {
-            (2 * node + 1, 2 * node)
-        };
-        self.search(near, q, off2, best);
-        let mut far_off2 = off2;
-        far_off2[axis] = off2[axis].max(diff * diff);
-        let bound = far_off2[0] + far_off2[1] + far_off2[2];
-        // Only a bound clearly above the best may prune: points tied with the best (smaller
-        // index wins) must still be seen; see `inflate`.
-        if bound <= inflate(best.0) {
-            self.search(far, q, far_off2, best);
+        // Stacked cells have strictly increasing depths: at most `depth <= 32` of them.
+        let mut stack = [(0usize, [0.0f32; 3]); 32];
+        let mut top = 0usize;
+        let mut node = 1usize;
+        let mut off2 = [0.0f32; 3];
+        loop {
+            while node < self.leaves {
+                let Split { value, axis } = self.splits[node];
+                let axis = axis as usize;
+                let diff = q[axis] - value;
+                let near = 2 * node + usize::from(diff >= 0.0);
+                let mut far_off2 = off2;
+                far_off2[axis] = off2[axis].max(diff * diff);
+                stack[top] = (near ^ 1, far_off2);
+                top += 1;
+                node = near;
+            }
+            self.scan_leaf(node - self.leaves, &q, &mut best);
+            // Only a bound clearly above the best may prune: points tied with the best
+            // (smaller index wins) must still be seen; see `inflate`.
+            loop {
+                if top == 0 {
+                    return best.0.is_finite().then_some((best.1, best.0));
+                }
+                top -= 1;
+                let (cell, cell_off2) = stack[top];
+                if cell_off2[0] + cell_off2[1] + cell_off2[2] <= inflate(best.0) {
+                    node = cell;
+                    off2 = cell_off2;
+                    break;
+                }
+            }
         }
     }
 
     #[inline]
     fn scan_leaf(&self, leaf: usize, q: &[f32; 3], best: &mut (f32, u32)) {
-        let lo = self.leaf_start[leaf] as usize;
-        let hi = self.leaf_start[leaf + 1] as usize;
-        let (xs, ys, zs, index) = (
-            &self.xs[lo..hi],
-            &self.ys[lo..hi],
-            &self.zs[lo..hi],
-            &self.index[lo..hi],
-        );
-        for i in 0..index.len() {
-            let d = dist2(xs[i], ys[i], zs[i], q);
-            if d < best.0 || (d == best.0 && index[i] < best.1) {
-                *best = (d, index[i]);
+        let n = self.coords.len();
+        let lo = leaf_start(leaf, n, self.leaves);
+        let hi = leaf_start(leaf + 1, n, self.leaves);
+        for (i, p) in self.coords[lo..hi].iter().enumerate() {
+            let d = dist2(p[0], p[1], p[2], q);
+            if d <= best.0 {
+                let index = self.index[lo + i];
+                if d < best.0 || index < best.1 {
+                    *best = (d, index);
+                }
             }
         }
     }
+}
+
+/// First point of leaf `leaf` of `leaves` over `n` points (`leaf_start(leaves) == n`).
+#[inline(always)]
+fn leaf_start(leaf: usize, n: usize, leaves: usize) -> usize {
+    ((leaf as u64 * n as u64) / leaves as u64) as usize
 }
 
 /// Our squared distance, bit for bit `(p - q).norm_squared()` of nalgebra (for 3-vectors
@@ -538,6 +562,27 @@ mod tests {
             t.knn(&Point3f::origin(), k, &mut a);
             bf.knn(&Point3f::origin(), k, &mut b);
             assert_eq!(a, b, "k = {k}");
+        }
+    }
+
+    #[test]
+    fn leaf_distance_is_bit_identical_to_nalgebra() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        // Magnitudes from subnormal to overflowing squares.
+        let mut value = |rng: &mut rand_pcg::Pcg64| {
+            let exp = rng.random_range(-140i32..70);
+            (rng.random::<f32>() * 2.0 - 1.0) * 2f32.powi(exp)
+        };
+        for _ in 0..100_000 {
+            let p = Point3f::new(value(&mut rng), value(&mut rng), value(&mut rng));
+            let q = Point3f::new(value(&mut rng), value(&mut rng), value(&mut rng));
+            let ours = dist2(p.x, p.y, p.z, &[q.x, q.y, q.z]);
+            assert_eq!(
+                ours.to_bits(),
+                (p - q).norm_squared().to_bits(),
+                "{p:?} {q:?}"
+            );
         }
     }
 }
