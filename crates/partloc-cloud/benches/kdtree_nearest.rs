@@ -1,5 +1,6 @@
-//! `KdTree::nearest` against its previous implementation (`nearest_via_knn`: a bounded
-//! 2-nearest search plus a `Vec` per call), measured in the same run
+//! `KdTree::nearest` and `KdTree::knn` (k = 12) against their previous implementations
+//! (`nearest_via_kiddo`: a kiddo 2-nearest search, a tie check and a `Vec` per call;
+//! `knn_via_kiddo`: 13 nearest and a tie check), measured in the same run
 //! (`cargo bench -p partloc-cloud --bench kdtree_nearest`).
 //!
 //! The cloud is a wavy height field (a part-like surface, 0.4 m x 0.4 m, +-2 cm waves)
@@ -57,16 +58,16 @@ fn nearest_10000_queries(b: Bencher, n: usize) {
 
 /// The previous `nearest` (baseline).
 #[divan::bench(args = SIZES)]
-fn nearest_via_knn_10000_queries(b: Bencher, n: usize) {
+fn nearest_via_kiddo_10000_queries(b: Bencher, n: usize) {
     let (tree, q) = setup(n);
     b.bench_local(|| {
         q.iter()
-            .filter_map(|p| tree.nearest_via_knn(p))
+            .filter_map(|p| tree.nearest_via_kiddo(p))
             .fold(0usize, |s, n| s.wrapping_add(n.index))
     });
 }
 
-/// k-nearest with k = 12 (normals), for reference.
+/// k-nearest with k = 12 (normals): the exact tree.
 #[divan::bench(args = SIZES)]
 fn knn12_10000_queries(b: Bencher, n: usize) {
     let (tree, q) = setup(n);
@@ -75,7 +76,22 @@ fn knn12_10000_queries(b: Bencher, n: usize) {
         let mut s = 0usize;
         for p in &q {
             tree.knn(p, 12, &mut out);
-            s = s.wrapping_add(out.len());
+            s = s.wrapping_add(out[11].index);
+        }
+        s
+    });
+}
+
+/// k-nearest with k = 12 through kiddo (baseline).
+#[divan::bench(args = SIZES)]
+fn knn12_via_kiddo_10000_queries(b: Bencher, n: usize) {
+    let (tree, q) = setup(n);
+    let mut out = Vec::new();
+    b.bench_local(|| {
+        let mut s = 0usize;
+        for p in &q {
+            tree.knn_via_kiddo(p, 12, &mut out);
+            s = s.wrapping_add(out[11].index);
         }
         s
     });

@@ -173,8 +173,28 @@ impl KdTree {
             });
     }
 
+    /// The exact nearest-point tree, built on first use.
+    fn exact(&self) -> &ExactTree {
+        self.exact
+            .get_or_init(|| ExactTree::new(&self.points, self.original.as_deref()))
+    }
+
     /// The at most `k` nearest points with `dist2 <= r2`, sorted (`r2` may be infinite).
     fn knn_bounded(&self, query: &Point3f, k: usize, r2: f32, out: &mut Vec<Neighbor>) {
+        out.clear();
+        if self.points.is_empty() || k == 0 || r2.is_nan() || !is_finite(query) {
+            return;
+        }
+        if k <= EXACT_KNN_MAX {
+            self.exact().knn_within(query, k, r2, out);
+        } else {
+            self.knn_bounded_kiddo(query, k, r2, out);
+        }
+    }
+
+    /// [`Self::knn_bounded`] through kiddo: `k + 1` candidates, and a radius search when the
+    /// `k`-th and `(k+1)`-th are (nearly) tied.
+    fn knn_bounded_kiddo(&self, query: &Point3f, k: usize, r2: f32, out: &mut Vec<Neighbor>) {
         out.clear();
         let Some(tree) = &self.tree else { return };
         if k == 0 || r2.is_nan() || !is_finite(query) {
@@ -228,14 +248,20 @@ impl KdTree {
 }
 
 impl KdTree {
-    /// The nearest point through the general bounded k-nearest search (`k = 1`): the previous
-    /// implementation of [`NearestNeighbors::nearest`], kept as the fallback for distances that
-    /// overflow and as the baseline of the benchmarks.
+    /// [`NearestNeighbors::nearest`] through kiddo (2 candidates, a tie check, a `Vec` per
+    /// call): the previous implementation, kept as the baseline of the benchmarks and tests.
     #[doc(hidden)]
-    pub fn nearest_via_knn(&self, query: &Point3f) -> Option<Neighbor> {
+    pub fn nearest_via_kiddo(&self, query: &Point3f) -> Option<Neighbor> {
         let mut out = Vec::with_capacity(2);
-        self.knn_bounded(query, 1, f32::INFINITY, &mut out);
+        self.knn_bounded_kiddo(query, 1, f32::INFINITY, &mut out);
         out.first().copied()
+    }
+
+    /// [`NearestNeighbors::knn`] through kiddo for every `k` (the previous implementation),
+    /// kept as the baseline of the benchmarks and tests.
+    #[doc(hidden)]
+    pub fn knn_via_kiddo(&self, query: &Point3f, k: usize, out: &mut Vec<Neighbor>) {
+        self.knn_bounded_kiddo(query, k, f32::INFINITY, out);
     }
 }
 
@@ -248,10 +274,7 @@ impl NearestNeighbors for KdTree {
         if self.points.is_empty() || !is_finite(query) {
             return None;
         }
-        let exact = self
-            .exact
-            .get_or_init(|| ExactTree::new(&self.points, self.original.as_deref()));
-        exact.nearest(query).map(|(index, dist2)| Neighbor {
+        self.exact().nearest(query).map(|(index, dist2)| Neighbor {
             index: index as usize,
             dist2,
         })
@@ -322,6 +345,10 @@ impl NearestNeighbors for KdTree {
 
 /// Most points per leaf of [`ExactTree`].
 const EXACT_LEAF: usize = 16;
+
+/// k-nearest searches with at most this many neighbours use [`ExactTree`]; larger ones the
+/// kiddo search with a tie check.
+const EXACT_KNN_MAX: usize = 32;
 
 /// One split of [`ExactTree`]: points of the left child have `coord[axis] <= split`, those of
 /// the right child `>= split`.
@@ -414,14 +441,44 @@ impl ExactTree {
 
     /// The nearest point by (our `f32` squared distance, original index): `(index, dist2)`;
     /// `None` when every distance overflows. `query` is finite.
-    ///
-    /// Depth-first: a branch-free descent to the query's leaf that stacks each far child with
-    /// the lower bound of its cell (per-axis squared offsets, Arya & Mount 1993, "Algorithms
-    /// for fast vector quantization"), then the stacked cells deepest first while their
-    /// bound is within [`inflate`]`(best)`.
     fn nearest(&self, query: &Point3f) -> Option<(u32, f32)> {
+        let mut best = NearestOne {
+            dist2: f32::INFINITY,
+            index: u32::MAX,
+        };
+        self.search(query, &mut best);
+        best.dist2.is_finite().then_some((best.index, best.dist2))
+    }
+
+    /// The at most `k` (`1..=EXACT_KNN_MAX`) nearest points with `dist2 <= r2` (which may be
+    /// infinite), sorted by (distance, index), into `out` (cleared first). `query` is finite.
+    fn knn_within(&self, query: &Point3f, k: usize, r2: f32, out: &mut Vec<Neighbor>) {
+        let mut best = NearestK {
+            items: [(0.0, 0); EXACT_KNN_MAX],
+            len: 0,
+            k: k.clamp(1, EXACT_KNN_MAX),
+            r2,
+        };
+        self.search(query, &mut best);
+        out.clear();
+        out.extend(
+            best.items[..best.len]
+                .iter()
+                .map(|&(dist2, index)| Neighbor {
+                    index: index as usize,
+                    dist2,
+                }),
+        );
+    }
+
+    /// Depth-first search: a branch-free descent to the query's leaf that stacks each far
+    /// child with the lower bound of its cell (per-axis squared offsets, Arya & Mount 1993,
+    /// "Algorithms for fast vector quantization"), then the stacked cells deepest first while
+    /// their bound is within [`inflate`]`(best.limit())`.
+    #[inline(always)]
+    fn search<C: LeafCollector>(&self, query: &Point3f, best: &mut C) {
         let q = [query.x, query.y, query.z];
-        let mut best = (f32::INFINITY, u32::MAX);
+        let n = self.coords.len();
         // Stacked cells have strictly increasing depths: at most `depth <= 32` of them.
         let mut stack = [(0usize, [0.0f32; 3]); 32];
         let mut top = 0usize;
@@ -439,16 +496,19 @@ impl ExactTree {
                 top += 1;
                 node = near;
             }
-            self.scan_leaf(node - self.leaves, &q, &mut best);
-            // Only a bound clearly above the best may prune: points tied with the best
-            // (smaller index wins) must still be seen; see `inflate`.
+            let leaf = node - self.leaves;
+            let lo = leaf_start(leaf, n, self.leaves);
+            let hi = leaf_start(leaf + 1, n, self.leaves);
+            best.scan(&self.coords[lo..hi], &self.index[lo..hi], &q);
+            // Only a bound clearly above the limit may prune: points tied with it (smaller
+            // index wins) must still be seen; see `inflate`.
             loop {
                 if top == 0 {
-                    return best.0.is_finite().then_some((best.1, best.0));
+                    return;
                 }
                 top -= 1;
                 let (cell, cell_off2) = stack[top];
-                if cell_off2[0] + cell_off2[1] + cell_off2[2] <= inflate(best.0) {
+                if cell_off2[0] + cell_off2[1] + cell_off2[2] <= inflate(best.limit()) {
                     node = cell;
                     off2 = cell_off2;
                     break;
@@ -456,20 +516,87 @@ impl ExactTree {
             }
         }
     }
+}
+
+/// The state of an [`ExactTree`] search.
+trait LeafCollector {
+    /// Points with our distance above this can no longer enter the result.
+    fn limit(&self) -> f32;
+    /// Offers the points of one leaf.
+    fn scan(&mut self, coords: &[[f32; 3]], index: &[u32], q: &[f32; 3]);
+}
+
+/// The best point so far by (distance, index); `dist2 == inf` while there is none.
+struct NearestOne {
+    dist2: f32,
+    index: u32,
+}
+
+impl LeafCollector for NearestOne {
+    #[inline(always)]
+    fn limit(&self) -> f32 {
+        self.dist2
+    }
+
+    #[inline(always)]
+    fn scan(&mut self, coords: &[[f32; 3]], index: &[u32], q: &[f32; 3]) {
+        for (p, &i) in coords.iter().zip(index) {
+            let d = dist2(p[0], p[1], p[2], q);
+            // `d == inf` (overflow) may tie with the initial state; `nearest` drops it.
+            if d < self.dist2 || (d == self.dist2 && i < self.index) {
+                self.dist2 = d;
+                self.index = i;
+            }
+        }
+    }
+}
+
+/// The best `k` points so far with `dist2 <= r2`, sorted by (distance, index).
+struct NearestK {
+    items: [(f32, u32); EXACT_KNN_MAX],
+    len: usize,
+    k: usize,
+    r2: f32,
+}
+
+impl LeafCollector for NearestK {
+    #[inline(always)]
+    fn limit(&self) -> f32 {
+        if self.len == self.k {
+            self.items[self.k - 1].0
+        } else {
+            self.r2
+        }
+    }
 
     #[inline]
-    fn scan_leaf(&self, leaf: usize, q: &[f32; 3], best: &mut (f32, u32)) {
-        let n = self.coords.len();
-        let lo = leaf_start(leaf, n, self.leaves);
-        let hi = leaf_start(leaf + 1, n, self.leaves);
-        for (i, p) in self.coords[lo..hi].iter().enumerate() {
+    fn scan(&mut self, coords: &[[f32; 3]], index: &[u32], q: &[f32; 3]) {
+        for (p, &i) in coords.iter().zip(index) {
             let d = dist2(p[0], p[1], p[2], q);
-            if d <= best.0 {
-                let index = self.index[lo + i];
-                if d < best.0 || index < best.1 {
-                    *best = (d, index);
+            if !(d <= self.limit() && d.is_finite()) {
+                continue;
+            }
+            let mut j = if self.len < self.k {
+                self.len += 1;
+                self.len - 1
+            } else {
+                let (wd, wi) = self.items[self.k - 1];
+                if d == wd && i > wi {
+                    continue;
+                }
+                self.k - 1
+            };
+            // Insertion by (distance, index).
+            while j > 0 {
+                let (pd, pi) = self.items[j - 1];
+                if d < pd || (d == pd && i < pi) {
+                    self.items[j] = self.items[j - 1];
+                    j -= 1;
+                } else {
+                    break;
                 }
             }
+            self.items[j] = (d, i);
         }
     }
 }
@@ -570,7 +697,7 @@ mod tests {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
         // Magnitudes from subnormal to overflowing squares.
-        let mut value = |rng: &mut rand_pcg::Pcg64| {
+        let value = |rng: &mut rand_pcg::Pcg64| {
             let exp = rng.random_range(-140i32..70);
             (rng.random::<f32>() * 2.0 - 1.0) * 2f32.powi(exp)
         };

@@ -62,6 +62,8 @@ proptest! {
             tree.knn(q, k, &mut a);
             bf.knn(q, k, &mut b);
             prop_assert_eq!(&a, &b, "knn k={}", k);
+            tree.knn_via_kiddo(q, k, &mut a);
+            prop_assert_eq!(&a, &b, "knn via kiddo k={}", k);
             tree.within_radius(q, radius, &mut a);
             bf.within_radius(q, radius, &mut b);
             prop_assert_eq!(&a, &b, "radius {}", radius);
@@ -85,6 +87,8 @@ proptest! {
         let (mut a, mut b) = (Vec::new(), Vec::new());
         tree.knn(&q, k, &mut a);
         bf.knn(&q, k, &mut b);
+        prop_assert_eq!(&a, &b);
+        tree.knn_via_kiddo(&q, k, &mut a);
         prop_assert_eq!(&a, &b);
         tree.within_radius(&q, radius, &mut a);
         bf.within_radius(&q, radius, &mut b);
@@ -166,7 +170,7 @@ proptest! {
         let bf = BruteForce::new(&pts);
         for q in &queries {
             prop_assert_eq!(tree.nearest(q), bf.nearest(q), "query {:?}", q);
-            prop_assert_eq!(tree.nearest_via_knn(q), bf.nearest(q), "query {:?}", q);
+            prop_assert_eq!(tree.nearest_via_kiddo(q), bf.nearest(q), "query {:?}", q);
         }
     }
 
