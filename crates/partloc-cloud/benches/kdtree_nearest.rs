@@ -96,3 +96,19 @@ fn knn12_via_kiddo_10000_queries(b: Bencher, n: usize) {
         s
     });
 }
+
+/// Hybrid search as for normals: radius 3 mm (about 55 points on the 300k surface, 4 on the
+/// 20k one), at most 30.
+#[divan::bench(args = SIZES)]
+fn hybrid_3mm_30_10000_queries(b: Bencher, n: usize) {
+    let (tree, q) = setup(n);
+    let mut out = Vec::new();
+    b.bench_local(|| {
+        let mut s = 0usize;
+        for p in &q {
+            tree.hybrid(p, 0.003, 30, &mut out);
+            s = s.wrapping_add(out.len());
+        }
+        s
+    });
+}

@@ -36,10 +36,6 @@ type Tree = kiddo::ImmutableKdTree<f32, 3>;
 /// ulp (~1e-7 relative); 1e-5 leaves two orders of magnitude of headroom.
 const REL_MARGIN: f32 = 1.0e-5;
 
-/// Hybrid searches with at most this many neighbours use the bounded k-nearest search; larger
-/// ones scan the ball first.
-const HYBRID_SCAN_MIN_NN: usize = 8;
-
 /// A kd-tree over a slice of points. Non-finite points are skipped at build time (they are
 /// never returned), but indices always refer to the slice the tree was built from.
 pub struct KdTree {
@@ -302,12 +298,15 @@ impl NearestNeighbors for KdTree {
         if max_nn == 0 || r2.is_nan() || !is_finite(query) {
             return;
         }
-        if max_nn <= HYBRID_SCAN_MIN_NN || r2.is_infinite() {
+        // Up to EXACT_KNN_MAX neighbours the exact tree's bounded k-nearest search is fastest
+        // (about 2x the ball scan below for 3 mm / 30 on a 300k-point surface).
+        if max_nn <= EXACT_KNN_MAX || r2.is_infinite() {
             self.knn_bounded(query, max_nn, r2, out);
             return;
         }
-        // Typical use (normals, FPFH): the radius holds about max_nn points, and an unsorted
-        // radius scan plus a partial sort beats a bounded k-nearest search by ~3x. When the
+        // Larger neighbourhoods (FPFH: 100): when the radius holds about max_nn points, an
+        // unsorted radius scan plus a partial sort beats kiddo's bounded k-nearest search by
+        // ~3x. When the
         // ball turns out to hold far more points, fall back to the k-nearest search.
         let cap = max_nn.saturating_mul(4).saturating_add(64);
         let q = [query.x, query.y, query.z];
