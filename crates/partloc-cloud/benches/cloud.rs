@@ -35,6 +35,16 @@ fn uniform_points(n: usize, seed: u64) -> Vec<Point3f> {
         .collect()
 }
 
+/// `KdTree::new` plus one `nearest` and one `within_radius` query, which build its two search
+/// structures (both are built on first use).
+fn built(points: &[Point3f]) -> KdTree {
+    let tree = KdTree::new(points).unwrap_or_else(|e| panic!("{e}"));
+    let mut out = Vec::new();
+    tree.within_radius(&Point3f::origin(), 0.001, &mut out);
+    let _ = tree.nearest(&Point3f::origin());
+    tree
+}
+
 mod kdtree_100k {
     use super::*;
 
@@ -44,14 +54,14 @@ mod kdtree_100k {
     #[divan::bench]
     fn build(b: Bencher) {
         let pts = uniform_points(N, 1);
-        b.bench(|| KdTree::new(divan::black_box(&pts)));
+        b.bench(|| built(divan::black_box(&pts)));
     }
 
     #[divan::bench(args = [1, 10, 30])]
     fn knn_1000_queries(b: Bencher, k: usize) {
         let pts = uniform_points(N, 1);
         let q = uniform_points(QUERIES, 2);
-        let tree = KdTree::new(&pts).unwrap_or_else(|e| panic!("{e}"));
+        let tree = built(&pts);
         let mut out = Vec::new();
         b.bench_local(|| {
             let mut s = 0usize;
@@ -67,7 +77,7 @@ mod kdtree_100k {
     fn nearest_10000_queries(b: Bencher) {
         let pts = uniform_points(N, 1);
         let q = uniform_points(10_000, 2);
-        let tree = KdTree::new(&pts).unwrap_or_else(|e| panic!("{e}"));
+        let tree = built(&pts);
         b.bench_local(|| q.iter().filter_map(|p| tree.nearest(p)).count());
     }
 
@@ -76,7 +86,7 @@ mod kdtree_100k {
     fn radius_grid_nearest_within_5mm_10000_queries(b: Bencher) {
         let pts = uniform_points(N, 1);
         let q = uniform_points(10_000, 2);
-        let tree = KdTree::new(&pts).unwrap_or_else(|e| panic!("{e}"));
+        let tree = built(&pts);
         let grid = tree.radius_grid(0.005);
         b.bench_local(|| grid.nearest_within(&q, 0.005));
     }
@@ -84,7 +94,7 @@ mod kdtree_100k {
     #[divan::bench]
     fn radius_grid_build_5mm(b: Bencher) {
         let pts = uniform_points(N, 1);
-        let tree = KdTree::new(&pts).unwrap_or_else(|e| panic!("{e}"));
+        let tree = built(&pts);
         b.bench_local(|| tree.radius_grid(0.005));
     }
 
@@ -92,7 +102,7 @@ mod kdtree_100k {
     fn within_radius_5mm_1000_queries(b: Bencher) {
         let pts = uniform_points(N, 1);
         let q = uniform_points(QUERIES, 2);
-        let tree = KdTree::new(&pts).unwrap_or_else(|e| panic!("{e}"));
+        let tree = built(&pts);
         let mut out = Vec::new();
         b.bench_local(|| {
             let mut s = 0usize;
@@ -108,7 +118,7 @@ mod kdtree_100k {
     fn hybrid_5mm_30_1000_queries(b: Bencher) {
         let pts = uniform_points(N, 1);
         let q = uniform_points(QUERIES, 2);
-        let tree = KdTree::new(&pts).unwrap_or_else(|e| panic!("{e}"));
+        let tree = built(&pts);
         let mut out = Vec::new();
         b.bench_local(|| {
             let mut s = 0usize;
@@ -196,13 +206,13 @@ mod d415_scene {
     #[divan::bench]
     fn kdtree_build_cropped(b: Bencher) {
         let Some(s) = scene() else { return };
-        b.bench(|| KdTree::new(&s.cropped.points));
+        b.bench(|| built(&s.cropped.points));
     }
 
     #[divan::bench]
     fn kdtree_build_voxels(b: Bencher) {
         let Some(s) = scene() else { return };
-        b.bench(|| KdTree::new(&s.voxels.points));
+        b.bench(|| built(&s.voxels.points));
     }
 
     #[divan::bench]
@@ -214,14 +224,14 @@ mod d415_scene {
     #[divan::bench]
     fn normals_hybrid_12mm_30(b: Bencher) {
         let Some(s) = scene() else { return };
-        let tree = KdTree::new(&s.voxels.points).unwrap_or_else(|e| panic!("{e}"));
+        let tree = built(&s.voxels.points);
         b.bench(|| estimate_normals(&s.voxels, &tree, NORMALS));
     }
 
     #[divan::bench]
     fn fpfh_20mm_100(b: Bencher) {
         let Some(s) = scene() else { return };
-        let tree = KdTree::new(&s.voxels.points).unwrap_or_else(|e| panic!("{e}"));
+        let tree = built(&s.voxels.points);
         b.bench(|| compute_fpfh(&s.voxels.points, &s.voxel_normals, &tree, 0.02, 100));
     }
 

@@ -38,8 +38,9 @@ fn surface(n: usize, noise: f32, seed: u64) -> Vec<Point3f> {
 
 fn setup(n: usize) -> (KdTree, Vec<Point3f>) {
     let tree = KdTree::new(&surface(n, 0.0, 1)).unwrap_or_else(|e| panic!("{e}"));
-    // The first `nearest` builds the exact nearest-point tree; keep that out of the timing.
+    // Both search structures are built on first use; keep that out of the timing.
     let _ = tree.nearest(&Point3f::origin());
+    tree.within_radius(&Point3f::origin(), 0.001, &mut Vec::new());
     (tree, surface(QUERIES, 0.001, 2))
 }
 
@@ -110,5 +111,28 @@ fn hybrid_3mm_30_10000_queries(b: Bencher, n: usize) {
             s = s.wrapping_add(out.len());
         }
         s
+    });
+}
+
+/// `KdTree::new` and a first `within_radius`, which builds the kiddo tree.
+#[divan::bench(args = SIZES)]
+fn build_kiddo(b: Bencher, n: usize) {
+    let pts = surface(n, 0.0, 1);
+    let mut out = Vec::new();
+    b.bench_local(|| {
+        let tree = KdTree::new(&pts).unwrap_or_else(|e| panic!("{e}"));
+        tree.within_radius(&Point3f::origin(), 0.001, &mut out);
+        tree
+    });
+}
+
+/// `KdTree::new` and a first `nearest`, which builds the exact tree.
+#[divan::bench(args = SIZES)]
+fn build_exact(b: Bencher, n: usize) {
+    let pts = surface(n, 0.0, 1);
+    b.bench_local(|| {
+        let tree = KdTree::new(&pts).unwrap_or_else(|e| panic!("{e}"));
+        let _ = tree.nearest(&Point3f::origin());
+        tree
     });
 }

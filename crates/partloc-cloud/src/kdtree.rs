@@ -24,6 +24,8 @@
 use std::num::NonZeroUsize;
 use std::sync::OnceLock;
 
+use rayon::prelude::*;
+
 use kiddo::SquaredEuclidean;
 use partloc_core::Point3f;
 use partloc_core::knn::{NearestNeighbors, Neighbor, sort_neighbors};
@@ -38,15 +40,22 @@ const REL_MARGIN: f32 = 1.0e-5;
 
 /// A kd-tree over a slice of points. Non-finite points are skipped at build time (they are
 /// never returned), but indices always refer to the slice the tree was built from.
+///
+/// Both search structures are built on first use, so a tree that only answers `nearest` /
+/// small `knn` / `hybrid` queries never builds the kiddo tree, and one that only feeds the
+/// cell-list engines ([`BatchNeighbors`](crate::BatchNeighbors)) builds neither.
 pub struct KdTree {
-    tree: Option<Tree>,
+    /// kiddo tree (radius searches, k-nearest with `k > EXACT_KNN_MAX`), built on first use;
+    /// `None` when there is no finite point (or its build failed: then those searches scan).
+    kiddo: OnceLock<Option<Tree>>,
     /// Finite points in original order (compacted).
     points: Vec<Point3f>,
     /// Original index of each compacted point; `None` when every point was finite (identity).
     original: Option<Vec<u32>>,
     /// Length of the slice the tree was built from.
     len: usize,
-    /// The exact nearest-point tree, built on the first [`NearestNeighbors::nearest`] call.
+    /// The exact nearest-point tree (`nearest`, k-nearest with `k <= EXACT_KNN_MAX`), built on
+    /// first use.
     exact: OnceLock<ExactTree>,
 }
 
@@ -90,25 +99,29 @@ impl KdTree {
             }
             (compact, Some(original))
         };
-        let tree = if compact.is_empty() {
-            None
-        } else {
-            // Point3<f32> is not layout-guaranteed as [f32; 3] without unsafe; copy once.
-            let coords: Vec<[f32; 3]> = compact.iter().map(|p| [p.x, p.y, p.z]).collect();
-            Some(
-                Tree::new_from_slice(&coords).map_err(|e| CloudError::KdTreeBuild {
-                    points: points.len(),
-                    message: e.to_string(),
-                })?,
-            )
-        };
         Ok(KdTree {
-            tree,
+            kiddo: OnceLock::new(),
             points: compact,
             original,
             len: points.len(),
             exact: OnceLock::new(),
         })
+    }
+
+    /// The kiddo tree, built on first use; `None` without finite points. kiddo's immutable
+    /// build fails only when the item indices overflow `u32`, which `new` rules out; should it
+    /// fail anyway, the searches that use it scan all points instead (same results).
+    fn kiddo(&self) -> Option<&Tree> {
+        self.kiddo
+            .get_or_init(|| {
+                if self.points.is_empty() {
+                    return None;
+                }
+                // Point3<f32> is not layout-guaranteed as [f32; 3] without unsafe; copy once.
+                let coords: Vec<[f32; 3]> = self.points.iter().map(|p| [p.x, p.y, p.z]).collect();
+                Tree::new_from_slice(&coords).ok()
+            })
+            .as_ref()
     }
 
     /// Number of finite (searchable) points.
@@ -147,16 +160,18 @@ impl KdTree {
     }
 
     /// Every point with our `dist2 <= r2` (unsorted) appended to `out`.
-    fn collect_within(&self, tree: &Tree, query: &Point3f, r2: f32, out: &mut Vec<Neighbor>) {
-        if r2.is_infinite() {
+    fn collect_within(&self, query: &Point3f, r2: f32, out: &mut Vec<Neighbor>) {
+        // An infinite radius takes everything: scan (without building the kiddo tree).
+        let tree = if r2.is_infinite() { None } else { self.kiddo() };
+        let Some(tree) = tree else {
             for c in 0..self.points.len() {
                 let n = self.neighbor(c, query);
-                if n.dist2.is_finite() {
+                if n.dist2 <= r2 && n.dist2.is_finite() {
                     out.push(n);
                 }
             }
             return;
-        }
+        };
         let q = [query.x, query.y, query.z];
         tree.query(&q)
             .within::<SquaredEuclidean<f32>>(inflate(r2))
@@ -192,16 +207,20 @@ impl KdTree {
     /// `k`-th and `(k+1)`-th are (nearly) tied.
     fn knn_bounded_kiddo(&self, query: &Point3f, k: usize, r2: f32, out: &mut Vec<Neighbor>) {
         out.clear();
-        let Some(tree) = &self.tree else { return };
-        if k == 0 || r2.is_nan() || !is_finite(query) {
+        if self.points.is_empty() || k == 0 || r2.is_nan() || !is_finite(query) {
             return;
         }
-        if k >= self.points.len() {
-            self.collect_within(tree, query, r2, out);
+        let tree = if k >= self.points.len() {
+            None
+        } else {
+            self.kiddo()
+        };
+        let Some(tree) = tree else {
+            self.collect_within(query, r2, out);
             sort_neighbors(out);
             out.truncate(k);
             return;
-        }
+        };
         let q = [query.x, query.y, query.z];
         let fetch = NonZeroUsize::MIN.saturating_add(k); // k + 1 candidates
         let candidates = if r2.is_infinite() {
@@ -237,7 +256,7 @@ impl KdTree {
         // Tie or near-tie at the boundary: the true k nearest all have dist2 <= dk.
         let bound = dk.min(r2);
         out.clear();
-        self.collect_within(tree, query, bound, out);
+        self.collect_within(query, bound, out);
         sort_neighbors(out);
         out.truncate(k);
     }
@@ -283,31 +302,34 @@ impl NearestNeighbors for KdTree {
     fn within_radius(&self, query: &Point3f, radius: f32, out: &mut Vec<Neighbor>) {
         out.clear();
         let r2 = radius * radius;
-        let Some(tree) = &self.tree else { return };
-        if r2.is_nan() || !is_finite(query) {
+        if self.points.is_empty() || r2.is_nan() || !is_finite(query) {
             return;
         }
-        self.collect_within(tree, query, r2, out);
+        self.collect_within(query, r2, out);
         sort_neighbors(out);
     }
 
     fn hybrid(&self, query: &Point3f, radius: f32, max_nn: usize, out: &mut Vec<Neighbor>) {
         let r2 = radius * radius;
         out.clear();
-        let Some(tree) = &self.tree else { return };
-        if max_nn == 0 || r2.is_nan() || !is_finite(query) {
+        if self.points.is_empty() || max_nn == 0 || r2.is_nan() || !is_finite(query) {
             return;
         }
         // Up to EXACT_KNN_MAX neighbours the exact tree's bounded k-nearest search is fastest
         // (about 2x the ball scan below for 3 mm / 30 on a 300k-point surface).
-        if max_nn <= EXACT_KNN_MAX || r2.is_infinite() {
+        let tree = if max_nn <= EXACT_KNN_MAX || r2.is_infinite() {
+            None
+        } else {
+            self.kiddo()
+        };
+        let Some(tree) = tree else {
             self.knn_bounded(query, max_nn, r2, out);
             return;
-        }
+        };
         // Larger neighbourhoods (FPFH: 100): when the radius holds about max_nn points, an
         // unsorted radius scan plus a partial sort beats kiddo's bounded k-nearest search by
-        // ~3x. When the
-        // ball turns out to hold far more points, fall back to the k-nearest search.
+        // ~3x. When the ball turns out to hold far more points, fall back to the k-nearest
+        // search.
         let cap = max_nn.saturating_mul(4).saturating_add(64);
         let q = [query.x, query.y, query.z];
         let mut seen = 0usize;
@@ -385,7 +407,16 @@ impl ExactTree {
     fn new(points: &[Point3f], original: Option<&[u32]>) -> ExactTree {
         let n = points.len();
         let leaves = n.div_ceil(EXACT_LEAF).max(1).next_power_of_two();
-        let mut order: Vec<u32> = (0..n as u32).collect();
+        // Coordinates travel with their indices, so that the partitioning below reads
+        // contiguous memory, as order-preserving integer keys (cheaper comparisons).
+        let mut items: Vec<BuildItem> = points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let key = [order_key(p.x), order_key(p.y), order_key(p.z)];
+                (key, original.map_or(i as u32, |o| o[i]))
+            })
+            .collect();
         let mut splits = vec![
             Split {
                 value: 0.0,
@@ -393,47 +424,36 @@ impl ExactTree {
             };
             leaves
         ];
-        // Iterative build: node `node` at depth `level` covers leaves `first..first + count`.
-        let mut stack = vec![(1usize, 0usize, leaves)];
-        while let Some((node, first, count)) = stack.pop() {
-            if count == 1 {
-                continue;
+        // Level by level; the nodes of one level partition disjoint ranges, in parallel (the
+        // result does not depend on the schedule).
+        let mut level_first = 1usize; // first node of the level, = its number of nodes
+        while level_first < leaves {
+            let per_node = leaves / level_first; // leaves under each node of this level
+            let mut ranges = Vec::with_capacity(level_first);
+            let mut rest = &mut items[..];
+            let mut start = 0usize;
+            for j in 0..level_first {
+                let end = leaf_start((j + 1) * per_node, n, leaves);
+                let (range, tail) = rest.split_at_mut(end - start);
+                ranges.push((
+                    range,
+                    leaf_start(j * per_node + per_node / 2, n, leaves) - start,
+                ));
+                rest = tail;
+                start = end;
             }
-            let (lo, hi) = (
-                leaf_start(first, n, leaves),
-                leaf_start(first + count, n, leaves),
-            );
-            let mid = leaf_start(first + count / 2, n, leaves);
-            let range = &mut order[lo..hi];
-            let axis = widest_axis(points, range);
-            let value = if mid < hi {
-                let coord = |i: &u32| points[*i as usize][axis];
-                range.select_nth_unstable_by(mid - lo, |a, b| coord(a).total_cmp(&coord(b)));
-                coord(&range[mid - lo])
-            } else {
-                // An empty right half (fewer points than leaves): nothing to bound.
-                f32::INFINITY
-            };
-            splits[node] = Split {
-                value,
-                axis: axis as u32,
-            };
-            stack.push((2 * node + 1, first + count / 2, count / 2));
-            stack.push((2 * node, first, count / 2));
+            let level: Vec<Split> = ranges
+                .into_par_iter()
+                .with_min_len(64)
+                .map(|(range, mid)| split_at_median(range, mid))
+                .collect();
+            splits[level_first..2 * level_first].copy_from_slice(&level);
+            level_first *= 2;
         }
         ExactTree {
             splits,
-            coords: order
-                .iter()
-                .map(|&i| {
-                    let p = &points[i as usize];
-                    [p.x, p.y, p.z]
-                })
-                .collect(),
-            index: order
-                .iter()
-                .map(|&i| original.map_or(i, |o| o[i as usize]))
-                .collect(),
+            coords: items.iter().map(|it| it.0.map(from_order_key)).collect(),
+            index: items.iter().map(|it| it.1).collect(),
             leaves,
         }
     }
@@ -616,18 +636,62 @@ fn dist2(px: f32, py: f32, pz: f32, q: &[f32; 3]) -> f32 {
     dx * dx + dy * dy + dz * dz
 }
 
-/// The axis along which the points of `range` spread the most (0 for an empty range).
-fn widest_axis(points: &[Point3f], range: &[u32]) -> usize {
-    let mut lo = [f32::INFINITY; 3];
-    let mut hi = [f32::NEG_INFINITY; 3];
-    for &i in range {
-        let p = &points[i as usize];
+/// Partitions `range` at its `mid`-th point along the axis of largest extent: the split.
+fn split_at_median(range: &mut [BuildItem], mid: usize) -> Split {
+    let axis = widest_axis(range);
+    let value = if mid < range.len() {
+        // One key per axis: a constant index compiles to a plain load.
+        match axis {
+            0 => range.select_nth_unstable_by_key(mid, |it| it.0[0]),
+            1 => range.select_nth_unstable_by_key(mid, |it| it.0[1]),
+            _ => range.select_nth_unstable_by_key(mid, |it| it.0[2]),
+        };
+        from_order_key(range[mid].0[axis])
+    } else {
+        // An empty right half (fewer points than leaves): nothing to bound.
+        f32::INFINITY
+    };
+    Split {
+        value,
+        axis: axis as u32,
+    }
+}
+
+/// A point while [`ExactTree`] is built: order keys of its coordinates, original index.
+type BuildItem = ([u32; 3], u32);
+
+/// A key whose unsigned order is the order of the finite values `x` (`f32::total_cmp`).
+#[inline]
+fn order_key(x: f32) -> u32 {
+    let bits = x.to_bits();
+    if bits & 0x8000_0000 != 0 {
+        !bits
+    } else {
+        bits | 0x8000_0000
+    }
+}
+
+/// The inverse of [`order_key`].
+#[inline]
+fn from_order_key(key: u32) -> f32 {
+    f32::from_bits(if key & 0x8000_0000 != 0 {
+        key & 0x7fff_ffff
+    } else {
+        !key
+    })
+}
+
+/// The axis along which the points of `items` spread the most (0 when empty).
+fn widest_axis(items: &[BuildItem]) -> usize {
+    let mut lo = [u32::MAX; 3];
+    let mut hi = [u32::MIN; 3];
+    for (key, _) in items {
         for a in 0..3 {
-            lo[a] = lo[a].min(p[a]);
-            hi[a] = hi[a].max(p[a]);
+            lo[a] = lo[a].min(key[a]);
+            hi[a] = hi[a].max(key[a]);
         }
     }
-    let extent = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
+    let extent: [f32; 3] = std::array::from_fn(|a| from_order_key(hi[a]) - from_order_key(lo[a]));
     let mut axis = 0;
     for a in 1..3 {
         if extent[a] > extent[axis] {
@@ -709,6 +773,30 @@ mod tests {
                 (p - q).norm_squared().to_bits(),
                 "{p:?} {q:?}"
             );
+        }
+    }
+
+    #[test]
+    fn order_keys_sort_like_total_cmp_and_round_trip() {
+        let values = [
+            f32::MIN,
+            -1.0e30,
+            -1.5,
+            -f32::MIN_POSITIVE,
+            -1.0e-45,
+            -0.0,
+            0.0,
+            1.0e-45,
+            f32::MIN_POSITIVE,
+            0.25,
+            3.0e38,
+            f32::MAX,
+        ];
+        for (i, &a) in values.iter().enumerate() {
+            assert_eq!(from_order_key(order_key(a)).to_bits(), a.to_bits());
+            for &b in &values[i + 1..] {
+                assert!(order_key(a) < order_key(b), "{a} {b}");
+            }
         }
     }
 }
