@@ -1,6 +1,6 @@
-//! `KdTree::nearest` and `KdTree::knn` (k = 12) against their previous implementations
-//! (`nearest_via_kiddo`: a kiddo 2-nearest search, a tie check and a `Vec` per call;
-//! `knn_via_kiddo`: 13 nearest and a tie check), measured in the same run
+//! `KdTree` queries (exact tree) against their previous implementations through kiddo
+//! (`*_via_kiddo`; `nearest_via_kiddo`: a kiddo 2-nearest search, a tie check and a `Vec`
+//! per call; `knn_via_kiddo`: k + 1 nearest and a tie check), measured in the same run
 //! (`cargo bench -p partloc-cloud --bench kdtree_nearest`).
 //!
 //! The cloud is a wavy height field (a part-like surface, 0.4 m x 0.4 m, +-2 cm waves)
@@ -68,71 +68,62 @@ fn nearest_via_kiddo_10000_queries(b: Bencher, n: usize) {
     });
 }
 
-/// k-nearest with k = 12 (normals): the exact tree.
-#[divan::bench(args = SIZES)]
-fn knn12_10000_queries(b: Bencher, n: usize) {
+/// k-nearest with k = 12 (normals) and 100: the exact tree.
+#[divan::bench(args = SIZES, consts = [12, 100])]
+fn knn_10000_queries<const K: usize>(b: Bencher, n: usize) {
     let (tree, q) = setup(n);
     let mut out = Vec::new();
     b.bench_local(|| {
         let mut s = 0usize;
         for p in &q {
-            tree.knn(p, 12, &mut out);
-            s = s.wrapping_add(out[11].index);
+            tree.knn(p, K, &mut out);
+            s = s.wrapping_add(out[K - 1].index);
         }
         s
     });
 }
 
-/// k-nearest with k = 12 through kiddo (baseline).
-#[divan::bench(args = SIZES)]
-fn knn12_via_kiddo_10000_queries(b: Bencher, n: usize) {
+/// k-nearest through kiddo (baseline).
+#[divan::bench(args = SIZES, consts = [12, 100])]
+fn knn_via_kiddo_10000_queries<const K: usize>(b: Bencher, n: usize) {
     let (tree, q) = setup(n);
     let mut out = Vec::new();
     b.bench_local(|| {
         let mut s = 0usize;
         for p in &q {
-            tree.knn_via_kiddo(p, 12, &mut out);
-            s = s.wrapping_add(out[11].index);
+            tree.knn_via_kiddo(p, K, &mut out);
+            s = s.wrapping_add(out[K - 1].index);
         }
         s
     });
 }
 
-/// Hybrid search as for normals: radius 3 mm (about 55 points on the 300k surface, 4 on the
-/// 20k one), at most 30.
+/// Radius search, 3 mm (about 55 points on the 300k surface, 4 on the 20k one): exact tree.
 #[divan::bench(args = SIZES)]
-fn hybrid_3mm_30_10000_queries(b: Bencher, n: usize) {
+fn within_3mm_10000_queries(b: Bencher, n: usize) {
     let (tree, q) = setup(n);
     let mut out = Vec::new();
     b.bench_local(|| {
         let mut s = 0usize;
         for p in &q {
-            tree.hybrid(p, 0.003, 30, &mut out);
+            tree.within_radius(p, 0.003, &mut out);
             s = s.wrapping_add(out.len());
         }
         s
     });
 }
 
-/// `KdTree::new` and a first `within_radius`, which builds the kiddo tree.
+/// Radius search, 3 mm, through kiddo (baseline).
 #[divan::bench(args = SIZES)]
-fn build_kiddo(b: Bencher, n: usize) {
-    let pts = surface(n, 0.0, 1);
+fn within_3mm_via_kiddo_10000_queries(b: Bencher, n: usize) {
+    let (tree, q) = setup(n);
     let mut out = Vec::new();
     b.bench_local(|| {
-        let tree = KdTree::new(&pts).unwrap_or_else(|e| panic!("{e}"));
-        tree.within_radius(&Point3f::origin(), 0.001, &mut out);
-        tree
-    });
-}
-
-/// `KdTree::new` and a first `nearest`, which builds the exact tree.
-#[divan::bench(args = SIZES)]
-fn build_exact(b: Bencher, n: usize) {
-    let pts = surface(n, 0.0, 1);
-    b.bench_local(|| {
-        let tree = KdTree::new(&pts).unwrap_or_else(|e| panic!("{e}"));
-        let _ = tree.nearest(&Point3f::origin());
-        tree
+        let mut s = 0usize;
+        for p in &q {
+            tree.within_radius_via_kiddo(p, 0.003, &mut out);
+            s = s.wrapping_add(out.len());
+        }
+        s
     });
 }

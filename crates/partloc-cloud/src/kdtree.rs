@@ -1,22 +1,22 @@
-//! kd-tree nearest-neighbour index (kiddo 6, immutable tree) with exact, deterministic results.
+//! kd-tree nearest-neighbour index with exact, deterministic results.
 //!
-//! kiddo orders results by its own distance only, so equal distances come back in tree order,
-//! and its distance arithmetic is free to differ from ours by a few ulp (SIMD paths). To return
-//! *exactly* what [`BruteForce`](partloc_core::knn::BruteForce) returns, every candidate's
-//! squared distance is recomputed here as `(p - q).norm_squared()` in `f32` (the same
-//! expression as `BruteForce`), radius bounds passed to kiddo are inflated by a relative margin
-//! far above any rounding difference, and the final filter and sort use our distances with ties
-//! broken by the smaller index. For k-nearest queries, `k + 1` candidates are fetched: when the
-//! `(k+1)`-th is clearly farther than the `k`-th the answer is complete; otherwise (ties or
-//! near-ties at the boundary, e.g. duplicate points) all points up to the `k`-th distance are
-//! collected with a radius query and the smallest `k` by (distance, index) are kept.
+//! Every query returns *exactly* what [`BruteForce`](partloc_core::knn::BruteForce) returns:
+//! our `f32` squared distance `(p - q).norm_squared()`, neighbours ordered by (distance,
+//! index), non-finite points never returned. The index (`ExactTree`, below) is a balanced
+//! kd-tree of small leaves (median splits on the widest axis, Friedman, Bentley & Finkel 1977,
+//! "An algorithm for finding best matches in logarithmic expected time") that computes that
+//! same distance in its leaves and keeps candidates in that same order, so one depth-first
+//! pass gives the exact answer, ties and duplicates included: a cell is pruned only when its
+//! lower bound exceeds `inflate(limit)`, which by the rounding argument at `inflate`
+//! means every point in it has a distance strictly above the current limit (the best so far
+//! for `nearest`, the `k`-th best or the radius for the others), so no point that could enter
+//! or tie is skipped. `nearest` and k-nearest with `k <= EXACT_KNN_MAX` allocate nothing.
 //!
-//! [`NearestNeighbors::nearest`] (ICP correspondences, scoring: the hottest query) does not go
-//! through kiddo: a second, small kd-tree (`ExactTree`, built on the first call) compares our
-//! own distances with the `(distance, index)` order in its leaves and prunes only cells whose
-//! lower bound is clearly above the best, so the exact answer comes out of one pass, with no
-//! tie check and no allocation (about 2.5-3x faster than a 2-nearest kiddo query plus the
-//! tie check; `benches/kdtree_nearest.rs`).
+//! The previous implementation (kiddo 6's immutable tree ranks by its own distance, whose
+//! SIMD arithmetic may differ from ours by a few ulp, so it fetched `k + 1` candidates,
+//! recomputed our distances and ran a radius search on ties) is kept as the `*_via_kiddo`
+//! methods: the baseline of `benches/kdtree_nearest.rs` (the exact tree is 1.3-3x faster) and
+//! a second reference in the property tests.
 //!
 //! Semantics match Open3D's `KDTreeFlann` (`SearchKNN`, `SearchRadius` with inclusive radius,
 //! `SearchHybrid`) and PCL's `KdTreeFLANN` except for the deterministic tie order.
@@ -34,19 +34,19 @@ use crate::CloudError;
 
 type Tree = kiddo::ImmutableKdTree<f32, 3>;
 
-/// Relative margin between kiddo's and our squared distance: rounding differences are a few
-/// ulp (~1e-7 relative); 1e-5 leaves two orders of magnitude of headroom.
+/// Relative margin for pruning and for kiddo radius bounds: rounding differences between a
+/// cell's lower bound (or kiddo's distance) and our distance are a few ulp (~1e-7 relative);
+/// 1e-5 leaves two orders of magnitude of headroom.
 const REL_MARGIN: f32 = 1.0e-5;
 
 /// A kd-tree over a slice of points. Non-finite points are skipped at build time (they are
 /// never returned), but indices always refer to the slice the tree was built from.
 ///
-/// Both search structures are built on first use, so a tree that only answers `nearest` /
-/// small `knn` / `hybrid` queries never builds the kiddo tree, and one that only feeds the
-/// cell-list engines ([`BatchNeighbors`](crate::BatchNeighbors)) builds neither.
+/// The search tree is built on the first query, so a `KdTree` that only feeds the cell-list
+/// engines ([`BatchNeighbors`](crate::BatchNeighbors)) never builds it.
 pub struct KdTree {
-    /// kiddo tree (radius searches, k-nearest with `k > EXACT_KNN_MAX`), built on first use;
-    /// `None` when there is no finite point (or its build failed: then those searches scan).
+    /// kiddo tree, only for the `*_via_kiddo` baselines, built on first use; `None` when there
+    /// is no finite point (or its build failed: then those searches scan).
     kiddo: OnceLock<Option<Tree>>,
     /// Finite points in original order (compacted).
     points: Vec<Point3f>,
@@ -54,8 +54,7 @@ pub struct KdTree {
     original: Option<Vec<u32>>,
     /// Length of the slice the tree was built from.
     len: usize,
-    /// The exact nearest-point tree (`nearest`, k-nearest with `k <= EXACT_KNN_MAX`), built on
-    /// first use.
+    /// The search tree of every query, built on first use.
     exact: OnceLock<ExactTree>,
 }
 
@@ -72,6 +71,16 @@ fn is_finite(p: &Point3f) -> bool {
     p.x.is_finite() && p.y.is_finite() && p.z.is_finite()
 }
 
+/// `r2` raised by [`REL_MARGIN`] and the smallest normal float, for bounds that must not
+/// exclude a point whose distance is `<= r2` by our arithmetic.
+///
+/// Exactness of `ExactTree` pruning: a cell's bound `b` sums squared per-axis offsets
+/// `fl(q - s)^2` of the query from split planes, and every point `p` of the cell is at least
+/// that far in exact arithmetic; `b` overestimates that exact bound by at most 5 roundings
+/// (relative `5u`, `u = 2^-24`) and our `d(p)` underestimates `|p - q|^2` by at most 5, plus
+/// at most a few `2^-149` absolutely in the subnormal range. So `b > inflate(L)`, i.e.
+/// `b > L (1 + 1e-5) + 2^-126` up to 2 more roundings, gives `d(p) >= b (1 - 10u) - 2^-147
+/// > L`: no point of a pruned cell has distance `<= L`.
 fn inflate(r2: f32) -> f32 {
     r2 * (1.0 + REL_MARGIN) + f32::MIN_POSITIVE
 }
@@ -199,7 +208,7 @@ impl KdTree {
         if k <= EXACT_KNN_MAX {
             self.exact().knn_within(query, k, r2, out);
         } else {
-            self.knn_bounded_kiddo(query, k, r2, out);
+            self.exact().knn_many_within(query, k, r2, out);
         }
     }
 
@@ -263,6 +272,81 @@ impl KdTree {
 }
 
 impl KdTree {
+    /// [`NearestNeighbors::hybrid`] through kiddo (the previous implementation), kept as the
+    /// baseline of the benchmarks and tests.
+    #[doc(hidden)]
+    pub fn hybrid_via_kiddo(
+        &self,
+        query: &Point3f,
+        radius: f32,
+        max_nn: usize,
+        out: &mut Vec<Neighbor>,
+    ) {
+        let r2 = radius * radius;
+        out.clear();
+        if self.points.is_empty() || max_nn == 0 || r2.is_nan() || !is_finite(query) {
+            return;
+        }
+        // Up to 8 neighbours kiddo's bounded k-nearest search, beyond a ball scan.
+        let tree = if max_nn <= 8 || r2.is_infinite() {
+            None
+        } else {
+            self.kiddo()
+        };
+        let Some(tree) = tree else {
+            self.knn_bounded_kiddo(query, max_nn, r2, out);
+            return;
+        };
+        // Larger neighbourhoods (FPFH: 100): when the radius holds about max_nn points, an
+        // unsorted radius scan plus a partial sort beats kiddo's bounded k-nearest search by
+        // ~3x. When the ball turns out to hold far more points, fall back to the k-nearest
+        // search.
+        let cap = max_nn.saturating_mul(4).saturating_add(64);
+        let q = [query.x, query.y, query.z];
+        let mut seen = 0usize;
+        let mut overflow = false;
+        for r in tree
+            .query(&q)
+            .within::<SquaredEuclidean<f32>>(inflate(r2))
+            .unsorted()
+            .iter()
+        {
+            seen += 1;
+            if seen > cap {
+                overflow = true;
+                break;
+            }
+            let n = self.neighbor(r.item as usize, query);
+            if n.dist2 <= r2 {
+                out.push(n);
+            }
+        }
+        if overflow {
+            self.knn_bounded_kiddo(query, max_nn, r2, out);
+            return;
+        }
+        if out.len() > max_nn {
+            out.select_nth_unstable_by(max_nn - 1, |a, b| {
+                a.dist2.total_cmp(&b.dist2).then(a.index.cmp(&b.index))
+            });
+            out.truncate(max_nn);
+        }
+        sort_neighbors(out);
+    }
+
+    /// [`NearestNeighbors::within_radius`] through kiddo (the previous implementation), kept
+    /// as the baseline of the benchmarks and tests.
+    #[doc(hidden)]
+    pub fn within_radius_via_kiddo(&self, query: &Point3f, radius: f32, out: &mut Vec<Neighbor>) {
+        out.clear();
+        let r2 = radius * radius;
+        if self.points.is_empty() || r2.is_nan() || !is_finite(query) {
+            return;
+        }
+        self.collect_within(query, r2, out);
+        sort_neighbors(out);
+    }
+
     /// [`NearestNeighbors::nearest`] through kiddo (2 candidates, a tie check, a `Vec` per
     /// call): the previous implementation, kept as the baseline of the benchmarks and tests.
     #[doc(hidden)]
@@ -305,70 +389,24 @@ impl NearestNeighbors for KdTree {
         if self.points.is_empty() || r2.is_nan() || !is_finite(query) {
             return;
         }
-        self.collect_within(query, r2, out);
+        // The exact tree: 1.3-1.6x kiddo's radius search plus our distance check (3 mm on
+        // 20k / 300k-point surfaces).
+        self.exact().within(query, r2, out);
         sort_neighbors(out);
     }
 
     fn hybrid(&self, query: &Point3f, radius: f32, max_nn: usize, out: &mut Vec<Neighbor>) {
-        let r2 = radius * radius;
-        out.clear();
-        if self.points.is_empty() || max_nn == 0 || r2.is_nan() || !is_finite(query) {
-            return;
-        }
-        // Up to EXACT_KNN_MAX neighbours the exact tree's bounded k-nearest search is fastest
-        // (about 2x the ball scan below for 3 mm / 30 on a 300k-point surface).
-        let tree = if max_nn <= EXACT_KNN_MAX || r2.is_infinite() {
-            None
-        } else {
-            self.kiddo()
-        };
-        let Some(tree) = tree else {
-            self.knn_bounded(query, max_nn, r2, out);
-            return;
-        };
-        // Larger neighbourhoods (FPFH: 100): when the radius holds about max_nn points, an
-        // unsorted radius scan plus a partial sort beats kiddo's bounded k-nearest search by
-        // ~3x. When the ball turns out to hold far more points, fall back to the k-nearest
-        // search.
-        let cap = max_nn.saturating_mul(4).saturating_add(64);
-        let q = [query.x, query.y, query.z];
-        let mut seen = 0usize;
-        let mut overflow = false;
-        for r in tree
-            .query(&q)
-            .within::<SquaredEuclidean<f32>>(inflate(r2))
-            .unsorted()
-            .iter()
-        {
-            seen += 1;
-            if seen > cap {
-                overflow = true;
-                break;
-            }
-            let n = self.neighbor(r.item as usize, query);
-            if n.dist2 <= r2 {
-                out.push(n);
-            }
-        }
-        if overflow {
-            self.knn_bounded(query, max_nn, r2, out);
-            return;
-        }
-        if out.len() > max_nn {
-            out.select_nth_unstable_by(max_nn - 1, |a, b| {
-                a.dist2.total_cmp(&b.dist2).then(a.index.cmp(&b.index))
-            });
-            out.truncate(max_nn);
-        }
-        sort_neighbors(out);
+        // The exact tree's bounded k-nearest search: about 2x kiddo's ball scan for 3 mm / 30
+        // on a 300k-point surface.
+        self.knn_bounded(query, max_nn, radius * radius, out);
     }
 }
 
 /// Most points per leaf of [`ExactTree`].
 const EXACT_LEAF: usize = 16;
 
-/// k-nearest searches with at most this many neighbours use [`ExactTree`]; larger ones the
-/// kiddo search with a tie check.
+/// k-nearest searches with at most this many neighbours keep them in a sorted array; larger
+/// ones buffer candidates and select.
 const EXACT_KNN_MAX: usize = 32;
 
 /// One split of [`ExactTree`]: points of the left child have `coord[axis] <= split`, those of
@@ -379,13 +417,12 @@ struct Split {
     axis: u32,
 }
 
-/// A small kd-tree for exact nearest-point queries in one pass.
+/// The kd-tree behind every [`KdTree`] query: exact results in one pass (see the module doc).
 ///
-/// kiddo's `nearest_one` ranks by its own distance and keeps one of several equal points, so
-/// using it exactly needs a second (radius) search for ties; this tree instead compares our
-/// own `f32` distance with the `(distance, original index)` order of `BruteForce` in the
-/// leaves, and prunes a subtree only when its lower bound exceeds [`inflate`]`(best)`, so that
-/// no point tied with (or, by rounding, below) the best is ever skipped.
+/// kiddo's `nearest_one`, for comparison, ranks by its own distance and keeps one of several
+/// equal points, so using it exactly needs a second (radius) search for ties; this tree
+/// compares our own `f32` distance in the `(distance, original index)` order of `BruteForce`
+/// in the leaves, and prunes a cell only when its lower bound exceeds [`inflate`]`(limit)`.
 ///
 /// Layout: a complete binary tree of `L = 2^depth` leaves in heap order (node 1 is the root,
 /// the children of `i` are `2i` and `2i + 1`, leaf `j` is node `L + j`); leaf `j` holds the
@@ -490,6 +527,22 @@ impl ExactTree {
         );
     }
 
+    /// [`Self::knn_within`] for any `k >= 1`: candidates are buffered in `out`, and whenever
+    /// `2k` have been collected the best `k` are selected, which bounds the search.
+    fn knn_many_within(&self, query: &Point3f, k: usize, r2: f32, out: &mut Vec<Neighbor>) {
+        out.clear();
+        let k = k.max(1);
+        let mut best = NearestMany { out, k, limit: r2 };
+        self.search(query, &mut best);
+        keep_best(best.out, k);
+        sort_neighbors(out);
+    }
+
+    /// Every point with `dist2 <= r2` (finite), appended to `out` unsorted. `query` is finite.
+    fn within(&self, query: &Point3f, r2: f32, out: &mut Vec<Neighbor>) {
+        self.search(query, &mut Within { r2, out });
+    }
+
     /// Depth-first search: a branch-free descent to the query's leaf that stacks each far
     /// child with the lower bound of its cell (per-axis squared offsets, Arya & Mount 1993,
     /// "Algorithms for fast vector quantization"), then the stacked cells deepest first while
@@ -567,6 +620,74 @@ impl LeafCollector for NearestOne {
                 self.index = i;
             }
         }
+    }
+}
+
+/// Every point with `dist2 <= r2` (finite).
+struct Within<'a> {
+    r2: f32,
+    out: &'a mut Vec<Neighbor>,
+}
+
+impl LeafCollector for Within<'_> {
+    #[inline(always)]
+    fn limit(&self) -> f32 {
+        self.r2
+    }
+
+    #[inline(always)]
+    fn scan(&mut self, coords: &[[f32; 3]], index: &[u32], q: &[f32; 3]) {
+        for (p, &i) in coords.iter().zip(index) {
+            let d = dist2(p[0], p[1], p[2], q);
+            if d <= self.r2 && d.is_finite() {
+                self.out.push(Neighbor {
+                    index: i as usize,
+                    dist2: d,
+                });
+            }
+        }
+    }
+}
+
+/// Candidates for the best `k` with `dist2 <= limit`, unsorted; `limit` is `r2` until `2k`
+/// candidates were seen, then the `k`-th best distance.
+struct NearestMany<'a> {
+    out: &'a mut Vec<Neighbor>,
+    k: usize,
+    limit: f32,
+}
+
+impl LeafCollector for NearestMany<'_> {
+    #[inline(always)]
+    fn limit(&self) -> f32 {
+        self.limit
+    }
+
+    #[inline]
+    fn scan(&mut self, coords: &[[f32; 3]], index: &[u32], q: &[f32; 3]) {
+        for (p, &i) in coords.iter().zip(index) {
+            let d = dist2(p[0], p[1], p[2], q);
+            if d <= self.limit && d.is_finite() {
+                self.out.push(Neighbor {
+                    index: i as usize,
+                    dist2: d,
+                });
+                if self.out.len() >= 2 * self.k {
+                    keep_best(self.out, self.k);
+                    self.limit = self.out[self.k - 1].dist2;
+                }
+            }
+        }
+    }
+}
+
+/// Keeps the `k >= 1` best of `v` by (distance, index), the `k`-th at `v[k - 1]`, unsorted.
+fn keep_best(v: &mut Vec<Neighbor>, k: usize) {
+    if v.len() > k {
+        v.select_nth_unstable_by(k - 1, |a, b| {
+            a.dist2.total_cmp(&b.dist2).then(a.index.cmp(&b.index))
+        });
+        v.truncate(k);
     }
 }
 

@@ -67,9 +67,13 @@ proptest! {
             tree.within_radius(q, radius, &mut a);
             bf.within_radius(q, radius, &mut b);
             prop_assert_eq!(&a, &b, "radius {}", radius);
+            tree.within_radius_via_kiddo(q, radius, &mut a);
+            prop_assert_eq!(&a, &b, "radius via kiddo {}", radius);
             tree.hybrid(q, radius, k, &mut a);
             bf.hybrid(q, radius, k, &mut b);
             prop_assert_eq!(&a, &b, "hybrid r={} k={}", radius, k);
+            tree.hybrid_via_kiddo(q, radius, k, &mut a);
+            prop_assert_eq!(&a, &b, "hybrid via kiddo r={} k={}", radius, k);
         }
     }
 
@@ -93,8 +97,12 @@ proptest! {
         tree.within_radius(&q, radius, &mut a);
         bf.within_radius(&q, radius, &mut b);
         prop_assert_eq!(&a, &b);
+        tree.within_radius_via_kiddo(&q, radius, &mut a);
+        prop_assert_eq!(&a, &b);
         tree.hybrid(&q, radius, k, &mut a);
         bf.hybrid(&q, radius, k, &mut b);
+        prop_assert_eq!(&a, &b);
+        tree.hybrid_via_kiddo(&q, radius, k, &mut a);
         prop_assert_eq!(&a, &b);
     }
 }
