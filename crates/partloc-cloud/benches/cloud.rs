@@ -35,12 +35,9 @@ fn uniform_points(n: usize, seed: u64) -> Vec<Point3f> {
         .collect()
 }
 
-/// `KdTree::new` plus one `nearest` and one `within_radius` query, which build its two search
-/// structures (both are built on first use).
+/// `KdTree::new` plus one `nearest` query, which builds its search tree (on first use).
 fn built(points: &[Point3f]) -> KdTree {
     let tree = KdTree::new(points).unwrap_or_else(|e| panic!("{e}"));
-    let mut out = Vec::new();
-    tree.within_radius(&Point3f::origin(), 0.001, &mut out);
     let _ = tree.nearest(&Point3f::origin());
     tree
 }
