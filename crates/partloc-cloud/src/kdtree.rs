@@ -437,6 +437,8 @@ struct ExactTree {
     index: Vec<u32>,
     /// Number of leaves (a power of two).
     leaves: usize,
+    /// `leaves == 2^depth`.
+    depth: u32,
 }
 
 impl ExactTree {
@@ -444,6 +446,7 @@ impl ExactTree {
     fn new(points: &[Point3f], original: Option<&[u32]>) -> ExactTree {
         let n = points.len();
         let leaves = n.div_ceil(EXACT_LEAF).max(1).next_power_of_two();
+        let depth = leaves.trailing_zeros();
         // Coordinates travel with their indices, so that the partitioning below reads
         // contiguous memory, as order-preserving integer keys (cheaper comparisons).
         let mut items: Vec<BuildItem> = points
@@ -470,11 +473,11 @@ impl ExactTree {
             let mut rest = &mut items[..];
             let mut start = 0usize;
             for j in 0..level_first {
-                let end = leaf_start((j + 1) * per_node, n, leaves);
+                let end = leaf_start((j + 1) * per_node, n, depth);
                 let (range, tail) = rest.split_at_mut(end - start);
                 ranges.push((
                     range,
-                    leaf_start(j * per_node + per_node / 2, n, leaves) - start,
+                    leaf_start(j * per_node + per_node / 2, n, depth) - start,
                 ));
                 rest = tail;
                 start = end;
@@ -492,6 +495,7 @@ impl ExactTree {
             coords: items.iter().map(|it| it.0.map(from_order_key)).collect(),
             index: items.iter().map(|it| it.1).collect(),
             leaves,
+            depth,
         }
     }
 
@@ -552,7 +556,7 @@ impl ExactTree {
         let q = [query.x, query.y, query.z];
         let n = self.coords.len();
         // Stacked cells have strictly increasing depths: at most `depth <= 32` of them.
-        let mut stack = [(0usize, [0.0f32; 3]); 32];
+        let mut stack = [(0u32, [0.0f32; 3]); 32];
         let mut top = 0usize;
         let mut node = 1usize;
         let mut off2 = [0.0f32; 3];
@@ -564,13 +568,13 @@ impl ExactTree {
                 let near = 2 * node + usize::from(diff >= 0.0);
                 let mut far_off2 = off2;
                 far_off2[axis] = off2[axis].max(diff * diff);
-                stack[top] = (near ^ 1, far_off2);
+                stack[top] = ((near ^ 1) as u32, far_off2);
                 top += 1;
                 node = near;
             }
             let leaf = node - self.leaves;
-            let lo = leaf_start(leaf, n, self.leaves);
-            let hi = leaf_start(leaf + 1, n, self.leaves);
+            let lo = leaf_start(leaf, n, self.depth);
+            let hi = leaf_start(leaf + 1, n, self.depth);
             best.scan(&self.coords[lo..hi], &self.index[lo..hi], &q);
             // Only a bound clearly above the limit may prune: points tied with it (smaller
             // index wins) must still be seen; see `inflate`.
@@ -581,7 +585,7 @@ impl ExactTree {
                 top -= 1;
                 let (cell, cell_off2) = stack[top];
                 if cell_off2[0] + cell_off2[1] + cell_off2[2] <= inflate(best.limit()) {
-                    node = cell;
+                    node = cell as usize;
                     off2 = cell_off2;
                     break;
                 }
@@ -741,10 +745,10 @@ impl LeafCollector for NearestK {
     }
 }
 
-/// First point of leaf `leaf` of `leaves` over `n` points (`leaf_start(leaves) == n`).
+/// First point of leaf `leaf` of `2^depth` over `n` points (`n` for `leaf == 2^depth`).
 #[inline(always)]
-fn leaf_start(leaf: usize, n: usize, leaves: usize) -> usize {
-    ((leaf as u64 * n as u64) / leaves as u64) as usize
+fn leaf_start(leaf: usize, n: usize, depth: u32) -> usize {
+    ((leaf as u64 * n as u64) >> depth) as usize
 }
 
 /// Our squared distance, bit for bit `(p - q).norm_squared()` of nalgebra (for 3-vectors
