@@ -74,13 +74,17 @@ fn is_finite(p: &Point3f) -> bool {
 /// `r2` raised by [`REL_MARGIN`] and the smallest normal float, for bounds that must not
 /// exclude a point whose distance is `<= r2` by our arithmetic.
 ///
-/// Exactness of `ExactTree` pruning: a cell's bound `b` sums squared per-axis offsets
-/// `fl(q - s)^2` of the query from split planes, and every point `p` of the cell is at least
-/// that far in exact arithmetic; `b` overestimates that exact bound by at most 5 roundings
-/// (relative `5u`, `u = 2^-24`) and our `d(p)` underestimates `|p - q|^2` by at most 5, plus
-/// at most a few `2^-149` absolutely in the subnormal range. So `b > inflate(L)`, i.e.
-/// `b > L (1 + 1e-5) + 2^-126` up to 2 more roundings, gives `d(p) >= b (1 - 10u) - 2^-147
-/// > L`: no point of a pruned cell has distance `<= L`.
+/// Exactness of `ExactTree` pruning: a cell's bound `b = fl(fl(o_x + o_y) + o_z)` sums, per
+/// axis, the largest `fl(fl(q - s)^2)` over the splits `s` the cell lies beyond (0 for none).
+/// A point `p` of the cell satisfies `|p_a - q_a| >= |q_a - s|` in exact arithmetic on each
+/// such axis, and rounding to nearest is monotone (and symmetric), so each term of our
+/// `d(p) = fl(fl(fl(dx^2) + fl(dy^2)) + fl(dz^2))` is at least the matching term of `b`, and,
+/// summed in the same order, `d(p) >= b` holds in `f32` itself, subnormals and overflow
+/// included. Pruning when `b > inflate(L) >= L` therefore skips only points with
+/// `d(p) > L`: never one that could enter the result or tie with its last element. The margin
+/// is not needed by that argument; it keeps pruning safe should the two sums ever be written
+/// differently (then they differ by a few ulp: 5 roundings each, `u = 2^-24`, far below
+/// `1e-5`), and it is the bound kiddo radius searches need (its SIMD distance is not ours).
 fn inflate(r2: f32) -> f32 {
     r2 * (1.0 + REL_MARGIN) + f32::MIN_POSITIVE
 }
@@ -584,7 +588,9 @@ impl ExactTree {
                 }
                 top -= 1;
                 let (cell, cell_off2) = stack[top];
-                if cell_off2[0] + cell_off2[1] + cell_off2[2] <= inflate(best.limit()) {
+                // Summed in the order of `dist2`, so that the bound never exceeds the
+                // distance of a point in the cell (see `inflate`).
+                if cell_bound(&cell_off2) <= inflate(best.limit()) {
                     node = cell as usize;
                     off2 = cell_off2;
                     break;
@@ -749,6 +755,12 @@ impl LeafCollector for NearestK {
 #[inline(always)]
 fn leaf_start(leaf: usize, n: usize, depth: u32) -> usize {
     ((leaf as u64 * n as u64) >> depth) as usize
+}
+
+/// The lower bound of a cell from its per-axis squared offsets, in the order of [`dist2`].
+#[inline(always)]
+fn cell_bound(off2: &[f32; 3]) -> f32 {
+    off2[0] + off2[1] + off2[2]
 }
 
 /// Our squared distance, bit for bit `(p - q).norm_squared()` of nalgebra (for 3-vectors
@@ -922,6 +934,37 @@ mod tests {
             for &b in &values[i + 1..] {
                 assert!(order_key(a) < order_key(b), "{a} {b}");
             }
+        }
+    }
+
+    #[test]
+    fn cell_bound_never_exceeds_the_distance_of_a_point_beyond_the_splits() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        for _ in 0..200_000 {
+            // One magnitude per case (rounding matters when the terms are comparable).
+            let exp = rng.random_range(-140i32..62);
+            let mut value = || (rng.random::<f32>() * 2.0 - 1.0) * 2f32.powi(exp);
+            let p: [f32; 3] = std::array::from_fn(|_| value());
+            let q: [f32; 3] = std::array::from_fn(|_| value());
+            // Per axis: no split, or a split between q and p (inclusive; often p's own
+            // coordinate, the case of equality), as in the tree.
+            let mut off2 = [0.0f32; 3];
+            for a in 0..3 {
+                let split = match rng.random_range(0..3) {
+                    0 => continue,
+                    1 => p[a],
+                    _ => {
+                        let t = rng.random::<f32>();
+                        let (lo, hi) = (q[a].min(p[a]), q[a].max(p[a]));
+                        (q[a] + (p[a] - q[a]) * t).clamp(lo, hi)
+                    }
+                };
+                let diff = q[a] - split;
+                off2[a] = off2[a].max(diff * diff);
+            }
+            let d = dist2(p[0], p[1], p[2], &q);
+            assert!(cell_bound(&off2) <= d, "{p:?} {q:?} {off2:?}");
         }
     }
 }

@@ -183,11 +183,22 @@ proptest! {
     }
 
     /// Dense lattices (more points than one kd-tree leaf in every direction), queries on
-    /// lattice points, edge / face / cell centres: many exact ties spread over leaves.
+    /// lattice points, edge / face / cell centres: many exact ties spread over leaves; also
+    /// k-nearest, radius and hybrid searches, at every scale.
     #[test]
     fn nearest_equals_brute_force_on_dense_lattice(
         side in 2..14i32,
-        step in prop_oneof![Just(0.01f32), Just(0.004f32), Just(1.0f32), 0.001f32..0.1],
+        // Extreme steps: subnormal coordinates whose squared distances underflow to 0 (all
+        // tied), and coordinates whose squared distances overflow to inf (never returned).
+        step in prop_oneof![
+            Just(0.01f32),
+            Just(0.004f32),
+            Just(1.0f32),
+            0.001f32..0.1,
+            Just(1.0e-41f32),
+            Just(3.0e-22f32),
+            Just(2.0e18f32),
+        ],
         shuffle_seed in 0u64..1000,
         queries in prop::collection::vec((-2..30i32, -2..30i32, -2..30i32), 1..32),
     ) {
@@ -207,9 +218,19 @@ proptest! {
         }
         let tree = KdTree::new(&pts).unwrap();
         let bf = BruteForce::new(&pts);
+        let (mut a, mut b) = (Vec::new(), Vec::new());
         for &(x, y, z) in &queries {
             let q = lattice_point(x, y, z, step * 0.5);
             prop_assert_eq!(tree.nearest(&q), bf.nearest(&q), "query {:?}", q);
+            tree.knn(&q, 12, &mut a);
+            bf.knn(&q, 12, &mut b);
+            prop_assert_eq!(&a, &b, "knn 12, query {:?}", q);
+            tree.within_radius(&q, step * 1.5, &mut a);
+            bf.within_radius(&q, step * 1.5, &mut b);
+            prop_assert_eq!(&a, &b, "radius {}, query {:?}", step * 1.5, q);
+            tree.hybrid(&q, step * 2.0, 40, &mut a);
+            bf.hybrid(&q, step * 2.0, 40, &mut b);
+            prop_assert_eq!(&a, &b, "hybrid {} / 40, query {:?}", step * 2.0, q);
         }
     }
 
