@@ -24,8 +24,6 @@
 use std::num::NonZeroUsize;
 use std::sync::OnceLock;
 
-use rayon::prelude::*;
-
 use kiddo::SquaredEuclidean;
 use partloc_core::Point3f;
 use partloc_core::knn::{NearestNeighbors, Neighbor, sort_neighbors};
@@ -132,7 +130,11 @@ impl KdTree {
                 }
                 // Point3<f32> is not layout-guaranteed as [f32; 3] without unsafe; copy once.
                 let coords: Vec<[f32; 3]> = self.points.iter().map(|p| [p.x, p.y, p.z]).collect();
-                Tree::new_from_slice(&coords).ok()
+                // Serial: see `exact` on building inside the `OnceLock`.
+                Tree::builder()
+                    .with_serial_construction()
+                    .build_from_slice(&coords)
+                    .ok()
             })
             .as_ref()
     }
@@ -197,7 +199,9 @@ impl KdTree {
             });
     }
 
-    /// The exact nearest-point tree, built on first use.
+    /// The search tree, built on first use. The build is serial on purpose: a rayon build
+    /// inside `get_or_init` could, while waiting for a stolen half, run a queued query of the
+    /// caller's own parallel loop on the same thread, re-enter this `OnceLock` and deadlock.
     fn exact(&self) -> &ExactTree {
         self.exact
             .get_or_init(|| ExactTree::new(&self.points, self.original.as_deref()))
@@ -468,30 +472,20 @@ impl ExactTree {
             };
             leaves
         ];
-        // Level by level; the nodes of one level partition disjoint ranges, in parallel (the
-        // result does not depend on the schedule).
+        // Level by level: the nodes of one level partition disjoint ranges of `items`.
         let mut level_first = 1usize; // first node of the level, = its number of nodes
         while level_first < leaves {
             let per_node = leaves / level_first; // leaves under each node of this level
-            let mut ranges = Vec::with_capacity(level_first);
             let mut rest = &mut items[..];
             let mut start = 0usize;
             for j in 0..level_first {
                 let end = leaf_start((j + 1) * per_node, n, depth);
                 let (range, tail) = rest.split_at_mut(end - start);
-                ranges.push((
-                    range,
-                    leaf_start(j * per_node + per_node / 2, n, depth) - start,
-                ));
+                let mid = leaf_start(j * per_node + per_node / 2, n, depth) - start;
+                splits[level_first + j] = split_at_median(range, mid);
                 rest = tail;
                 start = end;
             }
-            let level: Vec<Split> = ranges
-                .into_par_iter()
-                .with_min_len(64)
-                .map(|(range, mid)| split_at_median(range, mid))
-                .collect();
-            splits[level_first..2 * level_first].copy_from_slice(&level);
             level_first *= 2;
         }
         ExactTree {

@@ -277,3 +277,39 @@ fn nearest_prefers_smallest_index_among_duplicates_and_equidistant() {
     let q = Point3f::new(2.0e38, 0.0, 0.0);
     assert_eq!(tree.nearest(&q), bf.nearest(&q));
 }
+
+/// The search tree is built on first use, here from inside a parallel loop of queries (the
+/// first of them builds it while the others wait): same answers as one thread, no deadlock.
+#[test]
+fn first_queries_in_parallel_build_the_tree_once() {
+    use rayon::prelude::*;
+    let side = 60;
+    let pts: Vec<Point3f> = (0..side * side * side)
+        .map(|i| {
+            let (x, y, z) = (i % side, (i / side) % side, i / (side * side));
+            Point3f::new(x as f32 * 0.01, y as f32 * 0.01, z as f32 * 0.01)
+        })
+        .collect();
+    let queries: Vec<Point3f> = (0..20_000)
+        .map(|i| {
+            let t = i as f32 * 0.618_034;
+            Point3f::new(t.fract() * 0.6, (t * 1.7).fract() * 0.6, (t * 2.9).fract() * 0.6)
+        })
+        .collect();
+    let tree = KdTree::new(&pts).unwrap();
+    let parallel: Vec<_> = queries.par_iter().map(|q| tree.nearest(q)).collect();
+    let mut out = Vec::new();
+    let knn: Vec<_> = queries
+        .par_iter()
+        .map_init(Vec::new, |buf, q| {
+            tree.knn(q, 3, buf);
+            buf.clone()
+        })
+        .collect();
+    let fresh = KdTree::new(&pts).unwrap();
+    for (i, q) in queries.iter().enumerate() {
+        assert_eq!(parallel[i], fresh.nearest(q), "query {q:?}");
+        fresh.knn(q, 3, &mut out);
+        assert_eq!(knn[i], out, "query {q:?}");
+    }
+}
