@@ -676,7 +676,7 @@ impl LeafCollector for NearestMany<'_> {
                     index: i as usize,
                     dist2: d,
                 });
-                if self.out.len() >= 2 * self.k {
+                if self.out.len() >= self.k.saturating_mul(2) {
                     keep_best(self.out, self.k);
                     self.limit = self.out[self.k - 1].dist2;
                 }

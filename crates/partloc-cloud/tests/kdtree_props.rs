@@ -293,7 +293,11 @@ fn first_queries_in_parallel_build_the_tree_once() {
     let queries: Vec<Point3f> = (0..20_000)
         .map(|i| {
             let t = i as f32 * 0.618_034;
-            Point3f::new(t.fract() * 0.6, (t * 1.7).fract() * 0.6, (t * 2.9).fract() * 0.6)
+            Point3f::new(
+                t.fract() * 0.6,
+                (t * 1.7).fract() * 0.6,
+                (t * 2.9).fract() * 0.6,
+            )
         })
         .collect();
     let tree = KdTree::new(&pts).unwrap();
@@ -312,4 +316,26 @@ fn first_queries_in_parallel_build_the_tree_once() {
         fresh.knn(q, 3, &mut out);
         assert_eq!(knn[i], out, "query {q:?}");
     }
+}
+
+#[test]
+fn unbounded_k_returns_every_finite_point() {
+    let mut pts: Vec<Point3f> = (0..500)
+        .map(|i| Point3f::new((i % 7) as f32, (i % 11) as f32 * 0.5, (i / 77) as f32))
+        .collect();
+    pts[3] = Point3f::new(f32::NAN, 0.0, 0.0);
+    let tree = KdTree::new(&pts).unwrap();
+    let bf = BruteForce::new(&pts);
+    let q = Point3f::new(3.0, 2.5, 1.0);
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    tree.knn(&q, usize::MAX, &mut a);
+    bf.knn(&q, usize::MAX, &mut b);
+    assert_eq!(a.len(), 499);
+    assert_eq!(a, b);
+    tree.hybrid(&q, 2.0, usize::MAX, &mut a);
+    bf.hybrid(&q, 2.0, usize::MAX, &mut b);
+    assert_eq!(a, b);
+    tree.within_radius(&q, f32::INFINITY, &mut a);
+    bf.within_radius(&q, f32::INFINITY, &mut b);
+    assert_eq!(a, b);
 }
