@@ -4,7 +4,8 @@
 //! removal, RANSAC plane segmentation, normals, FPFH features and mesh sampling.
 //!
 //! ## Entry points
-//! - [`KdTree::new`]`(&[Point3f]) -> Result<KdTree, CloudError>`: kiddo 6 immutable tree
+//! - [`KdTree::new`]`(&[Point3f]) -> Result<KdTree, CloudError>`: an exact one-pass kd-tree of
+//!   partloc's own (built on first use; kiddo 6 kept as the measured baseline of the benches)
 //!   implementing [`partloc_core::knn::NearestNeighbors`] (`nearest`, `knn`, `within_radius`,
 //!   `hybrid`) with results *identical* to [`partloc_core::knn::BruteForce`], ties included;
 //!   non-finite points are skipped; it also implements [`BatchNeighbors`] (a cell-list engine
