@@ -146,6 +146,27 @@ pub struct PpfModel {
     entries: Vec<(u32, f32)>,
 }
 
+/// The stored parts of a [`PpfModel`], for saving a prepared table and loading it back
+/// exactly ([`PpfModel::to_parts`], [`PpfModel::from_parts`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PpfParts {
+    /// The configuration the table was built with.
+    pub config: PpfConfig,
+    /// Model points (metres).
+    pub points: Vec<Point3f>,
+    /// Their unit normals.
+    pub normals: Vec<Vector3f>,
+    /// Largest pair distance (metres).
+    pub max_distance: f32,
+    /// Number of distance bins: `floor(max_distance / distance_step) + 1`.
+    pub distance_bins: usize,
+    /// `offsets[k]..offsets[k + 1]` index the entries of quantized feature `k`;
+    /// `distance_bins * angle_bins^3 + 1` values, non-decreasing, from 0 to `entries.len()`.
+    pub offsets: Vec<u32>,
+    /// (model reference index, alpha_m) per stored pair, grouped by feature.
+    pub entries: Vec<(u32, f32)>,
+}
+
 /// The rotation (and translation) that moves `p` to the origin and `n` onto +x.
 fn to_reference_frame(p: &Point3f, n: &Vector3f) -> (nalgebra::Rotation3<f32>, Vector3f) {
     let x = Vector3f::x();
@@ -334,6 +355,126 @@ impl PpfModel {
     /// The configuration the table was built with.
     pub fn config(&self) -> &PpfConfig {
         &self.config
+    }
+
+    /// A copy of everything the table holds, for saving it.
+    pub fn to_parts(&self) -> PpfParts {
+        PpfParts {
+            config: self.config.clone(),
+            points: self.points.clone(),
+            normals: self.normals.clone(),
+            max_distance: self.max_distance,
+            distance_bins: self.distance_bins,
+            offsets: self.offsets.clone(),
+            entries: self.entries.clone(),
+        }
+    }
+
+    /// A table from saved parts, checked for consistency (nothing is recomputed, so a table
+    /// from [`PpfModel::to_parts`] matches bit for bit like the original): a valid config,
+    /// finite points and normals of equal length, `distance_bins` as [`PpfModel::new`] derives
+    /// it from `max_distance`, one offset per feature key plus one, non-decreasing from 0 to
+    /// `entries.len()`, and every entry's reference index a model point with a finite angle.
+    pub fn from_parts(parts: PpfParts) -> Result<PpfModel, RegistrationError> {
+        let bad = |field: &'static str, value: String, reason: &'static str| {
+            Err(RegistrationError::InvalidConfig {
+                field,
+                value,
+                reason,
+            })
+        };
+        parts.config.validate()?;
+        if parts.points.len() < 2 {
+            return Err(RegistrationError::Empty("points"));
+        }
+        if parts.normals.len() != parts.points.len() {
+            return Err(RegistrationError::LengthMismatch {
+                what: "normals",
+                got: parts.normals.len(),
+                expected: parts.points.len(),
+            });
+        }
+        if let Some(i) = parts
+            .points
+            .iter()
+            .position(|p| !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()))
+        {
+            return bad("points", i.to_string(), "point is not finite");
+        }
+        if let Some(i) = parts
+            .normals
+            .iter()
+            .position(|n| !(n.x.is_finite() && n.y.is_finite() && n.z.is_finite()))
+        {
+            return bad("normals", i.to_string(), "normal is not finite");
+        }
+        if !(parts.max_distance.is_finite() && parts.max_distance >= 0.0) {
+            return bad(
+                "max_distance",
+                parts.max_distance.to_string(),
+                "must be finite and >= 0",
+            );
+        }
+        let expected_bins =
+            (parts.max_distance / parts.config.distance_step as f32).floor() as usize + 1;
+        if parts.distance_bins != expected_bins {
+            return bad(
+                "distance_bins",
+                parts.distance_bins.to_string(),
+                "must be floor(max_distance / distance_step) + 1",
+            );
+        }
+        let keys = parts
+            .distance_bins
+            .checked_mul(parts.config.angle_bins.pow(3))
+            .filter(|&k| k < u32::MAX as usize);
+        let Some(keys) = keys else {
+            return bad(
+                "distance_bins",
+                parts.distance_bins.to_string(),
+                "too many feature keys",
+            );
+        };
+        if parts.offsets.len() != keys + 1 {
+            return Err(RegistrationError::LengthMismatch {
+                what: "offsets",
+                got: parts.offsets.len(),
+                expected: keys + 1,
+            });
+        }
+        if parts.offsets[0] != 0 {
+            return bad("offsets", parts.offsets[0].to_string(), "must start at 0");
+        }
+        if parts.offsets.windows(2).any(|w| w[1] < w[0]) {
+            return bad("offsets", String::new(), "must be non-decreasing");
+        }
+        if parts.offsets[keys] as usize != parts.entries.len() {
+            return Err(RegistrationError::LengthMismatch {
+                what: "entries",
+                got: parts.entries.len(),
+                expected: parts.offsets[keys] as usize,
+            });
+        }
+        if let Some(k) = parts
+            .entries
+            .iter()
+            .position(|&(i, a)| i as usize >= parts.points.len() || !a.is_finite())
+        {
+            return bad(
+                "entries",
+                k.to_string(),
+                "reference index out of range or angle not finite",
+            );
+        }
+        Ok(PpfModel {
+            config: parts.config,
+            points: parts.points,
+            normals: parts.normals,
+            max_distance: parts.max_distance,
+            distance_bins: parts.distance_bins,
+            offsets: parts.offsets,
+            entries: parts.entries,
+        })
     }
 
     fn key_count(&self) -> usize {
@@ -834,5 +975,67 @@ mod tests {
         let index = BruteForce::new(&mp);
         assert!(ppf_match(&model, &mp, &mn[1..], &index, None).is_err());
         assert!(ppf_match(&model, &mp[1..], &mn[1..], &index, None).is_err());
+    }
+
+    #[test]
+    fn parts_round_trip_matches_bit_for_bit() {
+        let (mp, mn) = l_part(0.005);
+        let config = PpfConfig::for_diameter(0.1);
+        let model = PpfModel::new(&mp, &mn, &config).unwrap();
+        let parts = model.to_parts();
+        let back = PpfModel::from_parts(parts.clone()).unwrap();
+        assert_eq!(back.to_parts(), parts);
+        let pose = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.3, -0.1, 0.7),
+            nalgebra::UnitQuaternion::from_euler_angles(0.4, -0.2, 1.1),
+        );
+        let sp: Vec<Point3f> = mp
+            .iter()
+            .map(|p| (pose * p.cast::<f64>()).cast::<f32>())
+            .collect();
+        let sn: Vec<Vector3f> = mn
+            .iter()
+            .map(|n| (pose * n.cast::<f64>()).cast::<f32>())
+            .collect();
+        let index = BruteForce::new(&sp);
+        let a = ppf_match(&model, &sp, &sn, &index, None).unwrap();
+        let b = ppf_match(&back, &sp, &sn, &index, None).unwrap();
+        assert!(!a.is_empty());
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn inconsistent_parts_are_rejected() {
+        let (mp, mn) = l_part(0.005);
+        let model = PpfModel::new(&mp, &mn, &PpfConfig::for_diameter(0.1)).unwrap();
+        let good = model.to_parts();
+        let n = good.points.len() as u32;
+        let corruptions: Vec<(&str, Box<dyn Fn(&mut PpfParts)>)> = vec![
+            ("short normals", Box::new(|p| _ = p.normals.pop())),
+            ("nan point", Box::new(|p| p.points[3].y = f32::NAN)),
+            ("inf normal", Box::new(|p| p.normals[0].z = f32::INFINITY)),
+            ("bins", Box::new(|p| p.distance_bins += 1)),
+            ("max distance", Box::new(|p| p.max_distance = f32::NAN)),
+            ("offsets length", Box::new(|p| _ = p.offsets.pop())),
+            ("offsets start", Box::new(|p| p.offsets[0] = 1)),
+            (
+                "offsets order",
+                Box::new(|p| {
+                    let k = p.offsets.iter().position(|&o| o > 0).unwrap();
+                    p.offsets[k - 1] = p.offsets[k] + 1;
+                }),
+            ),
+            ("entries length", Box::new(|p| _ = p.entries.pop())),
+            ("entry index", Box::new(move |p| p.entries[5].0 = n)),
+            ("entry angle", Box::new(|p| p.entries[2].1 = f32::NAN)),
+            ("config", Box::new(|p| p.config.angle_bins = 1)),
+            ("one point", Box::new(|p| p.points.truncate(1))),
+        ];
+        for (what, corrupt) in corruptions {
+            let mut parts = good.clone();
+            corrupt(&mut parts);
+            assert!(PpfModel::from_parts(parts).is_err(), "{what} accepted");
+        }
+        assert!(PpfModel::from_parts(good).is_ok());
     }
 }
