@@ -7,6 +7,8 @@
 //! ## Entry points
 //! - [`LocateConfig`]: every parameter, with defaults (`config/locate.toml` lists them).
 //! - [`Model::from_cloud`] / [`Model::from_mesh`]: model preparation (sampling, normals, FPFH).
+//! - [`Model::to_bytes`] / [`Model::from_bytes`]: a prepared model saved and loaded (versioned
+//!   binary format, see [`model_file`]).
 //! - [`Scene::prepare`]: scene clean-up, table removal, features.
 //! - [`locate`]: global alignment and refinement of every model, best one by score, decision.
 //!
@@ -32,6 +34,7 @@ mod cluster;
 mod config;
 mod matching;
 mod model;
+pub mod model_file;
 mod pipeline;
 mod scene;
 pub mod symmetry;
@@ -42,6 +45,7 @@ pub use config::{
     PlaneConfig, RefineConfig, SceneConfig,
 };
 pub use model::{Model, ModelKind};
+pub use model_file::{MODEL_FILE_MAGIC, MODEL_FILE_VERSION};
 pub use pipeline::{Candidate, LocateResult, Timings, evaluate_pose, locate};
 pub use scene::Scene;
 
@@ -70,6 +74,23 @@ pub enum LocateError {
         model_size: f64,
         /// Scene diameter, metres.
         scene_size: f64,
+    },
+    /// A prepared model's bytes are malformed (see [`model_file`]).
+    #[error("prepared model file is malformed: {0}")]
+    BadModelFile(String),
+    /// A prepared model was prepared with other values of keys its data depends on.
+    #[error(
+        "prepared model '{name}' was prepared with {key} = {prepared}, the configuration has {current}: prepare it again with this configuration"
+    )]
+    PreparedWithOtherConfig {
+        /// Model name stored in the file.
+        name: String,
+        /// The configuration key (e.g. `features.voxel_size`).
+        key: &'static str,
+        /// Its value at preparation.
+        prepared: String,
+        /// Its value now.
+        current: String,
     },
     /// No model given.
     #[error("no model given")]
