@@ -40,6 +40,11 @@ pub fn read_model_file(path: &Path) -> Result<ModelData> {
             }
         }
         "pcd" => Ok(ModelData::Cloud(partloc_io::read_cloud(path)?)),
+        "model" => bail!(
+            "{}: a prepared model (.model) holds sampled points and tables, not the mesh or \
+             cloud to read or draw here: give the file it was prepared from",
+            path.display()
+        ),
         other => bail!(
             "{}: unknown model format '.{other}' (expected .ply, .stl, .obj or .pcd)",
             path.display()
@@ -55,12 +60,42 @@ fn resolve_unit(arg: UnitArg, diagonal: f32) -> (LengthUnit, &'static str) {
     }
 }
 
-/// Loads and prepares a model, converting to metres; reports the unit on stderr.
+/// True for a prepared model file (`.model`, written by `partloc model prepare`).
+pub fn is_prepared_model(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("model"))
+}
+
+/// Loads a prepared model (`.model`): always in metres, prepared with `config`'s keys.
+fn load_prepared_model(path: &Path, units: UnitArg, config: &LocateConfig) -> Result<Model> {
+    let name = path.display().to_string();
+    if units == UnitArg::Mm {
+        bail!("{name}: a prepared model is stored in metres; --model-units mm does not apply");
+    }
+    let bytes =
+        std::fs::read(path).with_context(|| format!("cannot read prepared model {name}"))?;
+    let mut model = Model::from_bytes(&bytes, config).with_context(|| name.clone())?;
+    eprintln!(
+        "model {name}: prepared model, unit m ({:.3} m across, {} points, prepared from {})",
+        model.diameter,
+        model.dense_points.len(),
+        model.name
+    );
+    model.name = name;
+    Ok(model)
+}
+
+/// Loads and prepares a model, converting to metres; reports the unit on stderr. A `.model`
+/// file is loaded as prepared.
 pub fn load_model(
     path: &Path,
     units: UnitArg,
     config: &LocateConfig,
 ) -> Result<(Model, LengthUnit)> {
+    if is_prepared_model(path) {
+        return Ok((load_prepared_model(path, units, config)?, LengthUnit::M));
+    }
     let name = path.display().to_string();
     let data = read_model_file(path)?;
     let diagonal = match &data {

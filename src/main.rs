@@ -10,6 +10,7 @@ mod cmd_eval;
 mod cmd_frames;
 mod cmd_locate;
 mod cmd_locate_bop;
+mod cmd_model;
 mod cmd_synth;
 mod input;
 mod output;
@@ -34,6 +35,8 @@ enum Command {
     Demo(cmd_demo::DemoArgs),
     /// Localize a part (template views or CAD meshes) in a scene cloud.
     Locate(cmd_locate::LocateArgs),
+    /// Prepare models offline: `partloc model prepare part.ply --out part.model`.
+    Model(cmd_model::ModelArgs),
     /// Time the localization stages over repeated runs and print medians.
     Bench(cmd_bench::BenchArgs),
     /// Calibrate the camera: intrinsics from checkerboard images, or its pose against the robot
@@ -65,6 +68,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Demo(a) => cmd_demo::run(a),
         Command::Locate(a) => cmd_locate::run(a, cli.verbose),
+        Command::Model(a) => cmd_model::run(a),
         Command::Bench(a) => cmd_bench::run(a),
         Command::Calibrate(a) => cmd_calibrate::run(a),
         Command::Frames(a) => cmd_frames::run(a),
