@@ -1010,7 +1010,8 @@ mod tests {
         let model = PpfModel::new(&mp, &mn, &PpfConfig::for_diameter(0.1)).unwrap();
         let good = model.to_parts();
         let n = good.points.len() as u32;
-        let corruptions: Vec<(&str, Box<dyn Fn(&mut PpfParts)>)> = vec![
+        type Corruption = Box<dyn Fn(&mut PpfParts)>;
+        let corruptions: Vec<(&str, Corruption)> = vec![
             ("short normals", Box::new(|p| _ = p.normals.pop())),
             ("nan point", Box::new(|p| p.points[3].y = f32::NAN)),
             ("inf normal", Box::new(|p| p.normals[0].z = f32::INFINITY)),
