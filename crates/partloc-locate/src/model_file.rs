@@ -412,6 +412,11 @@ impl Model {
         }
         let voxel = positive(h.voxel.0, "voxel")?;
         let diameter = positive(h.diameter.0, "diameter")?;
+        if voxel.to_bits() != config.features.voxel_for_diameter(diameter).to_bits() {
+            return Err(bad(format!(
+                "voxel {voxel} is not the one features.voxel_size gives for diameter {diameter}"
+            )));
+        }
         let c = &h.counts;
         if c.dense_points == 0 || c.points == 0 {
             return Err(bad("no points"));
@@ -519,6 +524,15 @@ impl Model {
                     offsets,
                     entries,
                 };
+                // The voting settings travel with the table; they must be the ones this
+                // partloc derives from the configuration (as `from_mesh` would use them).
+                if parts.config != crate::model::ppf_config(diameter, config) {
+                    return Err(bad(format!(
+                        "point pair settings {:?} differ from this partloc's for the \
+                         configuration (prepared by partloc {}): prepare the model again",
+                        parts.config, h.partloc_version
+                    )));
+                }
                 Some(
                     PpfModel::from_parts(parts)
                         .map_err(|e| bad(format!("point pair table: {e}")))?,
@@ -562,7 +576,6 @@ impl Model {
 mod tests {
     use super::*;
     use crate::{Scene, locate};
-    use partloc_registration::PpfConfig;
 
     fn assert_same(a: &Model, b: &Model) {
         assert_eq!(a.name, b.name);
@@ -598,18 +611,15 @@ mod tests {
             .iter()
             .map(|p| (p.coords - Vector3f::new(0.005, 0.0065, 0.0085)).normalize())
             .collect();
-        let mut pc = PpfConfig::for_diameter(0.03);
-        pc.distance_step = 0.012;
-        pc.angle_bins = 3;
-        pc.max_bucket_factor = None;
-        pc.coplanar_tolerance = None;
+        let diameter = 0.0236;
+        let pc = crate::model::ppf_config(diameter, &tiny_config());
         let ppf = PpfModel::new(&points, &normals, &pc).unwrap();
         assert!(ppf.pair_count() > 0);
         Model {
             name: "tiny".into(),
             kind: ModelKind::Surface,
-            voxel: 0.004,
-            diameter: 0.0236,
+            voxel: tiny_config().features.voxel_for_diameter(diameter),
+            diameter,
             dense_points: points.iter().map(|p| p * 0.5).collect(),
             dense_normals: normals.clone(),
             features: (0..points.len()).map(|i| [i as f32 * 0.25; 33]).collect(),
@@ -626,6 +636,14 @@ mod tests {
                 nalgebra::UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
             )],
         }
+    }
+
+    /// The configuration of the tiny model: point pair bins of half its diameter keep the
+    /// table (one offset per feature bin) small.
+    fn tiny_config() -> LocateConfig {
+        let mut c = LocateConfig::default();
+        c.global.ppf_step_factor = 0.5;
+        c
     }
 
     /// The header as JSON and the bytes after it.
@@ -647,7 +665,7 @@ mod tests {
 
     #[test]
     fn tiny_model_round_trips() {
-        let config = LocateConfig::default();
+        let config = tiny_config();
         let model = tiny_model();
         let bytes = model.to_bytes(&config);
         assert_eq!(&bytes[..8], b"PARTLOCM");
@@ -692,7 +710,7 @@ mod tests {
 
     #[test]
     fn other_config_is_refused_with_the_key() {
-        let config = LocateConfig::default();
+        let config = tiny_config();
         let bytes = tiny_model().to_bytes(&config);
         let mut other = config.clone();
         other.features.voxel_size = AutoLength::Metres(0.005);
@@ -727,7 +745,7 @@ mod tests {
 
     #[test]
     fn every_truncation_and_a_trailing_byte_are_errors() {
-        let config = LocateConfig::default();
+        let config = tiny_config();
         let bytes = tiny_model().to_bytes(&config);
         for n in 0..bytes.len() {
             assert!(
@@ -743,20 +761,21 @@ mod tests {
 
     #[test]
     fn single_byte_corruptions_never_panic() {
-        let config = LocateConfig::default();
+        let config = tiny_config();
         let bytes = tiny_model().to_bytes(&config);
+        // One value per byte, cycling through zero, all ones and one flipped bit (all three on
+        // every byte would triple the time and add little).
+        let mut b = bytes.clone();
         for i in 0..bytes.len() {
-            for v in [0x00, 0xff, bytes[i] ^ 0x10] {
-                let mut b = bytes.clone();
-                b[i] = v;
-                let _ = Model::from_bytes(&b, &config);
-            }
+            b[i] = [0x00, 0xff, bytes[i] ^ 0x10][i % 3];
+            let _ = Model::from_bytes(&b, &config);
+            b[i] = bytes[i];
         }
     }
 
     #[test]
     fn corrupt_headers_and_values_are_errors() {
-        let config = LocateConfig::default();
+        let config = tiny_config();
         let bytes = tiny_model().to_bytes(&config);
         let err = |b: &[u8]| match Model::from_bytes(b, &config) {
             Err(e) => e.to_string(),
@@ -803,6 +822,12 @@ mod tests {
         err(&with(&["unit"], serde_json::json!("millimetres")));
         err(&with(&["ppf", "distance_bins"], serde_json::json!(1000)));
         err(&with(&["ppf", "angle_bins"], serde_json::json!(4)));
+        err(&with(
+            &["ppf", "peaks_per_reference"],
+            serde_json::json!(u64::MAX),
+        ));
+        err(&with(&["ppf", "max_distance"], serde_json::json!("3e38")));
+        err(&with(&["voxel"], serde_json::json!("0.0041")));
         err(&with(&["ppf"], serde_json::Value::Null));
         err(&with(
             &["symmetry_axis", "direction"],
@@ -831,7 +856,7 @@ mod tests {
     /// `PARTLOC_WRITE_FUZZ_SEEDS=1` (re)writes it; otherwise it is checked to be current.
     #[test]
     fn fuzz_seed_is_current() {
-        let bytes = tiny_model().to_bytes(&LocateConfig::default());
+        let bytes = tiny_model().to_bytes(&tiny_config());
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/seeds");
         let path = root.join("fuzz_model_file/tiny.model");
         if std::env::var_os("PARTLOC_WRITE_FUZZ_SEEDS").is_some() {

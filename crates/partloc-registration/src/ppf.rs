@@ -415,9 +415,11 @@ impl PpfModel {
                 "must be finite and >= 0",
             );
         }
-        let expected_bins =
-            (parts.max_distance / parts.config.distance_step as f32).floor() as usize + 1;
-        if parts.distance_bins != expected_bins {
+        // Saturating float-to-int cast, checked increment: no overflow from absurd values.
+        let expected_bins = ((parts.max_distance / parts.config.distance_step as f32).floor()
+            as usize)
+            .checked_add(1);
+        if Some(parts.distance_bins) != expected_bins {
             return bad(
                 "distance_bins",
                 parts.distance_bins.to_string(),
