@@ -119,6 +119,7 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
             &scene,
             &result,
             &args.models,
+            &models,
             &model_units,
         )?;
     }
@@ -335,6 +336,7 @@ fn render_locate_png(
     scene: &Scene,
     result: &LocateResult,
     model_paths: &[PathBuf],
+    models: &[Model],
     model_units: &[LengthUnit],
 ) -> Result<()> {
     // The recorder's "no depth" marker, when the scene preparation found one (it is the
@@ -352,7 +354,14 @@ fn render_locate_png(
                 .get(c.model_index)
                 .copied()
                 .unwrap_or(LengthUnit::M);
-            Some((c, DrawModel::read(path, unit)?))
+            // A prepared model keeps no mesh: draw its dense points (metres, model frame).
+            let drawn = match models.get(c.model_index) {
+                Some(m) if crate::input::is_prepared_model(path) => {
+                    DrawModel::Points(m.dense_points.clone())
+                }
+                _ => DrawModel::read(path, unit)?,
+            };
+            Some((c, drawn))
         }
         None => None,
     };
