@@ -17,7 +17,8 @@
 //!   takes two `PointCloud`s.
 //! - [`ppf_match`]: global alignment by point pair feature voting (Drost 2010) against a
 //!   [`PpfModel`] table ([`PpfConfig`], [`PpfHypothesis`]); needs only oriented points, so a CAD
-//!   model's full surface matches a one-sided scan.
+//!   model's full surface matches a one-sided scan. [`PpfModel::to_parts`] /
+//!   [`PpfModel::from_parts`] ([`PpfParts`]) save and reload a table exactly.
 //! - [`evaluate_registration`]: fitness / inlier RMSE of a pose ([`RegistrationScore`]).
 //! - [`rigid_from_correspondences`]: closed-form weighted rigid fit (Kabsch / Umeyama).
 //! - [`se3::exp_se3`]: the SE(3) exponential used for the Gauss–Newton steps.
