@@ -17,7 +17,8 @@
 //!   takes two `PointCloud`s.
 //! - [`ppf_match`]: global alignment by point pair feature voting (Drost 2010) against a
 //!   [`PpfModel`] table ([`PpfConfig`], [`PpfHypothesis`]); needs only oriented points, so a CAD
-//!   model's full surface matches a one-sided scan.
+//!   model's full surface matches a one-sided scan. [`PpfModel::to_parts`] /
+//!   [`PpfModel::from_parts`] ([`PpfParts`]) save and reload a table exactly.
 //! - [`evaluate_registration`]: fitness / inlier RMSE of a pose ([`RegistrationScore`]).
 //! - [`rigid_from_correspondences`]: closed-form weighted rigid fit (Kabsch / Umeyama).
 //! - [`se3::exp_se3`]: the SE(3) exponential used for the Gauss–Newton steps.
@@ -60,6 +61,6 @@ pub use error::RegistrationError;
 pub use features::{Correspondence, FeatureMatchConfig, match_features};
 pub use icp::{IcpConfig, IcpMethod, IcpResult, RobustKernel, icp, icp_clouds};
 pub use kabsch::rigid_from_correspondences;
-pub use ppf::{PpfConfig, PpfHypothesis, PpfModel, ppf_match};
+pub use ppf::{PpfConfig, PpfHypothesis, PpfModel, PpfParts, ppf_match};
 pub use ransac::{RansacConfig, RansacResult, ransac_feature_matching, ransac_on_features};
 pub use score::{RegistrationScore, evaluate_registration};
