@@ -811,28 +811,39 @@ fn ppf_coarse(
         .collect();
     ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
     timings.push("hypothesis_scoring", sw.lap());
-    let mut coarse = Vec::new();
-    for (_, pose) in ranked.iter().take(config.refine.fine_candidates * 3) {
-        let refined = partloc_registration::icp(
-            &model.points,
-            Some(&model.normals),
-            &scene.object_points,
-            Some(&scene.object_normals),
-            &scene.object_index,
-            pose,
-            coarse_cfg,
-        );
-        if let Ok(r) = refined {
+    // The coarse ICPs are independent: run side by side (each is small, so this beats the
+    // parallelism inside one), collected in rank order.
+    let top: Vec<&Isometry3> = ranked
+        .iter()
+        .take(config.refine.fine_candidates * 3)
+        .map(|(_, p)| p)
+        .collect();
+    let mut coarse: Vec<Coarse> = top
+        .par_iter()
+        .map(|pose| {
+            let r = partloc_registration::icp(
+                &model.points,
+                Some(&model.normals),
+                &scene.object_points,
+                Some(&scene.object_normals),
+                &scene.object_index,
+                pose,
+                coarse_cfg,
+            )
+            .ok()?;
             let fitness = front_fitness(model, scene, &r.target_from_source, coarse_distance);
-            coarse.push(Coarse {
+            Some(Coarse {
                 pose: r.target_from_source,
                 fitness,
                 rmse: r.inlier_rmse,
                 iterations: 0,
                 rank: fitness,
-            });
-        }
-    }
+            })
+        })
+        .collect::<Vec<Option<Coarse>>>()
+        .into_iter()
+        .flatten()
+        .collect();
     timings.push("coarse_icp", sw.lap());
     // Refinement order by the chamfer cost, which (unlike the fitness of the model side alone)
     // tells a box-like part from the same part turned end for end.
