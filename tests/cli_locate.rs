@@ -207,23 +207,24 @@ fn bench_dir() -> Option<PathBuf> {
 fn locate_bop_reports_only_right_poses_from_the_cad_mesh() {
     let Some(bench) = bench_dir() else { return };
     let root = bench.join("relay_single_v1");
-    let out = std::env::temp_dir().join(format!("partloc-bop-{}.csv", std::process::id()));
-    let run = partloc()
-        .args(["locate", "--bop"])
-        .arg(&root)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let results = locate_bop(&root, &[]);
+    let (right, wrong) = split_by_truth(&root, &results);
     assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+        wrong.is_empty(),
+        "wrong poses reported (obj, image, deg, mm): {wrong:?}"
     );
-    let results = partloc_io::bop::read_results_csv(&out).unwrap();
-    let dataset = partloc_io::bop::BopDataset::open(&root, "test").unwrap();
-    let mut right = 0;
-    for r in &results {
+    assert!(right >= 19, "only {right} of 20 found");
+}
+
+/// The results right within 5 deg / 5 mm of the ground truth (their number), and the others
+/// (object, image, degrees, millimetres).
+fn split_by_truth(
+    root: &Path,
+    results: &[partloc_io::bop::BopResult],
+) -> (usize, Vec<(u32, u32, f64, f64)>) {
+    let dataset = partloc_io::bop::BopDataset::open(root, "test").unwrap();
+    let (mut right, mut wrong) = (0, Vec::new());
+    for r in results {
         let im = dataset
             .scene(r.scene_id)
             .and_then(|s| s.images.iter().find(|i| i.im_id == r.im_id))
@@ -231,18 +232,13 @@ fn locate_bop_reports_only_right_poses_from_the_cad_mesh() {
         let gt = im.gt.iter().find(|g| g.obj_id == r.obj_id).unwrap();
         let (dr, dt) =
             partloc_core::transform::pose_error(&r.camera_from_model, &gt.camera_from_model);
-        assert!(
-            dr.to_degrees() < 5.0 && dt < 0.005,
-            "scene {} image {}: reported a wrong pose ({:.1} deg, {:.1} mm)",
-            r.scene_id,
-            r.im_id,
-            dr.to_degrees(),
-            dt * 1e3
-        );
-        right += 1;
+        if dr.to_degrees() < 5.0 && dt < 0.005 {
+            right += 1;
+        } else {
+            wrong.push((r.obj_id, r.im_id, dr.to_degrees(), dt * 1e3));
+        }
     }
-    assert!(right >= 19, "only {right} of 20 found");
-    std::fs::remove_file(&out).ok();
+    (right, wrong)
 }
 
 /// Runs `locate --bop` with extra arguments and returns the results.
@@ -280,22 +276,7 @@ fn locate_bop_finds_the_three_parametric_parts() {
     let Some(bench) = bench_dir() else { return };
     let root = bench.join("parts_single_v1");
     let results = locate_bop(&root, &[]);
-    let dataset = partloc_io::bop::BopDataset::open(&root, "test").unwrap();
-    let (mut right, mut wrong) = (0, Vec::new());
-    for r in &results {
-        let im = dataset
-            .scene(r.scene_id)
-            .and_then(|s| s.images.iter().find(|i| i.im_id == r.im_id))
-            .unwrap();
-        let gt = im.gt.iter().find(|g| g.obj_id == r.obj_id).unwrap();
-        let (dr, dt) =
-            partloc_core::transform::pose_error(&r.camera_from_model, &gt.camera_from_model);
-        if dr.to_degrees() < 5.0 && dt < 0.005 {
-            right += 1;
-        } else {
-            wrong.push((r.obj_id, r.im_id, dr.to_degrees(), dt * 1e3));
-        }
-    }
+    let (right, wrong) = split_by_truth(&root, &results);
     eprintln!("{right} of 60 right; wrong: {wrong:?}");
     assert!(right >= 54, "only {right} of 60 right");
     assert!(wrong.len() <= 3, "wrong poses reported as found: {wrong:?}");

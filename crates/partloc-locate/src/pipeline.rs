@@ -453,7 +453,10 @@ fn align_model(
             }
         }
     }
-    let chamfer = ChamferCost::new(model, scene, &target_centres(model, scene, &targets));
+    // The chamfer cost serves CAD surfaces only on this path (choice and near symmetries).
+    let chamfer = (model.kind == ModelKind::Surface)
+        .then(|| ChamferCost::new(model, scene, &target_centres(model, scene, &targets)))
+        .flatten();
     best_refined(
         model_index,
         model,
@@ -1080,18 +1083,11 @@ fn refine_and_score(
             &scene.viewpoint,
             (model.voxel / dist) as f32,
         );
-        let interior: Vec<usize> = self_visible
-            .iter()
-            .zip(&keep)
-            .filter(|(_, k)| **k)
-            .map(|(&i, _)| i)
-            .collect();
-        let set: std::collections::HashSet<usize> = interior.into_iter().collect();
-        let v: Vec<usize> = visible
-            .iter()
-            .copied()
-            .filter(|i| set.contains(i))
-            .collect();
+        let mut interior = vec![false; model.dense_points.len()];
+        for (&i, &k) in self_visible.iter().zip(&keep) {
+            interior[i] = k;
+        }
+        let v: Vec<usize> = visible.iter().copied().filter(|&i| interior[i]).collect();
         if v.len() * 4 >= visible.len() {
             v
         } else {
