@@ -55,6 +55,11 @@ pub struct CandidateJson {
     pub visible_points: usize,
     pub model_points: usize,
     pub see_through: f64,
+    /// CAD meshes: the share of the outline where the scene continues the part's surface.
+    pub continuation: f64,
+    pub under_table: f64,
+    /// CAD meshes: another pose explains the scene as well.
+    pub ambiguous: bool,
     pub pose: PoseJson,
 }
 
@@ -70,6 +75,9 @@ impl CandidateJson {
             visible_points: c.visible_points,
             model_points: c.model_points,
             see_through: c.see_through,
+            continuation: c.continuation,
+            under_table: c.under_table,
+            ambiguous: c.ambiguous,
             pose: PoseJson::new(&c.scene_from_model),
         }
     }

@@ -267,10 +267,10 @@ fn locate_bop(root: &Path, extra: &[&str]) -> Vec<partloc_io::bop::BopResult> {
 }
 
 /// The three parametric parts of `parts_single_v1` (an L-bracket, a relay-like box with pins, a
-/// flanged bushing with a tab), CAD meshes only: at least 54 of the 60 targets right within
-/// 5 deg / 5 mm (55 when written; the issue's target is 57), and at most 3 wrong poses reported as
-/// found (3 when written: the bracket turned end for end on a view of its narrow side, and the
-/// bushing about 5 deg off about its axis).
+/// flanged bushing with a tab), CAD meshes only: at least 56 of the 60 targets right within
+/// 5 deg / 5 mm (56 when written: 58 reported found, 2 of the bracket not found), and the only
+/// poses off by more are the bushing's, turned about its own axis (translation within 2 mm; its
+/// tab is small: 10.5 and 5.4 deg when written, both within the symmetric MSSD bound).
 #[test]
 fn locate_bop_finds_the_three_parametric_parts() {
     let Some(bench) = bench_dir() else { return };
@@ -278,13 +278,17 @@ fn locate_bop_finds_the_three_parametric_parts() {
     let results = locate_bop(&root, &[]);
     let (right, wrong) = split_by_truth(&root, &results);
     eprintln!("{right} of 60 right; wrong: {wrong:?}");
-    assert!(right >= 54, "only {right} of 60 right");
-    assert!(wrong.len() <= 3, "wrong poses reported as found: {wrong:?}");
+    assert!(right >= 56, "only {right} of 60 right");
+    assert!(
+        wrong.len() <= 2 && wrong.iter().all(|w| w.0 == 3 && w.3 < 2.0),
+        "wrong poses reported as found: {wrong:?}"
+    );
 }
 
 /// No part, only distractor primitives on the table (100 images rendered by `partloc synth
-/// --mode absent`, seed 7): the relay's CAD mesh is reported found in at most 5 of them (3 when
-/// written; the issue asks for at most 1).
+/// --mode absent`, seed 7): the relay's CAD mesh is reported found in at most 1 of them (the
+/// issue's bound; none when written, 4 before the outline continuation was measured against the
+/// model's extended surface).
 #[test]
 fn absent_part_is_not_found() {
     let Some(data) = data_dir() else { return };
@@ -307,7 +311,7 @@ fn absent_part_is_not_found() {
     std::fs::remove_dir_all(&root).ok();
     let found: Vec<(u32, f64)> = results.iter().map(|r| (r.im_id, r.score)).collect();
     assert!(
-        found.len() <= 5,
+        found.len() <= 1,
         "found in {} of 100 images: {found:?}",
         found.len()
     );

@@ -14,6 +14,11 @@ fn err(a: &Isometry3, b: &Isometry3) -> (f64, f64) {
 }
 
 fn main() {
+    // Debug detail from the pipeline with RUST_LOG=partloc_locate=debug.
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
     let args: Vec<String> = std::env::args().collect();
     let ds = partloc_io::bop::BopDataset::open(&args[1], "test").unwrap();
     let mut config = LocateConfig::default();
@@ -148,13 +153,32 @@ fn diag(
         }
     }
     let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();
+    let terms = |p: &nalgebra::Isometry3<f64>| {
+        partloc_locate::chamfer_terms(&model, &scene, p).map_or_else(
+            || "-".to_string(),
+            |(m, s, v, n)| {
+                format!(
+                    "chamfer model {:.2} scene {:.2} (x1e-6 m2; {v} visible, {n} scene pts)",
+                    m * 1e6,
+                    s * 1e6
+                )
+            },
+        )
+    };
+    if verbose {
+        println!("at GT: {}", terms(&gt));
+    }
     for c in &r.candidates {
+        if verbose {
+            println!("final: {}", terms(&c.scene_from_model));
+        }
         let (re, te) = err(&c.scene_from_model, &gt);
         summary += &format!(
-            " final: fitness {:.3} rmse {:.2} mm see_through {:.3} accepted {} err {re:.1} deg {te:.1} mm",
+            " final: fitness {:.3} rmse {:.2} mm see_through {:.3} under_table {:.3} accepted {} err {re:.1} deg {te:.1} mm",
             c.fitness,
             c.rmse * 1e3,
             c.see_through,
+            c.under_table,
             c.accepted
         );
     }

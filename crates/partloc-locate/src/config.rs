@@ -258,10 +258,13 @@ pub struct DecisionConfig {
     pub max_see_through: f64,
     /// Minimum fraction of the self-visible model points not hidden by other objects.
     pub min_unoccluded: f64,
-    /// Maximum fraction of the model's outline where the scene surface continues at the
-    /// outline's depth (a pose fitted onto a face of something larger; see
+    /// Maximum fraction of the model's outline where the scene surface continues the model's
+    /// surface (a pose fitted onto a face of something larger; see
     /// `visibility::silhouette_continuation`).
     pub max_continuation: f64,
+    /// Maximum fraction of the model's points below the table (by more than the table band and
+    /// a voxel): parts rest on the table, not inside it.
+    pub max_under_table: f64,
     /// Stop searching further clusters once an accepted pose reaches this fitness.
     pub early_accept_fitness: f64,
 }
@@ -274,7 +277,8 @@ impl Default for DecisionConfig {
             max_rmse: 0.0025,
             max_see_through: 0.05,
             min_unoccluded: 0.3,
-            max_continuation: 0.3,
+            max_continuation: 0.15,
+            max_under_table: 0.05,
             early_accept_fitness: 0.95,
         }
     }

@@ -46,7 +46,7 @@ pub use config::{
 };
 pub use model::{Model, ModelKind};
 pub use model_file::{MODEL_FILE_MAGIC, MODEL_FILE_VERSION};
-pub use pipeline::{Candidate, LocateResult, Timings, evaluate_pose, locate};
+pub use pipeline::{Candidate, LocateResult, Timings, chamfer_terms, evaluate_pose, locate};
 pub use scene::Scene;
 
 /// Errors of the pipeline (the inputs cannot be used).

@@ -82,6 +82,10 @@ pub struct Candidate {
     /// Fraction of the model's outline where the scene continues at its depth (computed for
     /// candidates that pass the other thresholds; 0 for the others).
     pub continuation: f64,
+    /// Fraction of the model's points below the table (see [`under_table`]): a part cannot rest
+    /// inside the table, so a pose that sinks it there (a plate fitted onto the table top) is
+    /// not accepted.
+    pub under_table: f64,
     /// Two different poses explain the scene equally well (CAD models): not accepted.
     pub ambiguous: bool,
     /// RANSAC iterations used.
@@ -471,17 +475,36 @@ fn align_model(
     )
 }
 
-/// Among refined CAD candidates with their chamfer costs: the accepted one with the lowest cost.
+/// Among refined CAD candidates: the accepted one that best explains the scene by the
+/// [`ChamferCost`]. Two candidates are compared over the scene around both (a pose that leaves
+/// part of the scene unexplained pays for it even where that part lies outside its own reach).
 /// When another accepted candidate at a different pose (over 10 degrees or two voxels away, and
 /// not a rotation about the model's symmetry axis, which is the same pose for the part) explains
-/// the scene within 5 % of that cost, the scan cannot tell them apart (a box-like part seen on
-/// its narrow side, turned end for end): the choice is marked ambiguous and not accepted.
+/// the scene within 5 % of the chosen one's cost, the scan cannot tell them apart (a box-like part
+/// seen on its narrow side, turned end for end): the choice is marked ambiguous and not accepted.
 /// `None` when no candidate is accepted.
-fn choose_by_chamfer(model: &Model, pool: &[(Candidate, f64)]) -> Option<Candidate> {
-    let (best, cost) = pool
-        .iter()
-        .filter(|(c, _)| c.accepted)
-        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+fn choose_by_chamfer(
+    model: &Model,
+    chamfer: &ChamferCost,
+    pool: &[(Candidate, f64)],
+) -> Option<Candidate> {
+    let mut accepted: Vec<&(Candidate, f64)> = pool.iter().filter(|(c, _)| c.accepted).collect();
+    // Each candidate's own cost (over the scene near itself) orders the tournament.
+    accepted.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let pair = |a: &Candidate, b: &Candidate| {
+        let region = chamfer.region(&[&a.scene_from_model, &b.scene_from_model]);
+        (
+            chamfer.cost_over(&a.scene_from_model, &region),
+            chamfer.cost_over(&b.scene_from_model, &region),
+        )
+    };
+    let mut best = &accepted.first()?.0;
+    for (c, _) in accepted.iter().skip(1) {
+        let (k_best, k_c) = pair(best, c);
+        if k_c < k_best {
+            best = c;
+        }
+    }
     let same_part_pose = |a: &Isometry3, b: &Isometry3| {
         let (dr, dt) = partloc_core::transform::pose_error(a, b);
         if dr < 10f64.to_radians() && dt < 2.0 * model.voxel {
@@ -500,13 +523,14 @@ fn choose_by_chamfer(model: &Model, pool: &[(Candidate, f64)]) -> Option<Candida
         })
     };
     let mut chosen = best.clone();
-    let rival = pool.iter().any(|(c, k)| {
-        c.accepted
-            && *k <= cost * 1.05
-            && !same_part_pose(&c.scene_from_model, &best.scene_from_model)
+    let rival = accepted.iter().any(|(c, _)| {
+        !same_part_pose(&c.scene_from_model, &best.scene_from_model) && {
+            let (k_best, k_c) = pair(best, c);
+            k_c <= k_best * 1.05
+        }
     });
     if rival {
-        tracing::debug!(model = %model.name, cost, "ambiguous: two poses explain the scene");
+        tracing::debug!(model = %model.name, "ambiguous: two poses explain the scene");
         chosen.accepted = false;
         chosen.ambiguous = true;
     }
@@ -578,7 +602,9 @@ fn best_refined(
             coarse_fitness = c.fitness,
             fitness = cand.fitness,
             rmse = cand.rmse,
+            accepted = cand.accepted,
             t = ?cand.scene_from_model.translation.vector.as_slice(),
+            r = ?cand.scene_from_model.rotation.scaled_axis().as_slice(),
             "hypothesis"
         );
         let clear = cand.accepted && cand.fitness >= config.decision.early_accept_fitness;
@@ -627,7 +653,10 @@ fn best_refined(
             best = Some(cand);
         }
     }
-    if surface && let Some(chosen) = choose_by_chamfer(model, &pool) {
+    if surface
+        && let Some(ch) = chamfer
+        && let Some(chosen) = choose_by_chamfer(model, ch, &pool)
+    {
         best = Some(chosen);
     }
     timings.push("chamfer_choice", sw.lap());
@@ -808,8 +837,12 @@ fn ppf_coarse(
     timings.push("global", sw.lap());
     let coarse_distance = coarse_cfg.max_correspondence_distance;
     // Independent per hypothesis: scored in parallel, collected in order.
+    // A hypothesis that sinks the part into the table is dropped before it takes a place among
+    // the few that are refined.
+    let max_under = config.decision.max_under_table;
     let mut ranked: Vec<(f64, Isometry3)> = hypotheses
         .par_iter()
+        .filter(|p| under_table(&model.points, scene, model.voxel, p) <= max_under)
         .map(|p| (front_fitness(model, scene, p, coarse_distance), *p))
         .collect();
     ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
@@ -824,9 +857,28 @@ fn ppf_coarse(
     let mut coarse: Vec<Coarse> = top
         .par_iter()
         .map(|pose| {
+            // A CAD model's hidden side would pair with the front surface of a thin part (a
+            // 6 mm plate is within the correspondence distance) and drag the pose: only the
+            // points expected visible at the hypothesis take part.
+            let (src, src_n): (Vec<Point3f>, Vec<Vector3f>) = match model.kind {
+                ModelKind::PartialView => (model.points.clone(), model.normals.clone()),
+                ModelKind::Surface => visible_points(
+                    &model.points,
+                    &model.normals,
+                    pose,
+                    &scene.viewpoint,
+                    model.voxel / 2.0,
+                )
+                .into_iter()
+                .map(|i| (model.points[i], model.normals[i]))
+                .unzip(),
+            };
+            if src.len() < 3 {
+                return None;
+            }
             let r = partloc_registration::icp(
-                &model.points,
-                Some(&model.normals),
+                &src,
+                Some(&src_n),
                 &scene.object_points,
                 Some(&scene.object_normals),
                 &scene.object_index,
@@ -834,6 +886,9 @@ fn ppf_coarse(
                 coarse_cfg,
             )
             .ok()?;
+            if under_table(&model.points, scene, model.voxel, &r.target_from_source) > max_under {
+                return None;
+            }
             let fitness = front_fitness(model, scene, &r.target_from_source, coarse_distance);
             Some(Coarse {
                 pose: r.target_from_source,
@@ -855,6 +910,14 @@ fn ppf_coarse(
         .map(|c| chamfer.map_or(f64::INFINITY, |ch| ch.cost(&c.pose)))
         .collect();
     for (c, cost) in coarse.iter_mut().zip(costs) {
+        tracing::debug!(
+            model = %model.name,
+            fitness = c.fitness,
+            cost,
+            t = ?c.pose.translation.vector.as_slice(),
+            r = ?c.pose.rotation.scaled_axis().as_slice(),
+            "coarse"
+        );
         c.rank = -cost;
     }
     timings.push("chamfer_order", sw.lap());
@@ -911,7 +974,42 @@ impl<'a> ChamferCost<'a> {
         })
     }
 
+    /// The cost of `pose` with the scene side over the off-table points near the pose itself
+    /// (the ranking of hypotheses, each on its own).
     fn cost(&self, pose: &Isometry3) -> f64 {
+        let region = self.region(&[pose]);
+        self.cost_over(pose, &region)
+    }
+
+    /// The off-table scene points (indices into `object`) within the model's reach (half its
+    /// diameter and three voxels) of the model centre at any of `poses`. Poses compared with each
+    /// other are scored over one shared region: a pose turned end for end and shifted would
+    /// otherwise leave the scene it fails to explain outside its own neighbourhood, unpenalized.
+    fn region(&self, poses: &[&Isometry3]) -> Vec<usize> {
+        let centres: Vec<Point3f> = poses
+            .iter()
+            .map(|p| p.cast::<f32>() * self.model_centre)
+            .collect();
+        let radius = (self.model.diameter * 0.5 + 3.0 * self.model.voxel) as f32;
+        let r2 = radius * radius;
+        (0..self.object.len())
+            .filter(|&i| {
+                let q = self.object[i];
+                centres.iter().any(|c| (q - c).norm_squared() <= r2)
+            })
+            .collect()
+    }
+
+    /// Model side: the mean truncated squared distance from the model's dense points expected
+    /// visible at `pose` to the scene. Scene side: the same from the `region` points to the model.
+    fn cost_over(&self, pose: &Isometry3, region: &[usize]) -> f64 {
+        let (model_side, scene_side, _) = self.terms(pose, region);
+        model_side + scene_side
+    }
+
+    /// The two sides of [`ChamferCost::cost_over`] and the number of model points expected
+    /// visible.
+    fn terms(&self, pose: &Isometry3, region: &[usize]) -> (f64, f64, usize) {
         let m = self.model;
         let visible = visible_points(
             &m.dense_points,
@@ -921,7 +1019,7 @@ impl<'a> ChamferCost<'a> {
             m.voxel / 3.0,
         );
         if visible.is_empty() {
-            return f64::INFINITY;
+            return (f64::INFINITY, f64::INFINITY, 0);
         }
         let t = pose.cast::<f32>();
         let model_side: f64 = visible
@@ -934,23 +1032,32 @@ impl<'a> ChamferCost<'a> {
             .sum::<f64>()
             / visible.len() as f64;
         let inv = pose.inverse().cast::<f32>();
-        let c = t * self.model_centre;
-        let radius = (m.diameter * 0.5 + 3.0 * m.voxel) as f32;
-        let r2 = radius * radius;
-        let (mut sum, mut count) = (0.0f64, 0usize);
-        for q in self.object {
-            if (q - c).norm_squared() > r2 {
-                continue;
-            }
-            count += 1;
-            sum += self
-                .model_index
-                .nearest(&(inv * q))
-                .map_or(self.tau2, |n| n.dist2.min(self.tau2)) as f64;
-        }
-        let scene_side = sum / count.max(1) as f64;
-        model_side + scene_side
+        let sum: f64 = region
+            .iter()
+            .map(|&i| {
+                self.model_index
+                    .nearest(&(inv * self.object[i]))
+                    .map_or(self.tau2, |n| n.dist2.min(self.tau2)) as f64
+            })
+            .sum();
+        let scene_side = sum / region.len().max(1) as f64;
+        (model_side, scene_side, visible.len())
     }
+}
+
+/// Diagnosis: the truncated chamfer cost's terms for `pose` of `model` in `scene` (as the CAD
+/// choice sees them, over the scene near the pose): model side and scene side (mean squared
+/// metres, truncated at one voxel), model points expected visible, scene points in the region.
+pub fn chamfer_terms(
+    model: &Model,
+    scene: &Scene,
+    pose: &Isometry3,
+) -> Option<(f64, f64, usize, usize)> {
+    let centre = pose.cast::<f32>() * Point3f::origin();
+    let chamfer = ChamferCost::new(model, scene, &[centre])?;
+    let region = chamfer.region(&[pose]);
+    let (m, s, v) = chamfer.terms(pose, &region);
+    Some((m, s, v, region.len()))
 }
 
 /// The pose among `pose`'s near-symmetric alternatives that best explains the scene by the
@@ -963,38 +1070,42 @@ fn disambiguate(model: &Model, chamfer: &ChamferCost, pose: &Isometry3) -> Optio
     if model.symmetry_axis.is_none() && model.ambiguities.is_empty() {
         return None;
     }
-    let own = chamfer.cost(pose);
-    let best = match &model.symmetry_axis {
-        Some(axis) => {
-            let step = 5f64.to_radians();
-            let coarse: Vec<f64> = (0..72)
-                .into_par_iter()
-                .map(|k| chamfer.cost(&(pose * axis.rotation(k as f64 * step))))
-                .collect();
-            let (k, _) = coarse
-                .iter()
-                .enumerate()
-                .min_by(|a, b| a.1.total_cmp(b.1).then(a.0.cmp(&b.0)))?;
-            (-4..=4)
-                .into_par_iter()
-                .map(|j| {
-                    let p = pose * axis.rotation(k as f64 * step + j as f64 * 1f64.to_radians());
-                    (chamfer.cost(&p), p)
-                })
-                .collect::<Vec<_>>()
-                .into_iter()
-                .min_by(|a, b| a.0.total_cmp(&b.0))?
-        }
-        None => model
-            .ambiguities
-            .par_iter()
-            .map(|a| {
-                let p = pose * a;
-                (chamfer.cost(&p), p)
-            })
+    // Every alternative is scored over one region: the scene around the pose and around each
+    // alternative.
+    let best_of = |poses: Vec<Isometry3>, region: &[usize]| {
+        poses
+            .into_par_iter()
+            .map(|p| (chamfer.cost_over(&p, region), p))
             .collect::<Vec<_>>()
             .into_iter()
-            .min_by(|a, b| a.0.total_cmp(&b.0))?,
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+    };
+    let (own, best) = match &model.symmetry_axis {
+        Some(axis) => {
+            let step = 5f64.to_radians();
+            let sweep: Vec<Isometry3> = (0..72)
+                .map(|k| pose * axis.rotation(k as f64 * step))
+                .collect();
+            let mut all: Vec<&Isometry3> = sweep.iter().collect();
+            all.push(pose);
+            let region = chamfer.region(&all);
+            let (_, coarse_best) = best_of(sweep, &region)?;
+            // The finer steps around the best 5-degree one (which is one of them, j = 0).
+            let fine: Vec<Isometry3> = (-4..=4)
+                .map(|j| coarse_best * axis.rotation(j as f64 * 1f64.to_radians()))
+                .collect();
+            (chamfer.cost_over(pose, &region), best_of(fine, &region)?)
+        }
+        None => {
+            let alternatives: Vec<Isometry3> = model.ambiguities.iter().map(|a| pose * a).collect();
+            let mut all: Vec<&Isometry3> = alternatives.iter().collect();
+            all.push(pose);
+            let region = chamfer.region(&all);
+            (
+                chamfer.cost_over(pose, &region),
+                best_of(alternatives, &region)?,
+            )
+        }
     };
     tracing::debug!(own, best = best.0, "disambiguation");
     (best.0 < 0.95 * own).then_some(best.1)
@@ -1013,40 +1124,51 @@ fn refine_and_score(
     timings: &mut Timings,
 ) -> Candidate {
     let mut sw = Stopwatch::start();
-    let visible = expected_visible(model, scene, coarse);
-    let local = local_scene(scene, model, model_tree, coarse);
+    let mut fine = *coarse;
+    let mut local = local_scene(scene, model, model_tree, &fine);
     timings.push("refine_local_scene", sw.lap());
-    let fine = match &local.index {
-        Some(local_index) if !visible.is_empty() => {
-            let src: Vec<Point3f> = visible.iter().map(|&i| model.dense_points[i]).collect();
-            let src_n: Vec<Vector3f> = visible
-                .iter()
-                .map(|&i| {
-                    model
-                        .dense_normals
-                        .get(i)
-                        .copied()
-                        .unwrap_or_else(Vector3f::z)
-                })
-                .collect();
-            partloc_registration::icp(
-                &src,
-                Some(&src_n),
-                &local.points,
-                Some(&local.normals),
-                local_index,
-                coarse,
-                &icp_config(
-                    config.refine.fine_distance * 1.5,
-                    config.refine.max_iterations,
-                ),
-            )
-            .map(|r| r.target_from_source)
-            .unwrap_or(*coarse)
+    // The expected-visible points and the scene shell depend on the pose: after a pass that
+    // moved the pose noticeably, both are taken again at the new pose and ICP runs once more.
+    for pass in 0..2 {
+        let visible = expected_visible(model, scene, &fine);
+        let Some(local_index) = local.index.as_ref().filter(|_| !visible.is_empty()) else {
+            break;
+        };
+        let src: Vec<Point3f> = visible.iter().map(|&i| model.dense_points[i]).collect();
+        let src_n: Vec<Vector3f> = visible
+            .iter()
+            .map(|&i| {
+                model
+                    .dense_normals
+                    .get(i)
+                    .copied()
+                    .unwrap_or_else(Vector3f::z)
+            })
+            .collect();
+        let next = partloc_registration::icp(
+            &src,
+            Some(&src_n),
+            &local.points,
+            Some(&local.normals),
+            local_index,
+            &fine,
+            &icp_config(
+                config.refine.fine_distance * 1.5,
+                config.refine.max_iterations,
+            ),
+        )
+        .map(|r| r.target_from_source)
+        .unwrap_or(fine);
+        let (dr, dt) = partloc_core::transform::pose_error(&next, &fine);
+        fine = next;
+        timings.push("refine_icp", sw.lap());
+        if pass == 1 || (dr < 1f64.to_radians() && dt < 0.25 * model.voxel) {
+            break;
         }
-        _ => *coarse,
-    };
-    timings.push("refine_icp", sw.lap());
+        local = local_scene(scene, model, model_tree, &fine);
+        timings.push("refine_local_scene", sw.lap());
+    }
+
     // Expected visible: facing the sensor, not hidden by the part itself, and not hidden by
     // other things in the scene (a scene surface in front of the point on its viewing ray).
     let self_visible = expected_visible(model, scene, &fine);
@@ -1075,6 +1197,30 @@ fn refine_and_score(
         .map(|(&i, _)| i)
         .collect();
     let unoccluded = visible.len() as f64 / self_visible.len().max(1) as f64;
+    // A ray with no scene data at all is a pixel the sensor dropped (stereo shadow beside a
+    // part's edge, dark or steep surfaces): no evidence either way, so those points are left out
+    // of the fitness, unless they are most of the part (then they count as misses). A ray that
+    // is empty only in the local crop of the scene (a surface far behind) is a miss.
+    let ray_radius = (model.voxel / 2.0 / dist) as f32;
+    let observed: Vec<usize> = self_visible
+        .iter()
+        .zip(&world)
+        .zip(&rays)
+        .filter(|((_, p), r)| match r {
+            RayCheck::Consistent | RayCheck::SeeThrough => true,
+            RayCheck::Occluded => false,
+            RayCheck::Unknown => scene
+                .coverage
+                .as_ref()
+                .is_none_or(|c| c.has_data_near(p, ray_radius)),
+        })
+        .map(|((&i, _), _)| i)
+        .collect();
+    let visible = if model.kind == ModelKind::Surface && observed.len() * 2 >= visible.len() {
+        observed
+    } else {
+        visible
+    };
     // A CAD surface's outline is where a depth sensor loses pixels (edge dropout, mixed pixels
     // filtered out): the points within a voxel of the silhouette are not counted as expected.
     let visible = if model.kind == ModelKind::Surface {
@@ -1097,37 +1243,57 @@ fn refine_and_score(
         visible
     };
     let s = score(model, &local, &fine, config.refine.fine_distance, &visible);
+    tracing::debug!(
+        self_visible = self_visible.len(),
+        occluded = rays.iter().filter(|&&r| r == RayCheck::Occluded).count(),
+        unknown = rays.iter().filter(|&&r| r == RayCheck::Unknown).count(),
+        scored = visible.len(),
+        fitness = s.fitness,
+        rmse = s.rmse,
+        noise_ratio = s.rmse / scene.plane_rms.max(1e-6),
+        "visibility"
+    );
     let min_fitness = match model.kind {
         ModelKind::Surface => config.decision.min_fitness_cad,
         ModelKind::PartialView => config.decision.min_fitness,
     };
+    let under = under_table(&model.dense_points, scene, model.voxel, &fine);
     let mut accepted = s.fitness >= min_fitness
         && s.rmse <= config.decision.max_rmse
         && see_through <= config.decision.max_see_through
-        && unoccluded >= config.decision.min_unoccluded;
+        && unoccluded >= config.decision.min_unoccluded
+        && under <= config.decision.max_under_table;
     let mut continuation = 0.0;
     // CAD surfaces only: a recorded view carries the bits of table and clutter its segmentation
     // left around the part, which continue the scene at its outline by construction.
     if accepted && model.kind == ModelKind::Surface {
         let table = scene.plane;
         let band = scene.plane_band;
+        let world_normals: Vec<Vector3f> = self_visible
+            .iter()
+            .map(|&i| {
+                t.rotation
+                    * model
+                        .dense_normals
+                        .get(i)
+                        .copied()
+                        .unwrap_or_else(Vector3f::z)
+            })
+            .collect();
         let c = crate::visibility::silhouette_continuation(
             &world,
+            &world_normals,
             &local.around,
             &scene.viewpoint,
             (model.voxel / dist) as f32,
             (1.5 * model.voxel) as f32,
             |p| table.is_some_and(|(n, d)| (n.dot(&p.coords.cast::<f64>()) + d).abs() <= band),
         );
-        // Judged only with enough evidence: around a part on a table the ring is mostly table.
-        continuation = if c.continued + c.edge >= 20 {
-            c.fraction()
-        } else {
-            0.0
-        };
+        continuation = c.fraction();
         tracing::debug!(
             continued = c.continued,
             edge = c.edge,
+            ring = c.ring,
             fitness = s.fitness,
             "outline continuation"
         );
@@ -1146,10 +1312,37 @@ fn refine_and_score(
         model_points: model.dense_points.len(),
         see_through,
         continuation,
+        under_table: under,
         ambiguous: false,
         ransac_iterations,
         accepted,
     }
+}
+
+/// The fraction of `points` (model frame) that `scene_from_model` puts below the table plane by
+/// more than the table's band and a voxel (the scan's noise and the pose's own error). 0 when
+/// the scene has no table.
+pub(crate) fn under_table(
+    points: &[Point3f],
+    scene: &Scene,
+    voxel: f64,
+    scene_from_model: &Isometry3,
+) -> f64 {
+    let Some((n, d)) = scene.plane else {
+        return 0.0;
+    };
+    if points.is_empty() {
+        return 0.0;
+    }
+    let depth = (scene.plane_band + voxel) as f32;
+    let t = scene_from_model.cast::<f32>();
+    let n = n.cast::<f32>();
+    let d = d as f32;
+    let below = points
+        .iter()
+        .filter(|p| n.dot(&(t * **p).coords) + d < -depth)
+        .count();
+    below as f64 / points.len() as f64
 }
 
 /// Localizes the best of `models` in `scene`.

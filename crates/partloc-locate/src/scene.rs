@@ -40,8 +40,13 @@ pub struct Scene {
     pub plane: Option<(nalgebra::Vector3<f64>, f64)>,
     /// Points within this distance of the plane (metres) count as the table.
     pub plane_band: f64,
+    /// RMS distance of the table's inliers to the plane (metres): the scan's noise at the
+    /// table's range. 0 without a table.
+    pub plane_rms: f64,
     /// Diameter (bounding-box diagonal) of the cleaned scene.
     pub diameter: f64,
+    /// Which viewing rays carry scene data (see [`crate::visibility::RayCoverage`]).
+    pub coverage: Option<crate::visibility::RayCoverage>,
     /// Stage timings.
     pub timings: Timings,
 }
@@ -141,6 +146,8 @@ impl Scene {
             )));
         }
         let diameter = crate::model::bbox_diagonal(&dense_points);
+        // About a pixel of a D415 at 1280 px (1/900 rad): finer than any part's sample spacing.
+        let coverage = crate::visibility::RayCoverage::new(&dense_points, &viewpoint, 0.001);
         timings.push("scene_filter", sw.lap());
 
         let dense = PointCloud::from_points(dense_points);
@@ -151,6 +158,7 @@ impl Scene {
         // The table: the dominant plane; removed only for feature matching.
         let mut plane = None;
         let mut plane_band = 0.0;
+        let mut plane_rms = 0.0;
         let mut object_points = None;
         if config.plane.enabled
             && let Some(fit) = partloc_cloud::plane::segment_plane(
@@ -180,6 +188,7 @@ impl Scene {
             let thr = (3.0 * rms).clamp(0.001, config.plane.distance_threshold);
             tracing::debug!(rms, band = thr, "table plane");
             plane_band = thr;
+            plane_rms = rms;
             object_points = Some(
                 grid.points
                     .iter()
@@ -242,7 +251,9 @@ impl Scene {
             object_index,
             plane,
             plane_band,
+            plane_rms,
             diameter,
+            coverage,
             timings,
         })
     }

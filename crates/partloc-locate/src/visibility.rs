@@ -283,6 +283,15 @@ impl ViewFrame {
         })
     }
 
+    /// Unit direction of the ray through the centre of pixel `(u, v)`.
+    fn ray(&self, u: i64, v: i64) -> Vector3f {
+        let (a, b) = (
+            (u as f32 + 0.5) * self.cell_rad,
+            (v as f32 + 0.5) * self.cell_rad,
+        );
+        (self.z + self.x * a + self.y * b).normalize()
+    }
+
     /// Pixel and range of `p`; `None` behind the viewpoint.
     fn project(&self, p: &Point3f) -> Option<(i64, i64, f32)> {
         let d = p - self.viewpoint;
@@ -331,16 +340,23 @@ pub struct Continuation {
     /// Ring cells whose scene surface lies behind the boundary: a depth edge, as a real object's
     /// outline makes.
     pub edge: usize,
+    /// All ring cells, with scene data or not (the table the part rests on left out of the
+    /// scene leaves its cells without data).
+    pub ring: usize,
 }
 
 impl Continuation {
-    /// `continued / (continued + edge)`; 0 without evidence either way.
+    /// `continued / ring`: the share of the whole outline where the scene continues the
+    /// model's surface. A real part's outline continues into a touching object at most along a
+    /// short stretch, and a slightly misaligned pose leaves a sliver of its own face outside it;
+    /// a part's face fitted onto a larger face has that face around much of it. Cells without
+    /// data (the table) are in the denominator: they are outline that does not continue. 0
+    /// without a ring.
     pub fn fraction(&self) -> f64 {
-        let n = self.continued + self.edge;
-        if n == 0 {
+        if self.ring == 0 {
             0.0
         } else {
-            self.continued as f64 / n as f64
+            self.continued as f64 / self.ring as f64
         }
     }
 }
@@ -348,19 +364,24 @@ impl Continuation {
 /// Checks the outline of a model placed in the scene: a real object's outline is a depth edge
 /// (what the sensor sees just outside it lies behind it, or in front when something occludes
 /// it), while a model wrongly fitted onto a face of something larger, say a part's side onto a
-/// box, has that larger surface continuing outside its outline at the same depth.
+/// box, has that larger surface continuing outside its outline.
 ///
-/// `model` are the model's expected-visible points in the scene frame, `scene` the scene's points
-/// around it. Both are binned on an angular grid of `cell_rad` around the direction from
-/// `viewpoint` to the model's centre, keeping the nearest range per cell. The model's occupied
-/// cells, closed by one cell (to fill the gaps of its sampling and small openings), are its
-/// silhouette; the cells within two of it are the ring. A ring cell's nearest scene range is
-/// compared with the nearest model range of the silhouette cells within two: within
-/// `tolerance` it continues the model, farther it is an edge, nearer it is an occluder (not
-/// counted); cells without scene data say nothing. Scene points for which `ignore` holds (the
-/// table the part rests on, which touches every resting part's outline) are left out.
+/// `model` are the model's expected-visible points in the scene frame with their `normals`,
+/// `scene` the scene's points around it. Both are binned on an angular grid of `cell_rad` around
+/// the direction from `viewpoint` to the model's centre, keeping the nearest range per cell. The
+/// model's occupied cells, closed by one cell (to fill the gaps of its sampling and small
+/// openings), are its silhouette; the cells within two of it are the ring. For a ring cell the
+/// model's surface is extended from the nearest silhouette cell within two: the range at which
+/// the cell's ray meets the tangent plane of that cell's model point (or that point's own range
+/// where the plane is within about 15 degrees of the ray, and the extension unstable). The
+/// cell's nearest scene range within `tolerance` of it continues the model, farther is an
+/// edge, nearer is an occluder (not counted); cells without scene data say nothing. The
+/// extension matters on a face seen obliquely, whose range changes across the two ring cells
+/// by more than the tolerance. Scene points for which `ignore` holds (the table the part rests
+/// on, which touches every resting part's outline) are left out.
 pub fn silhouette_continuation(
     model: &[Point3f],
+    normals: &[Vector3f],
     scene: &[Point3f],
     viewpoint: &nalgebra::Point3<f64>,
     cell_rad: f32,
@@ -394,14 +415,20 @@ pub fn silhouette_continuation(
         (i >= 0 && j >= 0 && (i as usize) < w && (j as usize) < h)
             .then(|| j as usize * w + i as usize)
     };
+    // Nearest range per cell and the model point that has it.
     let mut depth = vec![f32::INFINITY; w * h];
-    for &(u, v, r) in &cells {
-        if let Some(k) = at(u, v) {
-            depth[k] = depth[k].min(r);
+    let mut nearest = vec![usize::MAX; w * h];
+    for (pi, p) in model.iter().enumerate() {
+        if let Some((u, v, r)) = project(p)
+            && let Some(k) = at(u, v)
+            && r < depth[k]
+        {
+            depth[k] = r;
+            nearest[k] = pi;
         }
     }
     // Closing by one cell: dilate, then keep only the cells whose whole 3x3 block is in the
-    // dilation. A filled gap takes the nearest range around it.
+    // dilation. A filled gap takes the nearest range (and point) around it.
     let occupied = |d: &[f32], u: i64, v: i64| at(u, v).is_some_and(|k| d[k].is_finite());
     let mut dilated = vec![false; w * h];
     for j in 0..h as i64 {
@@ -412,6 +439,7 @@ pub fn silhouette_continuation(
         }
     }
     let mut silhouette = depth.clone();
+    let mut point_of = nearest.clone();
     for j in 0..h as i64 {
         for i in 0..w as i64 {
             let k = j as usize * w + i as usize;
@@ -422,15 +450,16 @@ pub fn silhouette_continuation(
             let closed = (-1..=1)
                 .all(|dv| (-1..=1).all(|du| at(u + du, v + dv).is_some_and(|n| dilated[n])));
             if closed {
-                let mut m = f32::INFINITY;
                 for dv in -1..=1 {
                     for du in -1..=1 {
-                        if let Some(n) = at(u + du, v + dv) {
-                            m = m.min(depth[n]);
+                        if let Some(n) = at(u + du, v + dv)
+                            && depth[n] < silhouette[k]
+                        {
+                            silhouette[k] = depth[n];
+                            point_of[k] = nearest[n];
                         }
                     }
                 }
-                silhouette[k] = m;
             }
         }
     }
@@ -450,24 +479,45 @@ pub fn silhouette_continuation(
         for i in 0..w as i64 {
             let k = j as usize * w + i as usize;
             let s = scene_depth[k];
-            if silhouette[k].is_finite() || !s.is_finite() {
+            if silhouette[k].is_finite() {
                 continue;
             }
             let (u, v) = (i + u0, j + v0);
-            let mut boundary = f32::INFINITY;
+            let mut boundary = usize::MAX;
+            let mut boundary_range = f32::INFINITY;
             for dv in -2..=2 {
                 for du in -2..=2 {
-                    if let Some(n) = at(u + du, v + dv) {
-                        boundary = boundary.min(silhouette[n]);
+                    if let Some(n) = at(u + du, v + dv)
+                        && silhouette[n] < boundary_range
+                    {
+                        boundary_range = silhouette[n];
+                        boundary = point_of[n];
                     }
                 }
             }
-            if !boundary.is_finite() {
+            if !boundary_range.is_finite() {
                 continue;
             }
-            if (s - boundary).abs() <= tolerance {
+            out.ring += 1;
+            if !s.is_finite() {
+                continue;
+            }
+            let expected = match (model.get(boundary), normals.get(boundary)) {
+                (Some(b), Some(n)) => {
+                    let ray = frame.ray(u, v);
+                    let cos = n.dot(&ray);
+                    if cos.abs() > 0.25 {
+                        let t = n.dot(&(b - frame.viewpoint)) / cos;
+                        if t > 0.0 { t } else { boundary_range }
+                    } else {
+                        boundary_range
+                    }
+                }
+                _ => boundary_range,
+            };
+            if (s - expected).abs() <= tolerance {
                 out.continued += 1;
-            } else if s > boundary {
+            } else if s > expected {
                 out.edge += 1;
             }
         }
@@ -494,17 +544,171 @@ mod continuation_tests {
     fn a_patch_on_a_larger_face_continues_a_box_on_a_far_table_is_an_edge() {
         let vp = nalgebra::Point3::origin();
         let model = sheet(-0.02, 0.02, -0.02, 0.02, 0.5, 0.001);
+        let facing = vec![-Vector3f::z(); model.len()];
         // Scene 1: one large face at the model's depth.
         let wall = sheet(-0.1, 0.1, -0.1, 0.1, 0.5, 0.001);
-        let c = silhouette_continuation(&model, &wall, &vp, 0.004, 0.006, |_| false);
+        let c = silhouette_continuation(&model, &facing, &wall, &vp, 0.004, 0.006, |_| false);
         assert!(c.fraction() > 0.95, "{c:?}");
         // Scene 2: the patch itself, and a background 10 cm behind.
         let mut scene = model.clone();
         scene.extend(sheet(-0.1, 0.1, -0.1, 0.1, 0.6, 0.001));
-        let c = silhouette_continuation(&model, &scene, &vp, 0.004, 0.006, |_| false);
+        let c = silhouette_continuation(&model, &facing, &scene, &vp, 0.004, 0.006, |_| false);
         assert!(c.fraction() < 0.05 && c.edge > 20, "{c:?}");
+        assert!(c.ring >= c.continued + c.edge);
         // Ignored points (the table) say nothing.
-        let c = silhouette_continuation(&model, &wall, &vp, 0.004, 0.006, |p| p.z > 0.4);
-        assert_eq!(c, Continuation::default());
+        let c = silhouette_continuation(&model, &facing, &wall, &vp, 0.004, 0.006, |p| p.z > 0.4);
+        assert_eq!((c.continued, c.edge), (0, 0));
+        assert!(c.ring > 20, "{c:?}");
+    }
+}
+
+/// Which viewing rays from the sensor carry any scene data at all, at any range: an angular
+/// occupancy grid of the whole scan with a summed-area table, so that "is there a point on
+/// this ray, within this angle" costs four lookups. A model point whose ray has no data is a
+/// pixel the sensor dropped (a stereo shadow, a dark or steep surface): no evidence either way.
+/// A ray that [`ray_check`] finds empty only because its local crop of the scene ends short
+/// (a surface far behind) does carry data here.
+#[derive(Debug, Clone)]
+pub struct RayCoverage {
+    viewpoint: Point3f,
+    /// Orthonormal frame at the viewpoint; `z` the mean viewing direction.
+    axes: [Vector3f; 3],
+    /// Tangent-plane coordinates (`x / z`, `y / z`) of the grid's first cell.
+    origin: [f32; 2],
+    /// Cell size in tangent-plane units (about radians near the axis).
+    cell: f32,
+    width: usize,
+    height: usize,
+    /// Summed-area table, `(width + 1) x (height + 1)`, row-major.
+    sat: Vec<u32>,
+}
+
+impl RayCoverage {
+    /// The coverage of `points` seen from `viewpoint` at angular resolution `cell` (coarsened so
+    /// that the grid stays within 2048 cells a side). `None` without points in front of the
+    /// viewpoint.
+    pub fn new(points: &[Point3f], viewpoint: &nalgebra::Point3<f64>, cell: f32) -> Option<Self> {
+        let vp = viewpoint.cast::<f32>();
+        let mean = points
+            .iter()
+            .filter_map(|p| (p - vp).try_normalize(1e-9))
+            .fold(Vector3f::zeros(), |a, d| a + d);
+        let z = mean.try_normalize(1e-9)?;
+        let helper = if z.x.abs() < 0.9 {
+            Vector3f::x()
+        } else {
+            Vector3f::y()
+        };
+        let x = z.cross(&helper).normalize();
+        let y = z.cross(&x);
+        let axes = [x, y, z];
+        // Rays more than about 80 degrees off the axis are left out (tangent coordinates blow up).
+        let tangent = |p: &Point3f| -> Option<[f32; 2]> {
+            let d = p - vp;
+            let dz = d.dot(&z);
+            (dz > 0.17 * d.norm()).then(|| [d.dot(&x) / dz, d.dot(&y) / dz])
+        };
+        let uv: Vec<[f32; 2]> = points.iter().filter_map(tangent).collect();
+        if uv.is_empty() {
+            return None;
+        }
+        let (mut lo, mut hi) = ([f32::MAX; 2], [f32::MIN; 2]);
+        for q in &uv {
+            for k in 0..2 {
+                lo[k] = lo[k].min(q[k]);
+                hi[k] = hi[k].max(q[k]);
+            }
+        }
+        let span = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+        let cell = cell.max(span / 2047.0).max(1e-6);
+        let width = ((hi[0] - lo[0]) / cell) as usize + 1;
+        let height = ((hi[1] - lo[1]) / cell) as usize + 1;
+        let mut count = vec![0u32; width * height];
+        for q in &uv {
+            let i = (((q[0] - lo[0]) / cell) as usize).min(width - 1);
+            let j = (((q[1] - lo[1]) / cell) as usize).min(height - 1);
+            count[j * width + i] = 1;
+        }
+        let w1 = width + 1;
+        let mut sat = vec![0u32; w1 * (height + 1)];
+        for j in 0..height {
+            let mut row = 0u32;
+            for i in 0..width {
+                row += count[j * width + i];
+                sat[(j + 1) * w1 + i + 1] = sat[j * w1 + i + 1] + row;
+            }
+        }
+        Some(RayCoverage {
+            viewpoint: vp,
+            axes,
+            origin: lo,
+            cell,
+            width,
+            height,
+            sat,
+        })
+    }
+
+    /// True when some scene point's viewing ray lies within `radius` (tangent-plane units, about
+    /// radians) of `p`'s.
+    pub fn has_data_near(&self, p: &Point3f, radius: f32) -> bool {
+        let d = p - self.viewpoint;
+        let [x, y, z] = &self.axes;
+        let dz = d.dot(z);
+        if dz <= 1e-9 {
+            return false;
+        }
+        let (u, v) = (d.dot(x) / dz, d.dot(y) / dz);
+        let cell_range = |c: f32, lo: f32, n: usize| -> Option<(usize, usize)> {
+            let a = ((c - radius - lo) / self.cell).floor();
+            let b = ((c + radius - lo) / self.cell).floor();
+            if b < 0.0 || a >= n as f32 {
+                return None;
+            }
+            Some((a.max(0.0) as usize, (b as usize).min(n - 1)))
+        };
+        let (Some((i0, i1)), Some((j0, j1))) = (
+            cell_range(u, self.origin[0], self.width),
+            cell_range(v, self.origin[1], self.height),
+        ) else {
+            return false;
+        };
+        let w1 = self.width + 1;
+        let s = |i: usize, j: usize| self.sat[j * w1 + i];
+        s(i1 + 1, j1 + 1) + s(i0, j0) > s(i0, j1 + 1) + s(i1 + 1, j0)
+    }
+}
+
+#[cfg(test)]
+mod coverage_tests {
+    use super::*;
+
+    /// A wall 1 m in front of the origin with a square hole: rays through the hole have no data,
+    /// rays at the wall do, and a point far in front of the wall on a wall ray too.
+    #[test]
+    fn rays_through_a_hole_have_no_data() {
+        let mut wall = Vec::new();
+        for i in -100..=100 {
+            for j in -100..=100 {
+                let (x, y) = (i as f32 * 0.002, j as f32 * 0.002);
+                if x.abs() < 0.05 && y.abs() < 0.05 {
+                    continue;
+                }
+                wall.push(Point3f::new(x, y, 1.0));
+            }
+        }
+        let cov = RayCoverage::new(&wall, &nalgebra::Point3::origin(), 0.001).unwrap();
+        // Through the hole's middle, at any range.
+        assert!(!cov.has_data_near(&Point3f::new(0.0, 0.0, 0.5), 0.004));
+        assert!(!cov.has_data_near(&Point3f::new(0.01, -0.01, 2.0), 0.004));
+        // On the wall, and in front of it on the same ray.
+        assert!(cov.has_data_near(&Point3f::new(0.1, 0.1, 1.0), 0.004));
+        assert!(cov.has_data_near(&Point3f::new(0.05, 0.05, 0.5), 0.004));
+        // Near the hole's edge: within the radius of the wall's rays.
+        assert!(cov.has_data_near(&Point3f::new(0.047, 0.0, 1.0), 0.004));
+        assert!(!cov.has_data_near(&Point3f::new(0.04, 0.0, 1.0), 0.004));
+        // Behind the sensor and off the grid.
+        assert!(!cov.has_data_near(&Point3f::new(0.0, 0.0, -1.0), 0.004));
+        assert!(!cov.has_data_near(&Point3f::new(5.0, 0.0, 1.0), 0.004));
     }
 }
