@@ -217,9 +217,10 @@ fn local_scene(
     let radius = (model.diameter * 0.5 + 3.0 * model.voxel) as f32;
     let r2 = radius * radius;
     // A linear scan is cheaper than indexing the whole dense scene for one query.
+    // (In parallel; rayon's collect keeps the order.)
     let around: Vec<Point3f> = scene
         .dense_points
-        .iter()
+        .par_iter()
         .filter(|p| (*p - c).norm_squared() <= r2)
         .copied()
         .collect();
@@ -230,7 +231,7 @@ fn local_scene(
     // the shell: a box test spares them the nearest-neighbour query.
     let bounds = partloc_core::cloud::Aabb::from_points(model.points.iter());
     let points: Vec<Point3f> = around
-        .iter()
+        .par_iter()
         .filter(|p| {
             let q = model_from_scene * **p;
             let in_box = bounds.as_ref().is_none_or(|b| {
@@ -243,20 +244,20 @@ fn local_scene(
     let vp = scene.viewpoint.cast::<f32>();
     // Normals from the 12 nearest shell points: a bounded search (a radius search would gather
     // every point of the dense scan in the ball); enough for point-to-plane residuals.
-    let mut normals = match KdTree::new(&points) {
-        Ok(tree) => partloc_cloud::estimate_normals(
+    let index = KdTree::new(&points).ok();
+    let mut normals = match &index {
+        Some(tree) => partloc_cloud::estimate_normals(
             &partloc_core::PointCloud::from_points(points.clone()),
-            &tree,
+            tree,
             partloc_cloud::NormalSearch::Knn(12),
         ),
-        Err(_) => vec![Vector3f::z(); points.len()],
+        None => vec![Vector3f::z(); points.len()],
     };
     for (p, n) in points.iter().zip(normals.iter_mut()) {
         if n.dot(&(vp - p)) < 0.0 {
             *n = -*n;
         }
     }
-    let index = KdTree::new(&points).ok();
     LocalScene {
         around,
         points,
@@ -309,7 +310,11 @@ fn align_model(
         let model_tree =
             KdTree::new(&model.points).map_err(|e| LocateError::Other(e.to_string()))?;
         let mut sw0 = Stopwatch::start();
-        let chamfer = ChamferCost::new(model, scene, &target_centres(model, scene, &targets));
+        // The chamfer cost tells a CAD part from its near-symmetric turns; a recorded view is
+        // ranked by its fitness (it holds only what the sensor saw, table bits included).
+        let chamfer = (model.kind == ModelKind::Surface)
+            .then(|| ChamferCost::new(model, scene, &target_centres(model, scene, &targets)))
+            .flatten();
         timings.push("chamfer_index", sw0.lap());
         let coarse = ppf_coarse(
             model,
@@ -1209,10 +1214,13 @@ fn refine_and_score(
         .filter(|((_, p), r)| match r {
             RayCheck::Consistent | RayCheck::SeeThrough => true,
             RayCheck::Occluded => false,
-            RayCheck::Unknown => scene
-                .coverage
-                .as_ref()
-                .is_none_or(|c| c.has_data_near(p, ray_radius)),
+            // Asked only for CAD surfaces (templates score every point they hold).
+            RayCheck::Unknown => {
+                model.kind == ModelKind::PartialView
+                    || scene
+                        .coverage()
+                        .is_none_or(|c| c.has_data_near(p, ray_radius))
+            }
         })
         .map(|((&i, _), _)| i)
         .collect();

@@ -6,6 +6,7 @@ use crate::{LocateConfig, LocateError};
 use nalgebra::Point3;
 use partloc_cloud::KdTree;
 use partloc_core::{Point3f, PointCloud, Vector3f};
+use rayon::prelude::*;
 
 /// A scene ready for matching at one voxel size.
 #[derive(Debug)]
@@ -45,8 +46,8 @@ pub struct Scene {
     pub plane_rms: f64,
     /// Diameter (bounding-box diagonal) of the cleaned scene.
     pub diameter: f64,
-    /// Which viewing rays carry scene data (see [`crate::visibility::RayCoverage`]).
-    pub coverage: Option<crate::visibility::RayCoverage>,
+    /// Which viewing rays carry scene data (see [`Scene::coverage`]), built on first use.
+    coverage: std::sync::OnceLock<Option<crate::visibility::RayCoverage>>,
     /// Stage timings.
     pub timings: Timings,
 }
@@ -90,6 +91,17 @@ fn repeated_point(points: &[Point3f]) -> Option<(Point3f, usize)> {
 }
 
 impl Scene {
+    /// Which viewing rays carry any scene data (see [`crate::visibility::RayCoverage`]), at
+    /// about a pixel of a D415 at 1280 px (1/900 rad), finer than any part's sample spacing.
+    /// Built from the dense points on first use (only CAD models ask).
+    pub fn coverage(&self) -> Option<&crate::visibility::RayCoverage> {
+        self.coverage
+            .get_or_init(|| {
+                crate::visibility::RayCoverage::new(&self.dense_points, &self.viewpoint, 0.001)
+            })
+            .as_ref()
+    }
+
     /// Prepares a scene cloud (metres) for matching at voxel size `voxel`.
     pub fn prepare(
         cloud: &PointCloud,
@@ -124,9 +136,10 @@ impl Scene {
                 Point3f::new(b[0] as f32, b[1] as f32, b[2] as f32),
             )
         });
+        // In parallel; rayon's collect keeps the input order.
         let dense_points: Vec<Point3f> = cloud
             .points
-            .iter()
+            .par_iter()
             .filter(|p| {
                 p.x.is_finite()
                     && p.y.is_finite()
@@ -146,8 +159,6 @@ impl Scene {
             )));
         }
         let diameter = crate::model::bbox_diagonal(&dense_points);
-        // About a pixel of a D415 at 1280 px (1/900 rad): finer than any part's sample spacing.
-        let coverage = crate::visibility::RayCoverage::new(&dense_points, &viewpoint, 0.001);
         timings.push("scene_filter", sw.lap());
 
         let dense = PointCloud::from_points(dense_points);
@@ -253,7 +264,7 @@ impl Scene {
             plane_band,
             plane_rms,
             diameter,
-            coverage,
+            coverage: std::sync::OnceLock::new(),
             timings,
         })
     }
