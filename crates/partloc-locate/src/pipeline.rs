@@ -207,6 +207,7 @@ fn local_scene(
     model: &Model,
     model_index: &KdTree,
     scene_from_model: &Isometry3,
+    region: Option<&ChamferCost>,
 ) -> LocalScene {
     let centre = model
         .points
@@ -217,6 +218,12 @@ fn local_scene(
     let radius = (model.diameter * 0.5 + 3.0 * model.voxel) as f32;
     let r2 = radius * radius;
     // A linear scan is cheaper than indexing the whole dense scene for one query.
+    // The search's dense region (with its cached normals) when it holds the ball.
+    if let Some(region) = region
+        && let Some(ball) = region.ball(&c, radius)
+    {
+        return local_scene_in_region(region, model, model_index, scene_from_model, &ball);
+    }
     // (In parallel; rayon's collect keeps the order.)
     let around: Vec<Point3f> = scene
         .dense_points
@@ -263,6 +270,41 @@ fn local_scene(
         points,
         normals,
         index,
+    }
+}
+
+/// [`local_scene`] from the search's dense region: `ball` are the region's points within the
+/// model's bounding sphere; the shell's normals come from the region's cache (PCA of the 12
+/// nearest dense points, where the plain local scene takes the 12 nearest shell points).
+fn local_scene_in_region(
+    region: &ChamferCost,
+    model: &Model,
+    model_index: &KdTree,
+    scene_from_model: &Isometry3,
+    ball: &[usize],
+) -> LocalScene {
+    let model_from_scene = scene_from_model.inverse().cast::<f32>();
+    let shell = 2.0 * model.voxel as f32;
+    let shell2 = shell * shell;
+    let bounds = partloc_core::cloud::Aabb::from_points(model.points.iter());
+    let shell_ids: Vec<usize> = ball
+        .par_iter()
+        .copied()
+        .filter(|&i| {
+            let q = model_from_scene * region.dense[i];
+            let in_box = bounds.as_ref().is_none_or(|b| {
+                (0..3).all(|k| q[k] >= b.min[k] - shell && q[k] <= b.max[k] + shell)
+            });
+            in_box && model_index.nearest(&q).is_some_and(|n| n.dist2 <= shell2)
+        })
+        .collect();
+    let points: Vec<Point3f> = shell_ids.iter().map(|&i| region.dense[i]).collect();
+    let normals: Vec<Vector3f> = shell_ids.par_iter().map(|&i| region.normal(i)).collect();
+    LocalScene {
+        around: ball.iter().map(|&i| region.dense[i]).collect(),
+        index: KdTree::new(&points).ok(),
+        points,
+        normals,
     }
 }
 
@@ -449,6 +491,7 @@ fn align_model(
                 model,
                 &model_tree,
                 scene,
+                None,
                 config,
                 &c.pose,
                 c.iterations,
@@ -496,20 +539,33 @@ fn choose_by_chamfer(
     let mut accepted: Vec<&(Candidate, f64)> = pool.iter().filter(|(c, _)| c.accepted).collect();
     // Each candidate's own cost (over the scene near itself) orders the tournament.
     accepted.sort_by(|a, b| a.1.total_cmp(&b.1));
-    let pair = |a: &Candidate, b: &Candidate| {
-        let region = chamfer.region(&[&a.scene_from_model, &b.scene_from_model]);
+    // The model side does not depend on the region: once per candidate.
+    let model_sides: Vec<f64> = accepted
+        .par_iter()
+        .map(|(c, _)| chamfer.model_side(&c.scene_from_model).0)
+        .collect();
+    let pair = |a: usize, b: usize| {
+        let (pa, pb) = (
+            &accepted[a].0.scene_from_model,
+            &accepted[b].0.scene_from_model,
+        );
+        let region = chamfer.region(&[pa, pb]);
         (
-            chamfer.cost_over(&a.scene_from_model, &region),
-            chamfer.cost_over(&b.scene_from_model, &region),
+            model_sides[a] + chamfer.scene_side(pa, &region),
+            model_sides[b] + chamfer.scene_side(pb, &region),
         )
     };
-    let mut best = &accepted.first()?.0;
-    for (c, _) in accepted.iter().skip(1) {
-        let (k_best, k_c) = pair(best, c);
+    if accepted.is_empty() {
+        return None;
+    }
+    let mut best_i = 0;
+    for c in 1..accepted.len() {
+        let (k_best, k_c) = pair(best_i, c);
         if k_c < k_best {
-            best = c;
+            best_i = c;
         }
     }
+    let best = &accepted[best_i].0;
     let same_part_pose = |a: &Isometry3, b: &Isometry3| {
         let (dr, dt) = partloc_core::transform::pose_error(a, b);
         if dr < 10f64.to_radians() && dt < 2.0 * model.voxel {
@@ -528,9 +584,9 @@ fn choose_by_chamfer(
         })
     };
     let mut chosen = best.clone();
-    let rival = accepted.iter().any(|(c, _)| {
-        !same_part_pose(&c.scene_from_model, &best.scene_from_model) && {
-            let (k_best, k_c) = pair(best, c);
+    let rival = (0..accepted.len()).any(|c| {
+        !same_part_pose(&accepted[c].0.scene_from_model, &best.scene_from_model) && {
+            let (k_best, k_c) = pair(best_i, c);
             k_c <= k_best * 1.05
         }
     });
@@ -593,6 +649,7 @@ fn best_refined(
                     model,
                     model_tree,
                     scene,
+                    chamfer,
                     config,
                     &c.pose,
                     c.iterations,
@@ -629,15 +686,21 @@ fn best_refined(
             break;
         }
     }
+    timings.push("chamfer_choice", sw.lap());
+    let alternative = match (&best, chamfer) {
+        (Some(b), Some(ch)) => disambiguate(model, ch, &b.scene_from_model),
+        _ => None,
+    };
+    timings.push("disambiguate", sw.lap());
     if let Some(b) = &best
-        && let Some(ch) = chamfer
-        && let Some(pose) = disambiguate(model, ch, &b.scene_from_model)
+        && let Some(pose) = alternative
     {
         let cand = refine_and_score(
             model_index,
             model,
             model_tree,
             scene,
+            chamfer,
             config,
             &pose,
             b.ransac_iterations,
@@ -938,8 +1001,16 @@ fn ppf_coarse(
 struct ChamferCost<'a> {
     model: &'a Model,
     viewpoint: nalgebra::Point3<f64>,
-    /// Full-resolution scene points around every search target.
+    /// Full-resolution scene points around every search target: within `region_radius` of one
+    /// of `centres`.
+    dense: Vec<Point3f>,
+    centres: Vec<Point3f>,
+    region_radius: f32,
+    /// Index over `dense`.
     scene_index: KdTree,
+    /// Normals of `dense` (towards the sensor, from the 12 nearest dense points), computed when
+    /// a local scene first needs them: every refinement of the search shares them.
+    dense_normals: Vec<std::sync::OnceLock<Vector3f>>,
     /// The off-table voxel points (the scene side of the cost takes those near the pose).
     object: &'a [Point3f],
     model_index: KdTree,
@@ -964,18 +1035,58 @@ impl<'a> ChamferCost<'a> {
         let r2 = radius * radius;
         let around: Vec<Point3f> = scene
             .dense_points
-            .iter()
+            .par_iter()
             .filter(|p| centres.iter().any(|c| (*p - c).norm_squared() <= r2))
             .copied()
             .collect();
+        let scene_index = KdTree::new(&around).ok()?;
         Some(ChamferCost {
             model,
             viewpoint: scene.viewpoint,
-            scene_index: KdTree::new(&around).ok()?,
+            dense_normals: (0..around.len())
+                .map(|_| std::sync::OnceLock::new())
+                .collect(),
+            dense: around,
+            centres: centres.to_vec(),
+            region_radius: radius,
+            scene_index,
             object: &scene.object_points,
             model_index: KdTree::new(&model.dense_points).ok()?,
             model_centre,
             tau2: (model.voxel * model.voxel) as f32,
+        })
+    }
+
+    /// The indices into `dense` of the points within `radius` of `centre`, when the region holds
+    /// the whole ball (else `None`: the caller scans the whole scene).
+    fn ball(&self, centre: &Point3f, radius: f32) -> Option<Vec<usize>> {
+        let covered = self
+            .centres
+            .iter()
+            .any(|c| (centre - c).norm() + radius <= self.region_radius);
+        if !covered {
+            return None;
+        }
+        let r2 = radius * radius;
+        Some(
+            (0..self.dense.len())
+                .into_par_iter()
+                .filter(|&i| (self.dense[i] - centre).norm_squared() <= r2)
+                .collect(),
+        )
+    }
+
+    /// The normal of dense point `i`, towards the sensor: PCA of its 12 nearest dense points.
+    fn normal(&self, i: usize) -> Vector3f {
+        *self.dense_normals[i].get_or_init(|| {
+            let p = self.dense[i];
+            let mut nb = Vec::with_capacity(12);
+            self.scene_index.knn(&p, 12, &mut nb);
+            let ids: Vec<u32> = nb.iter().map(|n| n.index as u32).collect();
+            let n = partloc_cloud::normals::pca_normal(&self.dense, &ids)
+                .map_or(Vector3f::z(), |(n, _)| n.cast::<f32>());
+            let vp = self.viewpoint.cast::<f32>();
+            if n.dot(&(vp - p)) < 0.0 { -n } else { n }
         })
     }
 
@@ -1015,6 +1126,13 @@ impl<'a> ChamferCost<'a> {
     /// The two sides of [`ChamferCost::cost_over`] and the number of model points expected
     /// visible.
     fn terms(&self, pose: &Isometry3, region: &[usize]) -> (f64, f64, usize) {
+        let (model_side, visible) = self.model_side(pose);
+        (model_side, self.scene_side(pose, region), visible)
+    }
+
+    /// The mean truncated squared distance from the model's dense points expected visible at
+    /// `pose` to the scene, and their number (infinite without any).
+    fn model_side(&self, pose: &Isometry3) -> (f64, usize) {
         let m = self.model;
         let visible = visible_points(
             &m.dense_points,
@@ -1024,18 +1142,22 @@ impl<'a> ChamferCost<'a> {
             m.voxel / 3.0,
         );
         if visible.is_empty() {
-            return (f64::INFINITY, f64::INFINITY, 0);
+            return (f64::INFINITY, 0);
         }
         let t = pose.cast::<f32>();
-        let model_side: f64 = visible
+        let sum: f64 = visible
             .iter()
             .map(|&i| {
                 self.scene_index
                     .nearest(&(t * m.dense_points[i]))
                     .map_or(self.tau2, |n| n.dist2.min(self.tau2)) as f64
             })
-            .sum::<f64>()
-            / visible.len() as f64;
+            .sum();
+        (sum / visible.len() as f64, visible.len())
+    }
+
+    /// The mean truncated squared distance from the `region` points to the model at `pose`.
+    fn scene_side(&self, pose: &Isometry3, region: &[usize]) -> f64 {
         let inv = pose.inverse().cast::<f32>();
         let sum: f64 = region
             .iter()
@@ -1045,8 +1167,7 @@ impl<'a> ChamferCost<'a> {
                     .map_or(self.tau2, |n| n.dist2.min(self.tau2)) as f64
             })
             .sum();
-        let scene_side = sum / region.len().max(1) as f64;
-        (model_side, scene_side, visible.len())
+        sum / region.len().max(1) as f64
     }
 }
 
@@ -1118,11 +1239,13 @@ fn disambiguate(model: &Model, chamfer: &ChamferCost, pose: &Isometry3) -> Optio
 
 /// Fine ICP of the dense model (its part expected visible) against the dense scene around the
 /// pose, then the scores.
+#[allow(clippy::too_many_arguments)]
 fn refine_and_score(
     model_index: usize,
     model: &Model,
     model_tree: &KdTree,
     scene: &Scene,
+    region: Option<&ChamferCost>,
     config: &LocateConfig,
     coarse: &Isometry3,
     ransac_iterations: usize,
@@ -1130,7 +1253,7 @@ fn refine_and_score(
 ) -> Candidate {
     let mut sw = Stopwatch::start();
     let mut fine = *coarse;
-    let mut local = local_scene(scene, model, model_tree, &fine);
+    let mut local = local_scene(scene, model, model_tree, &fine, region);
     timings.push("refine_local_scene", sw.lap());
     // The expected-visible points and the scene shell depend on the pose: after a pass that
     // moved the pose noticeably, both are taken again at the new pose and ICP runs once more.
@@ -1170,7 +1293,7 @@ fn refine_and_score(
         if pass == 1 || (dr < 1f64.to_radians() && dt < 0.25 * model.voxel) {
             break;
         }
-        local = local_scene(scene, model, model_tree, &fine);
+        local = local_scene(scene, model, model_tree, &fine, region);
         timings.push("refine_local_scene", sw.lap());
     }
 
@@ -1192,6 +1315,7 @@ fn refine_and_score(
         (model.voxel / 2.0 / dist) as f32,
         (3.0 * config.refine.fine_distance) as f32,
     );
+    timings.push("refine_rays", sw.lap());
     use crate::visibility::RayCheck;
     let see_through = rays.iter().filter(|&&r| r == RayCheck::SeeThrough).count() as f64
         / rays.len().max(1) as f64;
@@ -1224,6 +1348,7 @@ fn refine_and_score(
         })
         .map(|((&i, _), _)| i)
         .collect();
+    timings.push("refine_coverage", sw.lap());
     let visible = if model.kind == ModelKind::Surface && observed.len() * 2 >= visible.len() {
         observed
     } else {
@@ -1265,6 +1390,7 @@ fn refine_and_score(
         ModelKind::Surface => config.decision.min_fitness_cad,
         ModelKind::PartialView => config.decision.min_fitness,
     };
+    timings.push("refine_fit", sw.lap());
     let under = under_table(&model.dense_points, scene, model.voxel, &fine);
     let mut accepted = s.fitness >= min_fitness
         && s.rmse <= config.decision.max_rmse
@@ -1307,7 +1433,7 @@ fn refine_and_score(
         );
         accepted = continuation <= config.decision.max_continuation;
     }
-    timings.push("refine_scoring", sw.lap());
+    timings.push("refine_outline", sw.lap());
     Candidate {
         model_index,
         model_name: model.name.clone(),
@@ -1404,7 +1530,7 @@ pub fn evaluate_pose(
     let Ok(model_tree) = KdTree::new(&model.points) else {
         return (0.0, f64::INFINITY);
     };
-    let local = local_scene(scene, model, &model_tree, scene_from_model);
+    let local = local_scene(scene, model, &model_tree, scene_from_model, None);
     let s = score(model, &local, scene_from_model, max_distance, &all);
     (s.fitness, s.rmse)
 }

@@ -92,12 +92,13 @@ fn repeated_point(points: &[Point3f]) -> Option<(Point3f, usize)> {
 
 impl Scene {
     /// Which viewing rays carry any scene data (see [`crate::visibility::RayCoverage`]), at
-    /// about a pixel of a D415 at 1280 px (1/900 rad), finer than any part's sample spacing.
+    /// 2 mrad (about a pixel of a 640 px wide depth image with a 70 degree field of view;
+    /// queries ask within half a voxel seen from the part, a few cells).
     /// Built from the dense points on first use (only CAD models ask).
     pub fn coverage(&self) -> Option<&crate::visibility::RayCoverage> {
         self.coverage
             .get_or_init(|| {
-                crate::visibility::RayCoverage::new(&self.dense_points, &self.viewpoint, 0.001)
+                crate::visibility::RayCoverage::new(&self.dense_points, &self.viewpoint, 0.002)
             })
             .as_ref()
     }

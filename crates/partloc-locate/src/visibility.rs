@@ -588,9 +588,14 @@ impl RayCoverage {
     /// that the grid stays within 2048 cells a side). `None` without points in front of the
     /// viewpoint.
     pub fn new(points: &[Point3f], viewpoint: &nalgebra::Point3<f64>, cell: f32) -> Option<Self> {
+        use rayon::prelude::*;
         let vp = viewpoint.cast::<f32>();
+        // The axis: towards the mean direction of a strided sample (any axis within the view
+        // works; a serial sum over a fixed sample keeps it the same on any thread count).
+        let stride = (points.len() / 4096).max(1);
         let mean = points
             .iter()
+            .step_by(stride)
             .filter_map(|p| (p - vp).try_normalize(1e-9))
             .fold(Vector3f::zeros(), |a, d| a + d);
         let z = mean.try_normalize(1e-9)?;
@@ -606,19 +611,42 @@ impl RayCoverage {
         let tangent = |p: &Point3f| -> Option<[f32; 2]> {
             let d = p - vp;
             let dz = d.dot(&z);
-            (dz > 0.17 * d.norm()).then(|| [d.dot(&x) / dz, d.dot(&y) / dz])
+            if dz <= 0.0 {
+                return None;
+            }
+            let (u, v) = (d.dot(&x) / dz, d.dot(&y) / dz);
+            (u.abs() < 5.7 && v.abs() < 5.7).then_some([u, v])
         };
-        let uv: Vec<[f32; 2]> = points.iter().filter_map(tangent).collect();
+        let uv: Vec<[f32; 2]> = points
+            .par_iter()
+            .with_min_len(8192)
+            .filter_map(tangent)
+            .collect();
         if uv.is_empty() {
             return None;
         }
-        let (mut lo, mut hi) = ([f32::MAX; 2], [f32::MIN; 2]);
-        for q in &uv {
-            for k in 0..2 {
-                lo[k] = lo[k].min(q[k]);
-                hi[k] = hi[k].max(q[k]);
-            }
-        }
+        // Minimum and maximum do not depend on the order of reduction.
+        let (lo, hi) = uv
+            .par_iter()
+            .with_min_len(8192)
+            .fold(
+                || ([f32::MAX; 2], [f32::MIN; 2]),
+                |(lo, hi), q| {
+                    (
+                        [lo[0].min(q[0]), lo[1].min(q[1])],
+                        [hi[0].max(q[0]), hi[1].max(q[1])],
+                    )
+                },
+            )
+            .reduce(
+                || ([f32::MAX; 2], [f32::MIN; 2]),
+                |a, b| {
+                    (
+                        [a.0[0].min(b.0[0]), a.0[1].min(b.0[1])],
+                        [a.1[0].max(b.1[0]), a.1[1].max(b.1[1])],
+                    )
+                },
+            );
         let span = (hi[0] - lo[0]).max(hi[1] - lo[1]);
         let cell = cell.max(span / 2047.0).max(1e-6);
         let width = ((hi[0] - lo[0]) / cell) as usize + 1;
