@@ -268,9 +268,9 @@ fn locate_bop(root: &Path, extra: &[&str]) -> Vec<partloc_io::bop::BopResult> {
 
 /// The three parametric parts of `parts_single_v1` (an L-bracket, a relay-like box with pins, a
 /// flanged bushing with a tab), CAD meshes only: at least 56 of the 60 targets right within
-/// 5 deg / 5 mm (56 when written: 58 reported found, 2 of the bracket not found), and the only
-/// poses off by more are the bushing's, turned about its own axis (translation within 2 mm; its
-/// tab is small: 10.5 and 5.4 deg when written, both within the symmetric MSSD bound).
+/// 5 deg / 5 mm (57 when written: 59 reported found, one bracket seen edge-on not found), and the
+/// only poses off by more are the bushing's, turned about its own axis (translation within
+/// 2 mm; its tab is small: both within the symmetric MSSD bound when written).
 #[test]
 fn locate_bop_finds_the_three_parametric_parts() {
     let Some(bench) = bench_dir() else { return };

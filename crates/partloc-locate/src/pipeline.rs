@@ -888,10 +888,14 @@ fn ppf_coarse(
         let nrm: Vec<Vector3f> = sub.iter().map(|&i| scene.object_normals[i]).collect();
         let index = KdTree::new(&pts).map_err(|e| LocateError::Other(e.to_string()))?;
         // A small target (a part seen edge-on, or mostly hidden) has few pairs: every point
-        // votes as a reference there, which costs little and finds poses the thinned set misses.
+        // votes as a reference there, which costs little and finds poses the thinned set misses,
+        // and three times the pose clusters are verified (the right one may collect fewer votes
+        // than a few wrong ones when little of the part shows).
         let all: Vec<usize> = (0..pts.len()).collect();
-        let references = (pts.len() < 150).then_some(all.as_slice());
-        let found = partloc_registration::ppf_match(ppf, &pts, &nrm, &index, references)
+        let small = pts.len() < 150;
+        let references = small.then_some(all.as_slice());
+        let depth = ppf.config().max_hypotheses * if small { 3 } else { 1 };
+        let found = partloc_registration::ppf_match_top(ppf, &pts, &nrm, &index, references, depth)
             .map_err(|e| LocateError::Other(e.to_string()))?;
         tracing::debug!(
             model = %model.name,

@@ -61,6 +61,6 @@ pub use error::RegistrationError;
 pub use features::{Correspondence, FeatureMatchConfig, match_features};
 pub use icp::{IcpConfig, IcpMethod, IcpResult, RobustKernel, icp, icp_clouds};
 pub use kabsch::rigid_from_correspondences;
-pub use ppf::{PpfConfig, PpfHypothesis, PpfModel, PpfParts, ppf_match};
+pub use ppf::{PpfConfig, PpfHypothesis, PpfModel, PpfParts, ppf_match, ppf_match_top};
 pub use ransac::{RansacConfig, RansacResult, ransac_feature_matching, ransac_on_features};
 pub use score::{RegistrationScore, evaluate_registration};

@@ -578,6 +578,28 @@ pub fn ppf_match<N: NearestNeighbors>(
     scene_index: &N,
     references: Option<&[usize]>,
 ) -> Result<Vec<PpfHypothesis>, RegistrationError> {
+    let n = model.config.max_hypotheses;
+    ppf_match_top(
+        model,
+        scene_points,
+        scene_normals,
+        scene_index,
+        references,
+        n,
+    )
+}
+
+/// [`ppf_match`] returning up to `max_hypotheses` pose clusters instead of the configured
+/// number (a scene seen in few points, whose right pose may collect fewer votes than a few
+/// wrong ones, is worth verifying deeper).
+pub fn ppf_match_top<N: NearestNeighbors>(
+    model: &PpfModel,
+    scene_points: &[Point3f],
+    scene_normals: &[Vector3f],
+    scene_index: &N,
+    references: Option<&[usize]>,
+    max_hypotheses: usize,
+) -> Result<Vec<PpfHypothesis>, RegistrationError> {
     let config = &model.config;
     if scene_normals.len() != scene_points.len() {
         return Err(RegistrationError::LengthMismatch {
@@ -673,7 +695,7 @@ pub fn ppf_match<N: NearestNeighbors>(
         .collect();
     // Most votes first; the sort is stable, so ties keep the reference order.
     poses.sort_by_key(|p| std::cmp::Reverse(p.1));
-    Ok(cluster_poses(&poses, config))
+    Ok(cluster_poses(&poses, config, max_hypotheses))
 }
 
 /// The `k` cells with the most votes (ties: lowest cell first), zero cells excluded.
@@ -723,7 +745,11 @@ fn pose_of_peak(
 /// A cluster is scored by its members' summed votes and posed by their vote-weighted mean
 /// (translations averaged; unit quaternions, signed towards the seed's, summed and normalized),
 /// which smooths the quantization of any single peak.
-fn cluster_poses(poses: &[(Isometry3, u32)], config: &PpfConfig) -> Vec<PpfHypothesis> {
+fn cluster_poses(
+    poses: &[(Isometry3, u32)],
+    config: &PpfConfig,
+    max_hypotheses: usize,
+) -> Vec<PpfHypothesis> {
     struct Acc {
         seed: Isometry3,
         votes: u32,
@@ -780,7 +806,7 @@ fn cluster_poses(poses: &[(Isometry3, u32)], config: &PpfConfig) -> Vec<PpfHypot
         .collect();
     // Stable: equal votes keep the order of their seeds.
     out.sort_by_key(|h| std::cmp::Reverse(h.votes));
-    out.truncate(config.max_hypotheses);
+    out.truncate(max_hypotheses);
     out
 }
 
