@@ -11,7 +11,9 @@ use std::sync::OnceLock;
 
 use divan::Bencher;
 use partloc_cloud::KdTree;
-use partloc_cloud::filter::{crop_box, remove_points_at, voxel_downsample};
+use partloc_cloud::filter::{
+    crop_box, remove_points_at, voxel_downsample, voxel_downsample_reference,
+};
 use partloc_cloud::normals::{NormalSearch, estimate_normals};
 use partloc_cloud::{compute_fpfh, segment_plane};
 use partloc_core::knn::NearestNeighbors;
@@ -140,6 +142,9 @@ const NORMALS: NormalSearch = NormalSearch::Hybrid {
 
 struct Scene {
     full: PointCloud,
+    /// The whole scene without its invalid points (NaN, and the most repeated point: the
+    /// camera origin), ~257k points, as the pipeline voxelises it.
+    valid: PointCloud,
     cropped: PointCloud,
     voxels: PointCloud,
     voxel_normals: Vec<Vector3f>,
@@ -164,6 +169,7 @@ fn scene() -> Option<&'static Scene> {
                 }
             };
             let full = PointCloud::from_points(points);
+            let valid = without_most_repeated(&full);
             let cropped = remove_points_at(&crop_box(&full, CROP_MIN, CROP_MAX), D415_ORIGIN, 0.0);
             let voxels = voxel_downsample(&cropped, VOXEL).ok()?;
             let tree = KdTree::new(&voxels.points).ok()?;
@@ -175,14 +181,40 @@ fn scene() -> Option<&'static Scene> {
                 voxels.len(),
                 VOXEL * 1e3
             );
+            eprintln!("scene_0: {} valid points", valid.len());
             Some(Scene {
                 full,
+                valid,
                 cropped,
                 voxels,
                 voxel_normals,
             })
         })
         .as_ref()
+}
+
+/// The finite points of `cloud` other than copies of its most repeated point.
+fn without_most_repeated(cloud: &PointCloud) -> PointCloud {
+    let bits = |p: &Point3f| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
+    let mut counts = std::collections::HashMap::<[u32; 3], usize>::new();
+    for p in cloud
+        .points
+        .iter()
+        .filter(|p| p.iter().all(|v| v.is_finite()))
+    {
+        *counts.entry(bits(p)).or_default() += 1;
+    }
+    let most = counts
+        .into_iter()
+        .max_by_key(|&(b, c)| (c, b))
+        .map(|(b, _)| b);
+    let keep: Vec<usize> = (0..cloud.len())
+        .filter(|&i| {
+            let p = &cloud.points[i];
+            p.iter().all(|v| v.is_finite()) && Some(bits(p)) != most
+        })
+        .collect();
+    cloud.select(&keep)
 }
 
 mod d415_scene {
@@ -216,6 +248,20 @@ mod d415_scene {
     fn voxel_4mm(b: Bencher) {
         let Some(s) = scene() else { return };
         b.bench(|| voxel_downsample(&s.cropped, VOXEL));
+    }
+
+    /// The whole valid scene (~257k points) at 4.2 mm, run-sorting implementation.
+    #[divan::bench]
+    fn voxel_4_2mm_valid_257k(b: Bencher) {
+        let Some(s) = scene() else { return };
+        b.bench(|| voxel_downsample(&s.valid, 0.0042));
+    }
+
+    /// The same with the previous point-sorting implementation (bit-identical output).
+    #[divan::bench]
+    fn voxel_4_2mm_valid_257k_reference(b: Bencher) {
+        let Some(s) = scene() else { return };
+        b.bench(|| voxel_downsample_reference(&s.valid, 0.0042));
     }
 
     #[divan::bench]

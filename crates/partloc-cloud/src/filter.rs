@@ -133,6 +133,404 @@ pub fn voxel_downsample(cloud: &PointCloud, voxel_size: f64) -> Result<PointClou
         });
     }
     cloud.validate().map_err(CloudError::InvalidCloud)?;
+    let Some((min, max)) = finite_bounds(&cloud.points) else {
+        return Ok(PointCloud::from_points(Vec::new()));
+    };
+    let min_bound = min.coords.cast::<f64>() - Vector3::repeat(voxel_size * 0.5);
+    let extent = max.coords.cast::<f64>() - min_bound;
+    let max_index = extent.map(|e| (e / voxel_size).floor().max(0.0));
+    if max_index.max() >= (1u64 << 62) as f64 {
+        return Err(CloudError::InvalidParameter {
+            name: "voxel_size",
+            value: voxel_size.to_string(),
+            reason: "too small for the extent of the cloud",
+        });
+    }
+    let bx = bits_for(max_index.x as u64);
+    let by = bits_for(max_index.y as u64);
+    let bz = bits_for(max_index.z as u64);
+    if bx + by + bz > 64 {
+        return Err(CloudError::InvalidParameter {
+            name: "voxel_size",
+            value: voxel_size.to_string(),
+            reason: "too small for the extent of the cloud (voxel key exceeds 64 bits)",
+        });
+    }
+    let grid = Grid {
+        min_bound,
+        axis: AxisIndex::new(voxel_size),
+        shift_x: by + bz,
+        shift_y: bz,
+    };
+    let key_bits = bx + by + bz;
+    let runs = if key_bits + crate::radix::bits_for(cloud.len() as u64) <= 64 {
+        sorted_runs_packed(&cloud.points, &grid, key_bits)
+    } else {
+        sorted_runs_pairs(&cloud.points, &grid)
+    };
+    Ok(voxel_means(cloud, &runs))
+}
+
+/// The voxel grid: origin, index along an axis, and the bit layout of the voxel key (x most
+/// significant, so that sorting the keys sorts voxels by (ix, iy, iz)).
+struct Grid {
+    min_bound: Vector3<f64>,
+    axis: AxisIndex,
+    shift_x: u32,
+    shift_y: u32,
+}
+
+impl Grid {
+    /// Voxel key of a finite point: `floor((p - min_bound) / voxel_size)` per axis, the
+    /// subtraction and quotient in `f64` as in Open3D (the quotient is >= 0.5).
+    #[inline]
+    fn key(&self, p: &Point3f) -> u64 {
+        let ix = self.axis.of(p.x as f64 - self.min_bound.x);
+        let iy = self.axis.of(p.y as f64 - self.min_bound.y);
+        let iz = self.axis.of(p.z as f64 - self.min_bound.z);
+        (ix << self.shift_x) | (iy << self.shift_y) | iz
+    }
+}
+
+/// `floor(d / voxel_size)` for `d >= 0` exactly as the `f64` division rounds it, mostly
+/// without dividing: `q = d * (1 / voxel_size)` is within 3 units of 2^-53 (relative) of the
+/// rounded quotient (the rounding of the inverse, of the product and of the quotient itself),
+/// so when `q` is at least `m = q 2^-49` (16 such units) away from both integers around it,
+/// its floor is the quotient's. Otherwise (a quotient within ~2e-15 relative of a voxel
+/// boundary) it divides. An inverse that is not a normal number always divides.
+#[derive(Debug, Clone, Copy)]
+struct AxisIndex {
+    voxel_size: f64,
+    inverse: f64,
+    fast: bool,
+}
+
+impl AxisIndex {
+    fn new(voxel_size: f64) -> Self {
+        let inverse = 1.0 / voxel_size;
+        AxisIndex {
+            voxel_size,
+            inverse,
+            fast: inverse.is_normal(),
+        }
+    }
+
+    /// Voxel index along one axis of `d = p - min_bound` (>= 0, with a quotient below 2^62,
+    /// which the caller checks); truncation is the floor there.
+    #[inline]
+    fn of(&self, d: f64) -> u64 {
+        if self.fast {
+            let q = d * self.inverse;
+            let k = q as i64;
+            // Exact (Sterbenz: k = floor(q) >= q / 2 for q >= 1; k = 0 below).
+            let frac = q - k as f64;
+            let margin = q * (1.0 / (1u64 << 49) as f64);
+            if frac >= margin && frac + margin < 1.0 {
+                return k as u64;
+            }
+        }
+        (d / self.voxel_size) as u64
+    }
+}
+
+/// Consecutive points in one voxel, sorted by voxel: `voxel_starts[v]..voxel_starts[v + 1]`
+/// are the runs of voxel `v` (voxels ascending by key), each `start..end` a range of point
+/// indices, runs of a voxel in ascending order.
+///
+/// Sorting runs instead of points, stably by voxel, keeps every voxel's points in ascending
+/// index order, so sums over them add the same values in the same order as a point-by-point
+/// pass. 71 % of the D415 points continue the run of their predecessor (the cloud is stored
+/// row by row), so there are 3.4 times fewer runs than points there.
+struct VoxelRuns {
+    runs: Vec<std::ops::Range<usize>>,
+    voxel_starts: Vec<usize>,
+}
+
+/// Key of the non-finite points in [`sorted_runs_packed`]: valid keys are below 2^63 there.
+const NO_VOXEL: u64 = u64::MAX;
+
+/// [`VoxelRuns`] when a voxel key and a point index fit in one `u64` together: per chunk
+/// (in parallel) the key of every point, then its runs found without branches; then a
+/// stable radix sort of (key, run) on the key bits alone.
+fn sorted_runs_packed(points: &[Point3f], grid: &Grid, key_bits: u32) -> VoxelRuns {
+    // Every point is in exactly one run (non-finite points in runs of `NO_VOXEL`), so the
+    // runs of all chunks tile `0..n` and a run ends where the next one starts.
+    let chunk_runs: Vec<(Vec<u64>, Vec<usize>)> = points
+        .par_chunks(CHUNK)
+        .enumerate()
+        .map(|(c, chunk)| {
+            let base = c * CHUNK;
+            let keys: Vec<u64> = chunk
+                .iter()
+                .map(|p| if finite(p) { grid.key(p) } else { NO_VOXEL })
+                .collect();
+            let mut run_keys = vec![0u64; keys.len() + 1];
+            let mut run_starts = vec![0usize; keys.len() + 1];
+            let mut runs = 0usize;
+            let mut previous = keys.first().map_or(0, |&k| !k);
+            for (i, &k) in keys.iter().enumerate() {
+                // Written every time, kept (`runs` advanced) only where a run starts.
+                run_keys[runs] = k;
+                run_starts[runs] = base + i;
+                runs += usize::from(k != previous);
+                previous = k;
+            }
+            run_keys.truncate(runs);
+            run_starts.truncate(runs);
+            (run_keys, run_starts)
+        })
+        .collect();
+    let total: usize = chunk_runs.iter().map(|(k, _)| k.len()).sum();
+    let run_bits = crate::radix::bits_for(total as u64);
+    let mut starts: Vec<usize> = Vec::with_capacity(total + 1);
+    let mut packed: Vec<u64> = Vec::with_capacity(total);
+    for (keys, run_starts) in &chunk_runs {
+        for (&k, &s) in keys.iter().zip(run_starts) {
+            if k != NO_VOXEL {
+                packed.push((k << run_bits) | starts.len() as u64);
+            }
+            starts.push(s);
+        }
+    }
+    starts.push(points.len());
+    drop(chunk_runs);
+    // The run ids in the low bits are ascending, so a stable sort of the key bits is the
+    // sort by (key, run).
+    crate::radix::radix_sort_u64_bits(&mut packed, run_bits, run_bits + key_bits);
+    let mask = (1u64 << run_bits) - 1;
+    let mut runs = Vec::with_capacity(packed.len());
+    let mut voxel_starts = Vec::with_capacity(packed.len() / 2 + 1);
+    let mut previous = None;
+    for &kr in &packed {
+        let key = kr >> run_bits;
+        if previous != Some(key) {
+            voxel_starts.push(runs.len());
+            previous = Some(key);
+        }
+        let r = (kr & mask) as usize;
+        runs.push(starts[r]..starts[r + 1]);
+    }
+    voxel_starts.push(runs.len());
+    VoxelRuns { runs, voxel_starts }
+}
+
+/// [`VoxelRuns`] for any key width (keys of up to 64 bits next to large clouds): runs of the
+/// finite points per chunk, then a comparison sort of the unique (key, run) pairs.
+fn sorted_runs_pairs(points: &[Point3f], grid: &Grid) -> VoxelRuns {
+    let chunk_runs: Vec<Vec<(u64, std::ops::Range<usize>)>> = points
+        .par_chunks(CHUNK)
+        .enumerate()
+        .map(|(c, chunk)| {
+            let base = c * CHUNK;
+            let mut runs: Vec<(u64, std::ops::Range<usize>)> = Vec::new();
+            let mut open = false;
+            for (i, p) in chunk.iter().enumerate() {
+                if !finite(p) {
+                    open = false;
+                    continue;
+                }
+                let key = grid.key(p);
+                if open
+                    && let Some((k, r)) = runs.last_mut()
+                    && *k == key
+                {
+                    r.end += 1;
+                    continue;
+                }
+                runs.push((key, base + i..base + i + 1));
+                open = true;
+            }
+            runs
+        })
+        .collect();
+    let mut keyed: Vec<(u64, std::ops::Range<usize>)> = Vec::new();
+    for r in chunk_runs {
+        keyed.extend(r);
+    }
+    // (key, start) pairs are unique: the runs are disjoint.
+    keyed.sort_unstable_by_key(|(k, r)| (*k, r.start));
+    let mut voxel_starts = Vec::with_capacity(keyed.len() / 2 + 1);
+    for (o, (k, _)) in keyed.iter().enumerate() {
+        if o == 0 || keyed[o - 1].0 != *k {
+            voxel_starts.push(o);
+        }
+    }
+    voxel_starts.push(keyed.len());
+    VoxelRuns {
+        runs: keyed.into_iter().map(|(_, r)| r).collect(),
+        voxel_starts,
+    }
+}
+
+/// Voxels per parallel work item of the averaging passes (fixed: thread-count independent,
+/// though each voxel's result does not depend on the split anyway).
+const VOXEL_CHUNK: usize = 2048;
+
+/// `f(voxel, its runs)` for every voxel, in voxel order, in parallel over fixed chunks.
+fn per_voxel<T: Send + Default + Clone>(
+    runs: &VoxelRuns,
+    f: impl Fn(&[std::ops::Range<usize>]) -> T + Sync,
+) -> Vec<T> {
+    let voxels = runs.voxel_starts.len() - 1;
+    let mut out = vec![T::default(); voxels];
+    out.par_chunks_mut(VOXEL_CHUNK)
+        .enumerate()
+        .for_each(|(c, chunk)| {
+            let first = c * VOXEL_CHUNK;
+            for (j, slot) in chunk.iter_mut().enumerate() {
+                let v = first + j;
+                let own = &runs.runs[runs.voxel_starts[v]..runs.voxel_starts[v + 1]];
+                *slot = f(own);
+            }
+        });
+    out
+}
+
+/// The voxel means, attribute by attribute, with the arithmetic of
+/// `voxel_downsample_reference` (sums in `f64` in ascending point order, divided by the
+/// count; normals normalised, a zero mean staying zero; colours rounded half up).
+fn voxel_means(cloud: &PointCloud, runs: &VoxelRuns) -> PointCloud {
+    let count = |own: &[std::ops::Range<usize>]| -> usize { own.iter().map(|r| r.len()).sum() };
+    let points = per_voxel(runs, |own| {
+        let mut sp = Vector3::<f64>::zeros();
+        for r in own {
+            for p in &cloud.points[r.clone()] {
+                sp += p.coords.cast::<f64>();
+            }
+        }
+        Point3f::from((sp / count(own) as f64).cast::<f32>())
+    });
+    let mut result = PointCloud::from_points(points);
+    if let Some(ns) = cloud.normals.as_deref() {
+        result.normals = Some(per_voxel(runs, |own| {
+            let mut sn = Vector3::<f64>::zeros();
+            for r in own {
+                for nv in &ns[r.clone()] {
+                    sn += nv.cast::<f64>();
+                }
+            }
+            let mean_n = sn / count(own) as f64;
+            let norm = mean_n.norm();
+            if norm > 0.0 {
+                (mean_n / norm).cast::<f32>()
+            } else {
+                Vector3f::zeros()
+            }
+        }));
+    }
+    if let Some(cs) = cloud.colors.as_deref() {
+        result.colors = Some(per_voxel(runs, |own| {
+            let mut sc = [0u64; 3];
+            for r in own {
+                for c in &cs[r.clone()] {
+                    for k in 0..3 {
+                        sc[k] += c[k] as u64;
+                    }
+                }
+            }
+            let n = count(own) as u64;
+            sc.map(|s| ((s + n / 2) / n) as u8)
+        }));
+    }
+    if let Some(is) = cloud.intensity.as_deref() {
+        result.intensity = Some(per_voxel(runs, |own| {
+            let mut si = 0.0f64;
+            for r in own {
+                for &x in &is[r.clone()] {
+                    si += x as f64;
+                }
+            }
+            (si / count(own) as f64) as f32
+        }));
+    }
+    result
+}
+
+/// Min and max corners of the finite points, per fixed chunk in parallel. Min / max are
+/// exact, so this equals [`PointCloud::bounds`] up to the sign of a zero, which neither the
+/// grid origin `min - voxel / 2` nor the extent `max - origin` can tell apart.
+fn finite_bounds(points: &[Point3f]) -> Option<(Point3f, Point3f)> {
+    let parts: Vec<Option<([f32; 3], [f32; 3])>> =
+        points.par_chunks(CHUNK).map(chunk_bounds).collect();
+    let (lo, hi) = parts
+        .into_iter()
+        .flatten()
+        .reduce(|(alo, ahi), (blo, bhi)| {
+            (
+                std::array::from_fn(|k| if blo[k] < alo[k] { blo[k] } else { alo[k] }),
+                std::array::from_fn(|k| if bhi[k] > ahi[k] { bhi[k] } else { ahi[k] }),
+            )
+        })?;
+    Some((Point3f::from(lo), Point3f::from(hi)))
+}
+
+/// Bounds of the finite points of one chunk: blocks of four all-finite points as twelve
+/// lanes (lane `j` holds coordinate `j % 3`, which the compiler vectorises), the rest point
+/// by point.
+fn chunk_bounds(chunk: &[Point3f]) -> Option<([f32; 3], [f32; 3])> {
+    let mut lo = [f32::INFINITY; 12];
+    let mut hi = [f32::NEG_INFINITY; 12];
+    let mut any = false;
+    let add = |lo: &mut [f32; 12], hi: &mut [f32; 12], p: &Point3f| -> bool {
+        if !finite(p) {
+            return false;
+        }
+        for k in 0..3 {
+            lo[k] = if p[k] < lo[k] { p[k] } else { lo[k] };
+            hi[k] = if p[k] > hi[k] { p[k] } else { hi[k] };
+        }
+        true
+    };
+    let mut blocks = chunk.chunks_exact(4);
+    for b in &mut blocks {
+        let lanes: [f32; 12] = std::array::from_fn(|j| b[j / 3][j % 3]);
+        // Branch-free test of all twelve (an exponent of all ones is inf or NaN).
+        let all_finite = lanes.iter().fold(true, |ok, v| {
+            ok & (v.to_bits() & 0x7f80_0000 != 0x7f80_0000)
+        });
+        if all_finite {
+            for j in 0..12 {
+                lo[j] = if lanes[j] < lo[j] { lanes[j] } else { lo[j] };
+                hi[j] = if lanes[j] > hi[j] { lanes[j] } else { hi[j] };
+            }
+            any = true;
+        } else {
+            for p in b {
+                any |= add(&mut lo, &mut hi, p);
+            }
+        }
+    }
+    for p in blocks.remainder() {
+        any |= add(&mut lo, &mut hi, p);
+    }
+    if !any {
+        return None;
+    }
+    let fold = |v: &[f32; 12], pick: fn(f32, f32) -> f32| -> [f32; 3] {
+        std::array::from_fn(|k| pick(pick(v[k], v[k + 3]), pick(v[k + 6], v[k + 9])))
+    };
+    Some((
+        fold(&lo, |a, b| if b < a { b } else { a }),
+        fold(&hi, |a, b| if b > a { b } else { a }),
+    ))
+}
+
+/// The previous [`voxel_downsample`] (a sort of every point's (voxel, index) pair), kept
+/// unchanged as the reference of the equality tests and the bench baseline; same output
+/// bit for bit.
+#[doc(hidden)]
+pub fn voxel_downsample_reference(
+    cloud: &PointCloud,
+    voxel_size: f64,
+) -> Result<PointCloud, CloudError> {
+    if !(voxel_size.is_finite() && voxel_size > 0.0) {
+        return Err(CloudError::InvalidParameter {
+            name: "voxel_size",
+            value: voxel_size.to_string(),
+            reason: "must be positive and finite",
+        });
+    }
+    cloud.validate().map_err(CloudError::InvalidCloud)?;
     let Some(bounds) = cloud.bounds() else {
         return Ok(PointCloud::from_points(Vec::new()));
     };
@@ -555,6 +953,192 @@ mod tests {
         assert!(keys.windows(2).all(|w| w[0] < w[1]));
         // 20 x 10 x 4 voxels (plus the half-voxel border row) are all occupied at this density.
         assert!(a.len() >= 20 * 10 * 4);
+    }
+
+    /// Bit-for-bit equality of two voxel results (or the same error).
+    fn same_bits(
+        a: &Result<PointCloud, CloudError>,
+        b: &Result<PointCloud, CloudError>,
+    ) -> Result<(), String> {
+        fn bits3(v: impl Iterator<Item = [f32; 3]>) -> Vec<[u32; 3]> {
+            v.map(|c| c.map(f32::to_bits)).collect()
+        }
+        match (a, b) {
+            (Ok(a), Ok(b)) => {
+                let pa = bits3(a.points.iter().map(|p| [p.x, p.y, p.z]));
+                let pb = bits3(b.points.iter().map(|p| [p.x, p.y, p.z]));
+                let na = a
+                    .normals
+                    .as_ref()
+                    .map(|v| bits3(v.iter().map(|n| [n.x, n.y, n.z])));
+                let nb = b
+                    .normals
+                    .as_ref()
+                    .map(|v| bits3(v.iter().map(|n| [n.x, n.y, n.z])));
+                let ia = a
+                    .intensity
+                    .as_ref()
+                    .map(|v| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+                let ib = b
+                    .intensity
+                    .as_ref()
+                    .map(|v| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+                if pa != pb {
+                    return Err(format!("points differ ({} vs {})", pa.len(), pb.len()));
+                }
+                if na != nb {
+                    return Err("normals differ".into());
+                }
+                if a.colors != b.colors {
+                    return Err("colours differ".into());
+                }
+                if ia != ib {
+                    return Err("intensities differ".into());
+                }
+                if (a.width, a.height) != (b.width, b.height) {
+                    return Err("shape differs".into());
+                }
+                Ok(())
+            }
+            (Err(a), Err(b)) if a.to_string() == b.to_string() => Ok(()),
+            (a, b) => Err(format!(
+                "{:?} vs {:?}",
+                a.as_ref().map(PointCloud::len),
+                b.as_ref().map(PointCloud::len)
+            )),
+        }
+    }
+
+    /// A random cloud: uniform points in a cube of half-side `scale` around `offset`, with
+    /// runs of small steps (as a scanned cloud is stored), exact duplicates, signed zeros and
+    /// non-finite coordinates; attributes by the bits of `attrs` (1 normals, 2 colours, 4
+    /// intensity).
+    fn random_cloud(
+        seed: u64,
+        n: usize,
+        scale: f32,
+        offset: f32,
+        bad: u32,
+        attrs: u8,
+    ) -> PointCloud {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        let mut points: Vec<Point3f> = Vec::with_capacity(n);
+        for i in 0..n {
+            let r = rng.random_range(0..1000u32);
+            let p = if r < bad {
+                let mut p = Point3f::new(offset, offset, offset);
+                p[rng.random_range(0..3usize)] =
+                    [f32::NAN, f32::INFINITY, f32::NEG_INFINITY][rng.random_range(0..3usize)];
+                p
+            } else if r < 150 && i > 0 {
+                points[rng.random_range(0..i)] // an exact duplicate
+            } else if r < 600 && i > 0 {
+                let step = scale * 1e-3;
+                points[i - 1]
+                    + Vector3f::new(rng.random::<f32>() * step, 0.0, rng.random::<f32>() * step)
+            } else if r < 620 {
+                Point3f::new(
+                    if rng.random::<bool>() { 0.0 } else { -0.0 },
+                    if rng.random::<bool>() { 0.0 } else { -0.0 },
+                    offset,
+                )
+            } else {
+                Point3f::new(
+                    offset + scale * (2.0 * rng.random::<f32>() - 1.0),
+                    offset + scale * (2.0 * rng.random::<f32>() - 1.0),
+                    offset + scale * (2.0 * rng.random::<f32>() - 1.0),
+                )
+            };
+            points.push(p);
+        }
+        let mut c = PointCloud::from_points(points);
+        if attrs & 1 != 0 {
+            c.normals = Some(
+                (0..n)
+                    .map(|_| match rng.random_range(0..3u32) {
+                        // Opposite unit normals: a voxel can average to zero.
+                        0 => Vector3f::z(),
+                        1 => -Vector3f::z(),
+                        _ => Vector3f::new(rng.random(), rng.random(), rng.random()),
+                    })
+                    .collect(),
+            );
+        }
+        if attrs & 2 != 0 {
+            c.colors = Some(
+                (0..n)
+                    .map(|_| [rng.random(), rng.random(), rng.random()])
+                    .collect(),
+            );
+        }
+        if attrs & 4 != 0 {
+            c.intensity = Some((0..n).map(|_| rng.random::<f32>() * 1000.0).collect());
+        }
+        c
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(300))]
+        /// The run-sorting implementation equals the point-sorting reference bit for bit:
+        /// random clouds with duplicates, runs, signed zeros and non-finite points, huge and
+        /// tiny coordinates and voxels (packed radix path, 64-bit pair path and the errors),
+        /// with and without attributes.
+        #[test]
+        fn voxel_downsample_equals_reference(
+            seed in 0u64..u64::MAX,
+            n in 0usize..3000,
+            log_scale in -6.0f32..6.0,
+            offset_kind in 0u8..4,
+            log_voxel in -7.5f64..0.7,
+            bad in 0u32..60,
+            attrs in 0u8..8,
+        ) {
+            let scale = 10f32.powf(log_scale);
+            let offset = [0.0, scale * 3.0, -1e4, 1e6][offset_kind as usize];
+            let c = random_cloud(seed, n, scale, offset, bad, attrs);
+            let voxel = scale as f64 * 10f64.powf(log_voxel);
+            let r = same_bits(&voxel_downsample(&c, voxel), &voxel_downsample_reference(&c, voxel));
+            proptest::prop_assert!(r.is_ok(), "{}", r.err().unwrap_or_default());
+        }
+    }
+
+    #[test]
+    fn voxel_downsample_equals_reference_across_chunks_and_threads() {
+        // Several chunks of CHUNK points, runs crossing their borders, all attributes.
+        let c = random_cloud(3, 5 * CHUNK + 17, 0.3, 0.5, 5, 7);
+        let reference = voxel_downsample_reference(&c, 0.004);
+        assert!(reference.as_ref().unwrap().len() > 1000);
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let out = pool.install(|| voxel_downsample(&c, 0.004));
+            same_bits(&out, &reference).unwrap();
+        }
+        // Keys wider than 64 - index bits: the comparison-sort path.
+        let wide = voxel_downsample(&c, 1e-6);
+        same_bits(&wide, &voxel_downsample_reference(&c, 1e-6)).unwrap();
+        assert!(wide.unwrap().len() > c.len() / 2);
+    }
+
+    #[test]
+    fn axis_index_matches_division_at_voxel_boundaries() {
+        // Quotients next to integers take the dividing path; all agree with the division.
+        for voxel in [0.0042, 0.1, 1e-5, 3.0, 0.3] {
+            let a = AxisIndex::new(voxel);
+            for k in [0u64, 1, 2, 7, 1000, 123_456, 1 << 40] {
+                let mut d = k as f64 * voxel;
+                for _ in 0..4 {
+                    d = f64::from_bits(d.to_bits().saturating_sub(1));
+                }
+                for _ in 0..8 {
+                    assert_eq!(a.of(d), (d / voxel) as u64, "voxel {voxel} d {d}");
+                    d = f64::from_bits(d.to_bits() + 1);
+                }
+            }
+        }
     }
 
     #[test]
