@@ -161,6 +161,7 @@ pub fn voxel_downsample(cloud: &PointCloud, voxel_size: f64) -> Result<PointClou
         axis: AxisIndex::new(voxel_size),
         shift_x: by + bz,
         shift_y: bz,
+        approx: Approx32::new(min_bound, extent, max_index, voxel_size),
     };
     let key_bits = bx + by + bz;
     let runs = if key_bits + crate::radix::bits_for(cloud.len() as u64) <= 64 {
@@ -178,6 +179,7 @@ struct Grid {
     axis: AxisIndex,
     shift_x: u32,
     shift_y: u32,
+    approx: Option<Approx32>,
 }
 
 impl Grid {
@@ -189,6 +191,123 @@ impl Grid {
         let iy = self.axis.of(p.y as f64 - self.min_bound.y);
         let iz = self.axis.of(p.z as f64 - self.min_bound.z);
         (ix << self.shift_x) | (iy << self.shift_y) | iz
+    }
+
+    /// `keys[i]` = the key of `chunk[i]`, [`NO_VOXEL`] for a non-finite point. Blocks of four
+    /// points go through [`Approx32`] (twelve `f32` lanes, vectorised by the compiler) and
+    /// fall back to [`Grid::key`] when any lane is too close to a voxel boundary (or not
+    /// finite).
+    fn keys_of(&self, chunk: &[Point3f], keys: &mut [u64]) {
+        let exact = |p: &Point3f| if finite(p) { self.key(p) } else { NO_VOXEL };
+        let Some(a) = &self.approx else {
+            for (k, p) in keys.iter_mut().zip(chunk) {
+                *k = exact(p);
+            }
+            return;
+        };
+        let mut blocks = chunk.chunks_exact(4);
+        let mut out = keys.chunks_exact_mut(4);
+        for (b, o) in (&mut blocks).zip(&mut out) {
+            // Three groups of four lanes (lane j of the twelve holds coordinate j % 3), built
+            // group by group: the compiler then loads each as one vector, where a twelve-lane
+            // array built field by field stalls on store forwarding (measured: 1.9 -> 1.5 ms
+            // for this pass on the D415 scene, one thread).
+            let (p0, p1, p2, p3) = (&b[0], &b[1], &b[2], &b[3]);
+            let groups = [
+                [p0.x, p0.y, p0.z, p1.x],
+                [p1.y, p1.z, p2.x, p2.y],
+                [p2.z, p3.x, p3.y, p3.z],
+            ];
+            let mut index = [0u32; 12];
+            let mut clear = true;
+            for (g, lanes) in groups.iter().enumerate() {
+                for l in 0..4 {
+                    let j = 4 * g + l;
+                    let q = (lanes[l] - a.origin[j]) * a.inverse[j];
+                    // floor(q) for 0 <= q < 2^22 without a (saturating, slow) conversion:
+                    // adding 2^23 rounds to an integer, one less if that rounded up; its bits
+                    // are the integer. Exact steps; a NaN or infinite q fails the tests below.
+                    let mut r = (q + MAGIC) - MAGIC;
+                    if r > q {
+                        r -= 1.0;
+                    }
+                    let frac = q - r;
+                    index[j] = (r + MAGIC).to_bits().wrapping_sub(MAGIC.to_bits());
+                    clear &= (frac >= a.margin[j]) & (frac + a.margin[j] < 1.0);
+                }
+            }
+            if clear {
+                for (i, k) in o.iter_mut().enumerate() {
+                    let [ix, iy, iz] = [0, 1, 2].map(|c| index[3 * i + c] as u64);
+                    *k = (ix << self.shift_x) | (iy << self.shift_y) | iz;
+                }
+            } else {
+                for (k, p) in o.iter_mut().zip(b) {
+                    *k = exact(p);
+                }
+            }
+        }
+        for (k, p) in out.into_remainder().iter_mut().zip(blocks.remainder()) {
+            *k = exact(p);
+        }
+    }
+}
+
+/// The coordinates of four points in memory order (lane `j` holds coordinate `j % 3`).
+#[inline]
+fn block_lanes(b: &[Point3f]) -> [f32; 12] {
+    let (p, q, r, s) = (&b[0], &b[1], &b[2], &b[3]);
+    [p.x, p.y, p.z, q.x, q.y, q.z, r.x, r.y, r.z, s.x, s.y, s.z]
+}
+
+/// 2^23: `x + MAGIC` holds the integer nearest to `x` (0 <= x < 2^22) in its mantissa bits.
+const MAGIC: f32 = 8_388_608.0;
+
+/// Voxel indices in `f32` with a proven error margin, for grids small enough (indices below
+/// 2^22) and voxels not too fine for `f32` coordinates.
+///
+/// With `t = (p - min_bound) / voxel` (real numbers), the `f64` index quotient `Q` used by
+/// Open3D and [`Grid::key`] is within `|t| 2^-51` of `t`. In `f32`, `q = (p - o) * w` with
+/// `o = min_bound as f32` (off by at most `|min_bound| 2^-24`), the subtraction rounded
+/// (`|p - o| 2^-24`), `w = 1 / voxel` rounded and the product rounded (`2^-24` relative
+/// each), so `|q - Q| <= (M + D) / voxel 2^-23.9 + D / voxel 2^-22.9` with `M = |min_bound|`
+/// and `D` the extent on that axis. `margin` is twice that bound (plus 2^-20): where the
+/// fraction of `q` is at least `margin` from 0 and from 1, `floor(q) = floor(Q)`.
+#[derive(Debug, Clone, Copy)]
+struct Approx32 {
+    origin: [f32; 12],
+    inverse: [f32; 12],
+    margin: [f32; 12],
+}
+
+impl Approx32 {
+    fn new(
+        min_bound: Vector3<f64>,
+        extent: Vector3<f64>,
+        max_index: Vector3<f64>,
+        voxel_size: f64,
+    ) -> Option<Self> {
+        let inverse = (1.0 / voxel_size) as f32;
+        if !(inverse.is_normal() && max_index.max() < (1u64 << 22) as f64) {
+            return None;
+        }
+        let mut origin = [0f32; 3];
+        let mut margin = [0f32; 3];
+        for k in 0..3 {
+            origin[k] = min_bound[k] as f32;
+            let m = min_bound[k].abs() / voxel_size;
+            let d = extent[k] / voxel_size;
+            let bound = (m + d) * (-23.9f64).exp2() + d * (-22.9f64).exp2();
+            margin[k] = ((2.0 * bound + (-20f64).exp2()) * (1.0 + (-10f64).exp2())) as f32;
+            if !(origin[k].is_finite() && margin[k] < 0.05) {
+                return None;
+            }
+        }
+        Some(Approx32 {
+            origin: std::array::from_fn(|j| origin[j % 3]),
+            inverse: [inverse; 12],
+            margin: std::array::from_fn(|j| margin[j % 3]),
+        })
     }
 }
 
@@ -258,27 +377,28 @@ fn sorted_runs_packed(points: &[Point3f], grid: &Grid, key_bits: u32) -> VoxelRu
     let chunk_runs: Vec<(Vec<u64>, Vec<usize>)> = points
         .par_chunks(CHUNK)
         .enumerate()
-        .map(|(c, chunk)| {
-            let base = c * CHUNK;
-            let keys: Vec<u64> = chunk
-                .iter()
-                .map(|p| if finite(p) { grid.key(p) } else { NO_VOXEL })
-                .collect();
-            let mut run_keys = vec![0u64; keys.len() + 1];
-            let mut run_starts = vec![0usize; keys.len() + 1];
-            let mut runs = 0usize;
-            let mut previous = keys.first().map_or(0, |&k| !k);
-            for (i, &k) in keys.iter().enumerate() {
-                // Written every time, kept (`runs` advanced) only where a run starts.
-                run_keys[runs] = k;
-                run_starts[runs] = base + i;
-                runs += usize::from(k != previous);
-                previous = k;
-            }
-            run_keys.truncate(runs);
-            run_starts.truncate(runs);
-            (run_keys, run_starts)
-        })
+        .map_init(
+            || (Vec::new(), Vec::new(), Vec::new()),
+            |(keys, run_keys, run_starts), (c, chunk)| {
+                // Scratch buffers reused by the chunks of one worker (their contents never
+                // outlive a chunk, so results do not depend on the split).
+                let base = c * CHUNK;
+                keys.resize(chunk.len(), 0u64);
+                run_keys.resize(chunk.len() + 1, 0u64);
+                run_starts.resize(chunk.len() + 1, 0usize);
+                grid.keys_of(chunk, &mut keys[..chunk.len()]);
+                let mut runs = 0usize;
+                let mut previous = keys.first().map_or(0, |&k| !k);
+                for (i, &k) in keys[..chunk.len()].iter().enumerate() {
+                    // Written every time, kept (`runs` advanced) only where a run starts.
+                    run_keys[runs] = k;
+                    run_starts[runs] = base + i;
+                    runs += usize::from(k != previous);
+                    previous = k;
+                }
+                (run_keys[..runs].to_vec(), run_starts[..runs].to_vec())
+            },
+        )
         .collect();
     let total: usize = chunk_runs.iter().map(|(k, _)| k.len()).sum();
     let run_bits = crate::radix::bits_for(total as u64);
@@ -483,7 +603,7 @@ fn chunk_bounds(chunk: &[Point3f]) -> Option<([f32; 3], [f32; 3])> {
     };
     let mut blocks = chunk.chunks_exact(4);
     for b in &mut blocks {
-        let lanes: [f32; 12] = std::array::from_fn(|j| b[j / 3][j % 3]);
+        let lanes = block_lanes(b);
         // Branch-free test of all twelve (an exponent of all ones is inf or NaN).
         let all_finite = lanes.iter().fold(true, |ok, v| {
             ok & (v.to_bits() & 0x7f80_0000 != 0x7f80_0000)
@@ -1121,6 +1241,46 @@ mod tests {
         let wide = voxel_downsample(&c, 1e-6);
         same_bits(&wide, &voxel_downsample_reference(&c, 1e-6)).unwrap();
         assert!(wide.unwrap().len() > c.len() / 2);
+    }
+
+    #[test]
+    fn voxel_keys_exact_next_to_voxel_boundaries() {
+        // Coordinates within a few f32 ulp of the voxel boundaries, where the f32 estimate
+        // of `Approx32` must give way to the f64 division.
+        for (origin, voxel) in [
+            (0.0f32, 0.0042f64),
+            (0.3, 0.0042),
+            (-1.7, 0.01),
+            (5.0, 0.001),
+        ] {
+            let min_bound = origin as f64 - voxel / 2.0;
+            let mut pts = vec![Point3f::new(origin, origin, origin)];
+            for k in 1..300u32 {
+                let edge = (min_bound + k as f64 * voxel) as f32;
+                let mut x = edge;
+                for _ in 0..4 {
+                    x = x.next_down();
+                }
+                for _ in 0..9 {
+                    pts.push(Point3f::new(x, edge, edge.next_down()));
+                    x = x.next_up();
+                }
+            }
+            let c = PointCloud::from_points(pts);
+            assert!(
+                Approx32::new(
+                    Vector3::repeat(min_bound),
+                    Vector3::repeat(310.0 * voxel),
+                    Vector3::repeat(310.0),
+                    voxel
+                )
+                .is_some()
+            );
+            let out = voxel_downsample(&c, voxel);
+            same_bits(&out, &voxel_downsample_reference(&c, voxel)).unwrap();
+            let n = out.unwrap().len();
+            assert!(n >= 2 * 299, "{n} voxels: not both sides of the boundaries");
+        }
     }
 
     #[test]
