@@ -418,19 +418,37 @@ fn sorted_runs_packed(points: &[Point3f], grid: &Grid, key_bits: u32) -> VoxelRu
     // sort by (key, run).
     crate::radix::radix_sort_u64_bits(&mut packed, run_bits, run_bits + key_bits);
     let mask = (1u64 << run_bits) - 1;
-    let mut runs = Vec::with_capacity(packed.len());
-    let mut voxel_starts = Vec::with_capacity(packed.len() / 2 + 1);
-    let mut previous = None;
-    for &kr in &packed {
-        let key = kr >> run_bits;
-        if previous != Some(key) {
-            voxel_starts.push(runs.len());
-            previous = Some(key);
-        }
-        let r = (kr & mask) as usize;
-        runs.push(starts[r]..starts[r + 1]);
+    // Voxel boundaries (key changes) and the runs' point ranges, both in parallel.
+    let parts: Vec<Vec<usize>> = packed
+        .par_chunks(CHUNK)
+        .enumerate()
+        .map(|(c, chunk)| {
+            let base = c * CHUNK;
+            let mut previous = (base > 0).then(|| packed[base - 1] >> run_bits);
+            let mut firsts = Vec::new();
+            for (i, &kr) in chunk.iter().enumerate() {
+                let key = kr >> run_bits;
+                if previous != Some(key) {
+                    firsts.push(base + i);
+                    previous = Some(key);
+                }
+            }
+            firsts
+        })
+        .collect();
+    let mut voxel_starts = Vec::with_capacity(parts.iter().map(Vec::len).sum::<usize>() + 1);
+    for p in parts {
+        voxel_starts.extend_from_slice(&p);
     }
-    voxel_starts.push(runs.len());
+    voxel_starts.push(packed.len());
+    let runs: Vec<std::ops::Range<usize>> = packed
+        .par_iter()
+        .with_min_len(CHUNK)
+        .map(|&kr| {
+            let r = (kr & mask) as usize;
+            starts[r]..starts[r + 1]
+        })
+        .collect();
     VoxelRuns { runs, voxel_starts }
 }
 
