@@ -129,7 +129,9 @@ fn bits_for(max_index: u64) -> u32 {
 /// sort of the key bits only), not the points themselves; the voxel indices come from `f32`
 /// lanes with a proven error margin and from the `f64` division next to voxel boundaries.
 /// The output is bit-identical to the straightforward point sort (tested against it); on
-/// the 257k valid points of the D415 scene at 4.2 mm it is about 3.5 times faster.
+/// the 257k valid points of the D415 scene at 4.2 mm it is about 3 times faster (2.6-3.5x in
+/// five runs of `cargo bench -p partloc-cloud --bench cloud -- voxel_4_2mm_valid` on a loaded
+/// 2-core machine).
 pub fn voxel_downsample(cloud: &PointCloud, voxel_size: f64) -> Result<PointCloud, CloudError> {
     if !(voxel_size.is_finite() && voxel_size > 0.0) {
         return Err(CloudError::InvalidParameter {
