@@ -1018,6 +1018,10 @@ struct ChamferCost<'a> {
     /// The off-table voxel points (the scene side of the cost takes those near the pose).
     object: &'a [Point3f],
     model_index: KdTree,
+    /// The model side's sample: the dense points thinned to half a voxel (a mean over them
+    /// sees the same features at a fraction of the queries), with their normals.
+    side_points: Vec<Point3f>,
+    side_normals: Vec<Vector3f>,
     /// Centre of the model's dense points (model frame).
     model_centre: Point3f,
     tau2: f32,
@@ -1044,6 +1048,11 @@ impl<'a> ChamferCost<'a> {
             .copied()
             .collect();
         let scene_index = KdTree::new(&around).ok()?;
+        let side = crate::model::grid_representatives(
+            &model.dense_points,
+            0..model.dense_points.len(),
+            model.voxel / 2.0,
+        );
         Some(ChamferCost {
             model,
             viewpoint: scene.viewpoint,
@@ -1056,6 +1065,17 @@ impl<'a> ChamferCost<'a> {
             scene_index,
             object: &scene.object_points,
             model_index: KdTree::new(&model.dense_points).ok()?,
+            side_points: side.iter().map(|&i| model.dense_points[i]).collect(),
+            side_normals: side
+                .iter()
+                .map(|&i| {
+                    model
+                        .dense_normals
+                        .get(i)
+                        .copied()
+                        .unwrap_or_else(Vector3f::z)
+                })
+                .collect(),
             model_centre,
             tau2: (model.voxel * model.voxel) as f32,
         })
@@ -1139,11 +1159,11 @@ impl<'a> ChamferCost<'a> {
     fn model_side(&self, pose: &Isometry3) -> (f64, usize) {
         let m = self.model;
         let visible = visible_points(
-            &m.dense_points,
-            &m.dense_normals,
+            &self.side_points,
+            &self.side_normals,
             pose,
             &self.viewpoint,
-            m.voxel / 3.0,
+            m.voxel / 2.0,
         );
         if visible.is_empty() {
             return (f64::INFINITY, 0);
@@ -1153,7 +1173,7 @@ impl<'a> ChamferCost<'a> {
             .iter()
             .map(|&i| {
                 self.scene_index
-                    .nearest(&(t * m.dense_points[i]))
+                    .nearest(&(t * self.side_points[i]))
                     .map_or(self.tau2, |n| n.dist2.min(self.tau2)) as f64
             })
             .sum();

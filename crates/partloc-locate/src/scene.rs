@@ -137,20 +137,41 @@ impl Scene {
                 Point3f::new(b[0] as f32, b[1] as f32, b[2] as f32),
             )
         });
-        // In parallel; rayon's collect keeps the input order.
-        let dense_points: Vec<Point3f> = cloud
+        let keep = |p: &Point3f| {
+            p.x.is_finite()
+                && p.y.is_finite()
+                && p.z.is_finite()
+                && Some(*p) != invalid
+                && (*p - vp).norm_squared() <= r2
+                && crop.is_none_or(|(lo, hi)| (0..3).all(|k| p[k] >= lo[k] && p[k] <= hi[k]))
+        };
+        // Fixed chunks filtered side by side, joined in order, with their bounds (minimum and
+        // maximum do not depend on the order).
+        let chunks: Vec<(Vec<Point3f>, [f32; 6])> = cloud
             .points
-            .par_iter()
-            .filter(|p| {
-                p.x.is_finite()
-                    && p.y.is_finite()
-                    && p.z.is_finite()
-                    && Some(**p) != invalid
-                    && (*p - vp).norm_squared() <= r2
-                    && crop.is_none_or(|(lo, hi)| (0..3).all(|k| p[k] >= lo[k] && p[k] <= hi[k]))
+            .par_chunks(32 * 1024)
+            .map(|chunk| {
+                let mut out = Vec::with_capacity(chunk.len());
+                let mut b = [f32::MAX, f32::MAX, f32::MAX, f32::MIN, f32::MIN, f32::MIN];
+                for p in chunk.iter().filter(|p| keep(p)) {
+                    for k in 0..3 {
+                        b[k] = b[k].min(p[k]);
+                        b[k + 3] = b[k + 3].max(p[k]);
+                    }
+                    out.push(*p);
+                }
+                (out, b)
             })
-            .copied()
             .collect();
+        let mut dense_points = Vec::with_capacity(chunks.iter().map(|c| c.0.len()).sum());
+        let mut bounds = [f32::MAX, f32::MAX, f32::MAX, f32::MIN, f32::MIN, f32::MIN];
+        for (pts, b) in &chunks {
+            dense_points.extend_from_slice(pts);
+            for k in 0..3 {
+                bounds[k] = bounds[k].min(b[k]);
+                bounds[k + 3] = bounds[k + 3].max(b[k + 3]);
+            }
+        }
         if dense_points.len() < 10 {
             return Err(LocateError::EmptyScene(format!(
                 "{} of {} points left after removing invalid points, points beyond {} m and outside the crop box",
@@ -159,7 +180,10 @@ impl Scene {
                 sc.max_range
             )));
         }
-        let diameter = crate::model::bbox_diagonal(&dense_points);
+        let diameter = (0..3)
+            .map(|k| ((bounds[k + 3] - bounds[k]) as f64).powi(2))
+            .sum::<f64>()
+            .sqrt();
         timings.push("scene_filter", sw.lap());
 
         let dense = PointCloud::from_points(dense_points);
