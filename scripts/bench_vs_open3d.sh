@@ -12,6 +12,10 @@ peers="$(realpath -m ../shared/peers)"
 py="${PEERS_PY:-$HOME/peers-venv/bin/python}"
 cargo build --release --quiet
 bin=target/release/partloc
+# Model preparation is cached on both sides: partloc reads a prepared .model file (what a robot
+# cell loads), Open3D's script prepares its model once before the timed runs.
+models="${TMPDIR:-/tmp}/partloc-bench-models"
+mkdir -p "$models"
 printf '%-40s %12s %12s %12s %8s %8s\n' "scene (template)" "partloc ms" "+crop ms" "open3d ms" "ratio" "+crop"
 for pair in \
   "d415_template_scenes/scene_0:template1" \
@@ -19,12 +23,14 @@ for pair in \
   "d415_x_sweep/scene_2:template1" \
   "d415_multi_template/scene_10:template3"; do
   scene="$data/clouds/${pair%%:*}_base_link.pcd"
-  model="$data/clouds/d415_templates/${pair##*:}.ply"
+  ply="$data/clouds/d415_templates/${pair##*:}.ply"
+  model="$models/${pair##*:}.model"
+  [ -f "$model" ] || "$bin" model prepare "$ply" --out "$model" >/dev/null 2>&1
   ours=$("$bin" bench --model "$model" --scene "$scene" --runs "$runs" 2>/dev/null |
     awk '$1 == "total" {print $3}')
   crop=$("$bin" bench --config config/d415_thesis_cell.toml --model "$model" --scene "$scene" \
     --runs "$runs" 2>/dev/null | awk '$1 == "total" {print $3}')
-  theirs=$("$py" "$peers/o3d_baseline.py" pair --scene "$scene" --model "$model" \
+  theirs=$("$py" "$peers/o3d_baseline.py" pair --scene "$scene" --model "$ply" \
     --pass x 0.30 0.70 --pass y -0.10 0.35 --repeat "$runs" 2>/dev/null |
     sed -n 's/.*total pipeline \([0-9.]*\) s median.*/\1/p')
   ratio=$(awk -v a="$ours" -v b="$theirs" 'BEGIN { printf "%.1f", b * 1000 / a }')
@@ -33,6 +39,6 @@ for pair in \
   printf '%-40s %12s %12s %12s %7sx %7sx\n' "${pair%%:*} (${pair##*:})" "$ours" "$crop" \
     "$theirs_ms" "$ratio" "$ratio_crop"
 done
-echo "partloc: whole locate from the loaded scene cloud, template read and prepared every run;"
+echo "partloc: whole locate from the loaded scene cloud, template from its prepared .model file;"
 echo "  first column without a crop box, +crop with the thesis work area (config/d415_thesis_cell.toml);"
 echo "open3d: thesis pipeline (o3d_baseline.py pair, thesis preset) with the thesis pass-through crop, model preparation cached."
