@@ -1558,3 +1558,63 @@ pub fn evaluate_pose(
     let s = score(model, &local, scene_from_model, max_distance, &all);
     (s.fitness, s.rmse)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A flat table (z = 0, seen from 0.6 m above) with a 4 cm box standing on it.
+    fn table_scene() -> Scene {
+        let mut pts = Vec::new();
+        for i in -75..=75 {
+            for j in -75..=75 {
+                pts.push(Point3f::new(i as f32 * 0.002, j as f32 * 0.002, 0.0));
+            }
+        }
+        for i in 0..=20 {
+            for j in 0..=20 {
+                let (x, y) = (-0.02 + i as f32 * 0.002, -0.02 + j as f32 * 0.002);
+                pts.push(Point3f::new(x + 0.1, y, 0.04));
+            }
+        }
+        let mut config = LocateConfig::default();
+        config.scene.viewpoint = Some([0.0, 0.0, 0.6]);
+        Scene::prepare(&partloc_core::PointCloud::from_points(pts), 0.004, &config).unwrap()
+    }
+
+    /// A 3 x 3 cm plate, 6 mm thick, its bottom at z = 0 (model frame).
+    fn plate() -> Vec<Point3f> {
+        let mut pts = Vec::new();
+        for i in 0..=15 {
+            for j in 0..=15 {
+                for k in 0..=3 {
+                    pts.push(Point3f::new(
+                        i as f32 * 0.002,
+                        j as f32 * 0.002,
+                        k as f32 * 0.002,
+                    ));
+                }
+            }
+        }
+        pts
+    }
+
+    /// The L-bracket of parts_single_v1 was reported found with its plate fitted onto the table
+    /// top, the part itself inside the table: such a pose is below the table.
+    #[test]
+    fn regression_plate_fitted_onto_the_table_top_is_under_the_table() {
+        let scene = table_scene();
+        assert!(scene.plane.is_some());
+        let plate = plate();
+        let at = |z: f64| Isometry3::translation(-0.05, -0.05, z);
+        // Resting on the table, or a little into it (noise, pose error): nothing below.
+        assert_eq!(under_table(&plate, &scene, 0.004, &at(0.0)), 0.0);
+        assert_eq!(under_table(&plate, &scene, 0.004, &at(-0.003)), 0.0);
+        // Its top face at the table top: the whole plate is inside the table.
+        assert_eq!(under_table(&plate, &scene, 0.004, &at(-0.026)), 1.0);
+        // Half of its thickness beyond the band and a voxel.
+        let band = scene.plane_band + 0.004;
+        let f = under_table(&plate, &scene, 0.004, &at(-0.006 - band + 0.001));
+        assert!(f > 0.2 && f < 0.8, "{f}");
+    }
+}

@@ -529,6 +529,40 @@ pub fn silhouette_continuation(
 mod continuation_tests {
     use super::*;
 
+    /// A patch of a steep face (72 degrees to the view): across the two ring cells the face's
+    /// range changes by more than the tolerance, so comparing with the boundary's own range
+    /// took the face continuing around the patch for an edge.
+    #[test]
+    fn regression_patch_on_a_steep_face_continues() {
+        let vp = nalgebra::Point3::origin();
+        let face = |x0: f32, x1: f32, y0: f32, y1: f32| {
+            let mut p = Vec::new();
+            let (nx, ny) = (((x1 - x0) / 0.0005) as i32, ((y1 - y0) / 0.0005) as i32);
+            for i in 0..=nx {
+                for j in 0..=ny {
+                    let (x, y) = (x0 + i as f32 * 0.0005, y0 + j as f32 * 0.0005);
+                    p.push(Point3f::new(x, y, 0.5 + 3.0 * x));
+                }
+            }
+            p
+        };
+        let model = face(-0.01, 0.01, -0.02, 0.02);
+        let n = Vector3f::new(3.0, 0.0, -1.0).normalize();
+        let normals = vec![n; model.len()];
+        let wall = face(-0.05, 0.05, -0.08, 0.08);
+        let c = silhouette_continuation(&model, &normals, &wall, &vp, 0.004, 0.006, |_| false);
+        assert!(c.fraction() > 0.5 && c.edge * 10 < c.continued, "{c:?}");
+        // The patch alone in front of a far background: an edge all round.
+        let mut scene = model.clone();
+        scene.extend(
+            face(-0.05, 0.05, -0.08, 0.08)
+                .into_iter()
+                .map(|p| p + Vector3f::z() * 0.1),
+        );
+        let c = silhouette_continuation(&model, &normals, &scene, &vp, 0.004, 0.006, |_| false);
+        assert!(c.fraction() < 0.05 && c.edge > 20, "{c:?}");
+    }
+
     fn sheet(x0: f32, x1: f32, y0: f32, y1: f32, z: f32, step: f32) -> Vec<Point3f> {
         let mut p = Vec::new();
         let (nx, ny) = (((x1 - x0) / step) as i32, ((y1 - y0) / step) as i32);
