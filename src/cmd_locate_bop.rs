@@ -4,6 +4,7 @@ use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use partloc_core::image::Image;
 use partloc_io::bop::{BopDataset, BopImage, BopResult};
+use partloc_io::depth::DepthProjector;
 use partloc_locate::{LocateConfig, Model, Scene, locate};
 use partloc_synth::overlay::{self, OverlayModel, OverlayStyle};
 use std::collections::BTreeMap;
@@ -110,6 +111,8 @@ pub fn run(root: &Path, options: &BopOptions, config: &LocateConfig) -> Result<(
     let mut results = Vec::new();
     let mut found = 0usize;
     let mut asked = 0usize;
+    // The pixel rays of the last camera: BOP images of a scene share their intrinsics.
+    let mut projector: Option<(partloc_core::camera::CameraModel, DepthProjector)> = None;
     for (&(scene_id, im_id), objs) in &jobs {
         let image = dataset
             .scene(scene_id)
@@ -119,13 +122,17 @@ pub fn run(root: &Path, options: &BopOptions, config: &LocateConfig) -> Result<(
             })?;
         let t = Instant::now();
         let depth = image.read_depth()?;
-        let cloud = partloc_io::depth::depth_to_cloud(
-            &depth,
-            &image.camera,
-            image.depth_scale_mm * 1e-3,
-            None,
-        )
-        .with_context(|| format!("{}", image.depth_path.display()))?;
+        if projector.as_ref().is_none_or(|(c, _)| *c != image.camera) {
+            let p = DepthProjector::new(&image.camera).with_context(|| {
+                format!("camera of scene {scene_id} image {im_id} (scene_camera.json)")
+            })?;
+            projector = Some((image.camera.clone(), p));
+        }
+        let cloud = projector
+            .as_ref()
+            .map(|(_, p)| p.cloud(&depth, image.depth_scale_mm * 1e-3, None))
+            .context("no camera")?
+            .with_context(|| format!("{}", image.depth_path.display()))?;
         let mut image_results = Vec::new();
         // (object, pose, accepted) to draw.
         let mut drawn: Vec<(u32, partloc_core::Isometry3, bool)> = Vec::new();
