@@ -126,12 +126,33 @@ fn x_sweep_steps_are_20_mm() {
     }
 }
 
-/// Open3D's ICP fitness and RMSE (5 mm threshold) as the thesis computed them.
+/// The thesis's scores of a pose (Open3D's `evaluate_registration` at 5 mm): the fraction of the
+/// template file's points with a point of the scene file within 5 mm, and the RMS distance of
+/// those pairs. Both clouds as read, without any processing of partloc's.
 fn thesis_scores(data: &Path, scene: &str, c: &partloc_locate::Candidate, k: usize) -> (f64, f64) {
-    let config = LocateConfig::default();
-    let m = template(data, k, &config);
-    let sc = Scene::prepare(&scene_cloud(data, scene), m.voxel, &config).unwrap();
-    partloc_locate::evaluate_pose(&m, &sc, &c.scene_from_model, 0.005)
+    use partloc_core::knn::NearestNeighbors;
+    let path = data.join(format!("clouds/d415_templates/template{k}.ply"));
+    let template = partloc_io::ply::read_ply(&path).unwrap().cloud;
+    let scene_points: Vec<_> = scene_cloud(data, scene)
+        .points
+        .into_iter()
+        .filter(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
+        .collect();
+    let tree = partloc_cloud::KdTree::new(&scene_points).unwrap();
+    let pose = c.scene_from_model.cast::<f32>();
+    let (mut inliers, mut sum) = (0usize, 0.0f64);
+    for p in &template.points {
+        if let Some(n) = tree.nearest(&(pose * p))
+            && n.dist2 <= 0.005f32 * 0.005
+        {
+            inliers += 1;
+            sum += n.dist2 as f64;
+        }
+    }
+    (
+        inliers as f64 / template.points.len() as f64,
+        (sum / inliers.max(1) as f64).sqrt(),
+    )
 }
 
 #[test]
@@ -155,27 +176,16 @@ fn multi_template_scenes_match_the_thesis_or_better() {
         let k = c.model_index + 1;
         let (f5, r5) = thesis_scores(&data, scene, &c, k);
         eprintln!(
-            "{scene}: template{k}, fitness {:.4} rmse {:.3} mm (5 mm threshold); ours {:.4} / {:.3} mm",
+            "{scene}: template{k}, fitness {:.6} rmse {:.4} mm (5 mm threshold, as the thesis); ours {:.4} / {:.3} mm",
             f5,
             r5 * 1e3,
             c.fitness,
             c.rmse * 1e3
         );
-        // The issue asks for at least the thesis's figures. Reached on scene_10; on scene_08 the
-        // winner (template4, 0.988 / 1.00 mm) stays just short of the thesis's template2
-        // (0.994 / 0.95 mm), whose own pose partloc does not find yet: the margin below is that
-        // known gap, not a tolerance to grow.
-        let (fit_margin, rmse_margin) = if scene.contains("scene_08") {
-            (0.01, 0.0001)
-        } else {
-            (0.0, 0.0)
-        };
+        // The issue asks for at least the thesis's figures, computed the thesis's way.
+        assert!(f5 >= fit, "{scene}: fitness {f5:.4} < thesis {fit:.4}");
         assert!(
-            f5 >= fit - fit_margin,
-            "{scene}: fitness {f5:.4} < thesis {fit:.4}"
-        );
-        assert!(
-            r5 <= rmse + rmse_margin,
+            r5 <= rmse,
             "{scene}: rmse {:.3} mm > thesis {:.3} mm",
             r5 * 1e3,
             rmse * 1e3
