@@ -9,6 +9,18 @@
 
 use partloc_core::{Isometry3, Point3f, Vector3f};
 
+/// The image axes `x`, `y` of an angular image looking along the unit vector `z`: orthonormal,
+/// with `x, y, z` right-handed.
+fn image_axes(z: &Vector3f) -> (Vector3f, Vector3f) {
+    let helper = if z.x.abs() < 0.9 {
+        Vector3f::x()
+    } else {
+        Vector3f::y()
+    };
+    let x = z.cross(&helper).normalize();
+    (x, z.cross(&x))
+}
+
 /// Indices of the model points visible from `viewpoint` (scene frame) with the model at
 /// `scene_from_model`. `spacing` is the model's sample spacing (metres).
 pub fn visible_points(
@@ -31,13 +43,7 @@ pub fn visible_points(
         return (0..points.len()).collect();
     }
     let z = axis / dist;
-    let helper = if z.x.abs() < 0.9 {
-        Vector3f::x()
-    } else {
-        Vector3f::y()
-    };
-    let x = z.cross(&helper).normalize();
-    let y = z.cross(&x);
+    let (x, y) = image_axes(&z);
     // Angular cell: twice the sample spacing at the part's distance, so that the front surface
     // covers every cell without holes.
     let cell = (2.0 * spacing as f32 / dist).max(1e-5);
@@ -173,13 +179,7 @@ pub fn ray_check(
     let Some(z) = (centre - vp.coords).try_normalize(1e-9) else {
         return vec![RayCheck::Unknown; points.len()];
     };
-    let helper = if z.x.abs() < 0.9 {
-        Vector3f::x()
-    } else {
-        Vector3f::y()
-    };
-    let x = z.cross(&helper).normalize();
-    let y = z.cross(&x);
+    let (x, y) = image_axes(&z);
     let key = |p: &Point3f| -> Option<((i64, i64), f32)> {
         let d = p - vp;
         let dz = d.dot(&z);
@@ -267,13 +267,7 @@ impl ViewFrame {
         let centre =
             points.iter().fold(Vector3f::zeros(), |a, p| a + p.coords) / points.len() as f32;
         let z = (centre - vp.coords).try_normalize(1e-9)?;
-        let helper = if z.x.abs() < 0.9 {
-            Vector3f::x()
-        } else {
-            Vector3f::y()
-        };
-        let x = z.cross(&helper).normalize();
-        let y = z.cross(&x);
+        let (x, y) = image_axes(&z);
         Some(ViewFrame {
             viewpoint: vp,
             x,
@@ -633,13 +627,7 @@ impl RayCoverage {
             .filter_map(|p| (p - vp).try_normalize(1e-9))
             .fold(Vector3f::zeros(), |a, d| a + d);
         let z = mean.try_normalize(1e-9)?;
-        let helper = if z.x.abs() < 0.9 {
-            Vector3f::x()
-        } else {
-            Vector3f::y()
-        };
-        let x = z.cross(&helper).normalize();
-        let y = z.cross(&x);
+        let (x, y) = image_axes(&z);
         let axes = [x, y, z];
         // Rays more than about 80 degrees off the axis are left out (tangent coordinates blow up).
         let tangent = |p: &Point3f| -> Option<[f32; 2]> {
