@@ -16,14 +16,24 @@
 //! 1. Scene clean-up: drop the repeated invalid point (the recorder's camera origin), points beyond
 //!    `scene.max_range` from the sensor, and outside the optional crop box.
 //! 2. Voxel grid (centroid) at a voxel derived from the model's diameter.
-//! 3. RANSAC plane (the table) removed for feature matching; kept for scoring.
-//! 4. Normals (oriented to the sensor) and FPFH (Rusu 2009) on the remaining points.
-//! 5. RANSAC on mutual FPFH correspondences with edge-length and distance pre-checks.
-//! 6. Point-to-plane ICP: coarse on the voxel clouds, fine on the full-resolution model against
-//!    the full-resolution scene around the pose.
-//! 7. Scores: fitness = fraction of the model points expected to be visible that have a scene
-//!    point within `refine.fine_distance`; inlier RMSE over those; the best model by fitness
-//!    (then RMSE). Found when `fitness >= decision.min_fitness` and `rmse <= decision.max_rmse`.
+//! 3. RANSAC plane (the table) removed for the search, with a band of three times the table's own
+//!    scatter; kept for scoring.
+//! 4. Normals (oriented to the sensor); Euclidean clusters of the points off the table.
+//! 5. Hypotheses: point pair voting (Drost 2010, the default) on the neighbourhood of each
+//!    part-sized cluster, or RANSAC on FPFH correspondences (`global.method = "fpfh"`, the
+//!    thesis's). Hypotheses that sink the part into the table are dropped; the rest are ranked by
+//!    the fitness of the points expected to be visible.
+//! 6. Point-to-plane ICP: coarse on the voxel clouds (CAD: the expected-visible points), fine on
+//!    the full-resolution model against the full-resolution scene around the pose (a second pass
+//!    when the first moved it).
+//! 7. CAD meshes: candidates compared by a truncated chamfer cost over the scene around them;
+//!    near-symmetric alternatives (turns about a symmetry axis, half and quarter turns about the
+//!    principal axes) tried; two different poses that explain the scene equally well are reported
+//!    as ambiguous.
+//! 8. Scores and decision (see [`Candidate`] and [`DecisionConfig`]): fitness of the
+//!    expected-visible points not hidden by other objects (CAD: without the silhouette band and
+//!    the pixels the sensor dropped), inlier RMSE, see-through, unoccluded fraction, outline
+//!    continuation (CAD) and the fraction below the table.
 //!
 //! ## Conventions
 //! - Metres inside; poses are `scene_from_model`.

@@ -82,9 +82,9 @@ pub struct Candidate {
     /// Fraction of the model's outline where the scene continues at its depth (computed for
     /// candidates that pass the other thresholds; 0 for the others).
     pub continuation: f64,
-    /// Fraction of the model's points below the table (see [`under_table`]): a part cannot rest
-    /// inside the table, so a pose that sinks it there (a plate fitted onto the table top) is
-    /// not accepted.
+    /// Fraction of the model's points more than the table band and a voxel below the table
+    /// plane: a part cannot rest inside the table, so a pose that sinks it there (a plate
+    /// fitted onto the table top) is not accepted.
     pub under_table: f64,
     /// Two different poses explain the scene equally well (CAD models): not accepted.
     pub ambiguous: bool,

@@ -15,7 +15,8 @@
 //! - [`icp()`]: point-to-point, point-to-plane or plane-to-plane GICP refinement with robust
 //!   kernels ([`IcpConfig`], [`IcpMethod`], [`RobustKernel`], [`IcpResult`]); [`icp_clouds`]
 //!   takes two `PointCloud`s.
-//! - [`ppf_match`]: global alignment by point pair feature voting (Drost 2010) against a
+//! - [`ppf_match`] (and [`ppf_match_top`], with a chosen number of pose clusters): global
+//!   alignment by point pair feature voting (Drost 2010) against a
 //!   [`PpfModel`] table ([`PpfConfig`], [`PpfHypothesis`]); needs only oriented points, so a CAD
 //!   model's full surface matches a one-sided scan. [`PpfModel::to_parts`] /
 //!   [`PpfModel::from_parts`] ([`PpfParts`]) save and reload a table exactly.
