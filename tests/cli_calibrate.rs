@@ -6,30 +6,9 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use partloc_core::Isometry3;
 use partloc_io::robot_poses::{PoseFormat, RobotPose, robot_poses_csv};
+use partloc_testdata::{bench_dir, data_dir};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-
-fn shared_dir(var: &str, default: &str) -> Option<PathBuf> {
-    let p = std::env::var_os(var)
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(default));
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("{var} folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared folder not found at {}", p.display());
-    None
-}
-
-fn data_dir() -> Option<PathBuf> {
-    shared_dir("PARTLOC_DATA", "../shared/data")
-}
-
-fn bench_dir() -> Option<PathBuf> {
-    shared_dir("PARTLOC_BENCH", "../shared/bench")
-}
 
 /// A fresh empty folder under the system temp dir (removed by the test when it passes).
 fn temp_dir(name: &str) -> PathBuf {

@@ -2,22 +2,9 @@
 //! one and two threads, clear errors for bad input, and the demo.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::{Path, PathBuf};
+use partloc_testdata::{bench_dir, data_dir};
+use std::path::Path;
 use std::process::Command;
-
-fn data_dir() -> Option<PathBuf> {
-    let p = std::env::var_os("PARTLOC_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_DATA folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared data not found at {}", p.display());
-    None
-}
 
 fn partloc() -> Command {
     Command::new(env!("CARGO_BIN_EXE_partloc"))
@@ -184,20 +171,6 @@ fn camera_pose_gives_the_pose_in_the_base_frame() {
     let err = ((t[0] - 0.595).powi(2) + (t[1] - 0.027).powi(2) + t[2].powi(2)).sqrt();
     assert!(err < 0.002, "pose_base translation {t:?}");
     std::fs::remove_dir_all(&dir).ok();
-}
-
-fn bench_dir() -> Option<PathBuf> {
-    let p = std::env::var_os("PARTLOC_BENCH")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/bench"));
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_BENCH folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared bench sets not found at {}", p.display());
-    None
 }
 
 /// `locate --bop` on the relay's synthetic set with the CAD mesh as the only model: every pose

@@ -3,27 +3,14 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use partloc_core::image::RgbImage;
-use std::path::{Path, PathBuf};
+use partloc_testdata::data_dir;
+use std::path::PathBuf;
 use std::process::Command;
 
 /// Outline colours of `OverlayStyle::found()` / `OverlayStyle::rejected()`.
 const FOUND_OUTLINE: [u8; 3] = [80, 255, 80];
 const REJECTED_OUTLINE: [u8; 3] = [255, 40, 40];
 const REJECTED_BORDER: [u8; 3] = [230, 0, 0];
-
-fn data_dir() -> Option<PathBuf> {
-    let p = std::env::var_os("PARTLOC_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_DATA folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared data not found at {}", p.display());
-    None
-}
 
 fn partloc() -> Command {
     Command::new(env!("CARGO_BIN_EXE_partloc"))

@@ -8,22 +8,7 @@ use partloc_cloud::filter::{crop_box, remove_points_at, voxel_downsample};
 use partloc_cloud::normals::{NormalSearch, estimate_normals, orient_normals_towards};
 use partloc_cloud::{KdTree, compute_fpfh, segment_plane};
 use partloc_core::{Point3f, PointCloud};
-
-fn data_dir() -> Option<std::path::PathBuf> {
-    let p = std::env::var_os("PARTLOC_DATA")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
-        });
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_DATA folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared data not found at {}", p.display());
-    None
-}
+use partloc_testdata::data_dir;
 
 /// Camera origin of the D415 recordings in base_link, where invalid pixels were stored.
 const D415_ORIGIN: Point3f = Point3f::new(0.9637014, 0.02123857, 0.33466165);

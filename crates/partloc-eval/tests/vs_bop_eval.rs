@@ -30,23 +30,10 @@
 use partloc_eval::perturb::{PerturbParams, perturbed_results};
 use partloc_eval::{EvalOptions, EvalReport, ModelPoints, evaluate};
 use partloc_io::bop::{BopDataset, format_results_csv, parse_results_csv};
+use partloc_testdata::bench_dir;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-fn bench_dir() -> Option<PathBuf> {
-    let p = std::env::var_os("PARTLOC_BENCH")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/bench"));
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_BENCH folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared bench not found at {}", p.display());
-    None
-}
 
 fn flatten(v: &Value, prefix: &str, out: &mut BTreeMap<String, Value>) {
     match v {

@@ -12,23 +12,8 @@ use partloc_core::Isometry3;
 use partloc_core::camera::{CameraModel, DistortionModel};
 use partloc_handeye::geometry::{gaussian, pose_distance};
 use partloc_handeye::{HandEyeOptions, Method, Observation, Setup, calibrate_handeye};
+use partloc_testdata::bench_dir;
 use rand::SeedableRng;
-
-fn bench_dir() -> Option<std::path::PathBuf> {
-    let p = std::env::var_os("PARTLOC_BENCH")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/bench")
-        });
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_BENCH folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared bench not found at {}", p.display());
-    None
-}
 
 fn matrix(v: &serde_json::Value) -> Isometry3 {
     let vals: Vec<f64> = v

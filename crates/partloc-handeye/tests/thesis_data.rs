@@ -9,23 +9,8 @@ use partloc_core::transform::{isometry_from_row_major, row_major};
 use partloc_handeye::chain::pose_statistics;
 use partloc_handeye::frames::FrameGraph;
 use partloc_handeye::geometry::{nearest_rotation, rotation_distance};
+use partloc_testdata::data_dir;
 use serde_json::Value;
-
-fn data_dir() -> Option<std::path::PathBuf> {
-    let p = std::env::var_os("PARTLOC_DATA")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
-        });
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_DATA folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared data not found at {}", p.display());
-    None
-}
 
 fn yaml(dir: &std::path::Path) -> Value {
     serde_saphyr::from_str(

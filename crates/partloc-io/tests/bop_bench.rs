@@ -3,23 +3,7 @@
 
 use nalgebra::Point3;
 use partloc_io::bop::BopDataset;
-use std::path::PathBuf;
-
-fn bench_dir() -> Option<PathBuf> {
-    let p = std::env::var_os("PARTLOC_BENCH")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/bench")
-        });
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_BENCH folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared bench not found at {}", p.display());
-    None
-}
+use partloc_testdata::bench_dir;
 
 #[test]
 fn relay_single_v1_reads_with_the_documented_conventions() {

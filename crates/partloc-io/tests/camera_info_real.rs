@@ -4,35 +4,7 @@
 
 use partloc_core::camera::DistortionModel;
 use partloc_io::camera_info::{read_camera, write_ros_camera_info};
-use std::path::{Path, PathBuf};
-
-fn data_dir() -> Option<PathBuf> {
-    let p = std::env::var_os("PARTLOC_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_DATA folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared data not found at {}", p.display());
-    None
-}
-
-fn bench_dir() -> Option<PathBuf> {
-    let p = std::env::var_os("PARTLOC_BENCH")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/bench"));
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_BENCH folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared bench not found at {}", p.display());
-    None
-}
+use partloc_testdata::{bench_dir, data_dir};
 
 #[test]
 fn reads_every_reference_file_of_the_calibration_sets() {

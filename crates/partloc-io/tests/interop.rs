@@ -2,26 +2,13 @@
 //! the shared data and our writers' output, and must agree with our parsers value for value.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use partloc_testdata::data_dir;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
 use partloc_core::{Point3f, PointCloud, TriangleMesh, Vector3f};
 use partloc_io::ply::{PlyEncoding, parse_ply, to_ply_bytes};
 use ply_rs_bw::ply::{DefaultElement, Property};
-
-fn data_dir() -> Option<PathBuf> {
-    let p = std::env::var_os("PARTLOC_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_DATA folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared data not found at {}", p.display());
-    None
-}
 
 fn scalar(p: &Property) -> f64 {
     match *p {

@@ -1,24 +1,11 @@
 //! Reads every cloud and mesh of the shared data set and checks the documented counts.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use partloc_testdata::data_dir;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use partloc_core::PointCloud;
-
-fn data_dir() -> Option<PathBuf> {
-    let p = std::env::var_os("PARTLOC_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_DATA folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared data not found at {}", p.display());
-    None
-}
 
 fn files_with_extension(dir: &Path, ext: &str, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {

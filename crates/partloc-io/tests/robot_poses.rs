@@ -4,23 +4,8 @@
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
 use partloc_core::{Isometry3, LengthUnit};
 use partloc_io::robot_poses::*;
+use partloc_testdata::bench_dir;
 use proptest::prelude::*;
-
-fn bench_dir() -> Option<std::path::PathBuf> {
-    let p = std::env::var_os("PARTLOC_BENCH")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/bench")
-        });
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_BENCH folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared bench not found at {}", p.display());
-    None
-}
 
 /// Rotation angle between two rotations, accurate for small angles (`angle_to` goes through
 /// `acos(w)`, which cannot resolve angles below ~2e-8).

@@ -5,21 +5,8 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use partloc_core::PointCloud;
 use partloc_locate::{LocateConfig, LocateResult, Model, ModelKind, Scene, locate};
-use std::path::{Path, PathBuf};
-
-fn data_dir() -> Option<PathBuf> {
-    let p = std::env::var_os("PARTLOC_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_DATA folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared data not found at {}", p.display());
-    None
-}
+use partloc_testdata::data_dir;
+use std::path::Path;
 
 fn template(data: &Path, k: usize, config: &LocateConfig) -> Model {
     let path = data.join(format!("clouds/d415_templates/template{k}.ply"));

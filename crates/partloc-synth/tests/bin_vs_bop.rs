@@ -7,21 +7,7 @@ use partloc_core::Isometry3;
 use partloc_io::bop::BopDataset;
 use partloc_synth::primitives::{table_mesh, tote_mesh};
 use partloc_synth::render::{RenderObject, render};
-use std::path::{Path, PathBuf};
-
-fn bench_dir() -> Option<PathBuf> {
-    let p = std::env::var_os("PARTLOC_BENCH")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/bench"));
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_BENCH folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared bench not found at {}", p.display());
-    None
-}
+use partloc_testdata::bench_dir;
 
 #[test]
 fn bin_visibility_matches_the_reference() {

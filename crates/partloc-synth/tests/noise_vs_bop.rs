@@ -9,23 +9,9 @@ use partloc_io::bop::BopDataset;
 use partloc_synth::noise::{NoiseParams, apply_depth_noise};
 use partloc_synth::primitives::table_mesh;
 use partloc_synth::render::{RenderObject, render, stereo_shadow};
+use partloc_testdata::bench_dir;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
-use std::path::{Path, PathBuf};
-
-fn bench_dir() -> Option<PathBuf> {
-    let p = std::env::var_os("PARTLOC_BENCH")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/bench"));
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("PARTLOC_BENCH folder {} missing", p.display());
-    }
-    eprintln!("skipping: shared bench not found at {}", p.display());
-    None
-}
 
 /// Pixels whose 5 x 5 neighbourhood is valid and free of depth jumps in `d`.
 fn interior(d: &Image<f32>) -> Vec<bool> {

@@ -8,29 +8,7 @@ use partloc_core::Isometry3;
 use partloc_io::bop::{BopDataset, BopFrame};
 use partloc_synth::render::{RenderObject, render};
 use partloc_synth::{SynthMode, SynthParams, synthesize};
-use std::path::{Path, PathBuf};
-
-fn shared_dir(var: &str, default: &str) -> Option<PathBuf> {
-    let p = std::env::var_os(var)
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(default));
-    if p.is_dir() {
-        return Some(p);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("{var} folder {} missing", p.display());
-    }
-    eprintln!("skipping: {var} folder not found at {}", p.display());
-    None
-}
-
-fn bench_dir() -> Option<PathBuf> {
-    shared_dir("PARTLOC_BENCH", "../../../shared/bench")
-}
-
-fn data_dir() -> Option<PathBuf> {
-    shared_dir("PARTLOC_DATA", "../../../shared/data")
-}
+use partloc_testdata::{bench_dir, data_dir};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
