@@ -3,12 +3,15 @@
 //! truth, noise-free target poses, and clear refusals of bad input and degenerate motion.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
+use common::partloc;
 use nalgebra::{UnitQuaternion, Vector3};
 use partloc_core::Isometry3;
 use partloc_io::robot_poses::{PoseFormat, RobotPose, robot_poses_csv};
 use partloc_testdata::{bench_dir, data_dir};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 /// A fresh empty folder under the system temp dir (removed by the test when it passes).
 fn temp_dir(name: &str) -> PathBuf {
@@ -16,10 +19,6 @@ fn temp_dir(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-fn partloc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_partloc"))
 }
 
 fn text(out: &Output) -> String {

@@ -3,13 +3,12 @@
 //! clearly.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
+use common::partloc;
 use nalgebra::{Matrix4, UnitQuaternion, Vector3};
 use partloc_core::Isometry3;
-use std::process::{Command, Output};
-
-fn partloc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_partloc"))
-}
+use std::process::Output;
 
 fn run_ok(args: &[&str]) -> String {
     let out = partloc().args(args).output().unwrap();

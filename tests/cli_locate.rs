@@ -2,13 +2,11 @@
 //! one and two threads, clear errors for bad input, and the demo.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
+use common::partloc;
 use partloc_testdata::{bench_dir, data_dir};
 use std::path::Path;
-use std::process::Command;
-
-fn partloc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_partloc"))
-}
 
 #[test]
 fn locate_json_is_identical_on_one_and_two_threads() {

@@ -3,14 +3,13 @@
 //! configuration are clear errors.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
+use common::partloc;
 use partloc_testdata::data_dir;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::time::Instant;
-
-fn partloc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_partloc"))
-}
 
 fn ok(out: Output) -> Output {
     assert!(

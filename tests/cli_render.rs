@@ -2,6 +2,9 @@
 //! scene's size, and the overlay sits where the found pose projects.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
+use common::partloc;
 use partloc_core::image::RgbImage;
 use partloc_testdata::data_dir;
 use std::path::PathBuf;
@@ -11,10 +14,6 @@ use std::process::Command;
 const FOUND_OUTLINE: [u8; 3] = [80, 255, 80];
 const REJECTED_OUTLINE: [u8; 3] = [255, 40, 40];
 const REJECTED_BORDER: [u8; 3] = [230, 0, 0];
-
-fn partloc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_partloc"))
-}
 
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("partloc-render-{name}-{}", std::process::id()));
