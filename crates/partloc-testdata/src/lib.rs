@@ -54,6 +54,7 @@ const BENCH: SharedFolder = SharedFolder {
 /// `Some(path)` when it is a directory. When it is missing: panics if the environment variable
 /// `CI` is set, otherwise prints `skipping: shared data not found at ...` to stderr and returns
 /// `None`.
+#[track_caller]
 pub fn data_dir() -> Option<PathBuf> {
     shared_dir(DATA)
 }
@@ -62,10 +63,12 @@ pub fn data_dir() -> Option<PathBuf> {
 ///
 /// Same rules as [`data_dir`]: `Some(path)` when it is a directory; when missing, a panic if
 /// `CI` is set, else a `skipping: shared bench not found at ...` notice and `None`.
+#[track_caller]
 pub fn bench_dir() -> Option<PathBuf> {
     shared_dir(BENCH)
 }
 
+#[track_caller]
 fn shared_dir(folder: SharedFolder) -> Option<PathBuf> {
     let path = chosen_path(folder, std::env::var_os(folder.var));
     existing_or_skip(folder, path, std::env::var_os("CI").is_some())
@@ -79,6 +82,7 @@ fn chosen_path(folder: SharedFolder, from_env: Option<OsString>) -> PathBuf {
 }
 
 /// `Some(path)` if it is a directory; else a panic under CI, or a skip notice and `None`.
+#[track_caller]
 fn existing_or_skip(folder: SharedFolder, path: PathBuf, ci: bool) -> Option<PathBuf> {
     if path.is_dir() {
         return Some(path);
