@@ -105,8 +105,44 @@ struct KeyLayout {
     shift_y: u32,
 }
 
-fn bits_for(max_index: u64) -> u32 {
-    64 - max_index.leading_zeros()
+/// The voxel grid over points bounded by `min` and `max`, with Open3D's origin: `min_bound`
+/// (half a voxel below `min`), the extent above it, the largest voxel index per axis, and the
+/// bits each axis takes in a packed key (x, y, z). Errors when the indices or the packed key do
+/// not fit in 64 bits.
+struct GridLayout {
+    min_bound: Vector3<f64>,
+    extent: Vector3<f64>,
+    max_index: Vector3<f64>,
+    bits: [u32; 3],
+}
+
+impl GridLayout {
+    fn new(min: &Point3f, max: &Point3f, voxel_size: f64) -> Result<Self, CloudError> {
+        let min_bound = min.coords.cast::<f64>() - Vector3::repeat(voxel_size * 0.5);
+        let extent = max.coords.cast::<f64>() - min_bound;
+        let max_index = extent.map(|e| (e / voxel_size).floor().max(0.0));
+        if max_index.max() >= (1u64 << 62) as f64 {
+            return Err(CloudError::InvalidParameter {
+                name: "voxel_size",
+                value: voxel_size.to_string(),
+                reason: "too small for the extent of the cloud",
+            });
+        }
+        let bits = [0, 1, 2].map(|k| crate::radix::bits_for(max_index[k] as u64));
+        if bits.iter().sum::<u32>() > 64 {
+            return Err(CloudError::InvalidParameter {
+                name: "voxel_size",
+                value: voxel_size.to_string(),
+                reason: "too small for the extent of the cloud (voxel key exceeds 64 bits)",
+            });
+        }
+        Ok(GridLayout {
+            min_bound,
+            extent,
+            max_index,
+            bits,
+        })
+    }
 }
 
 /// Voxel-grid down-sampling with Open3D `voxel_down_sample` semantics.
@@ -144,26 +180,12 @@ pub fn voxel_downsample(cloud: &PointCloud, voxel_size: f64) -> Result<PointClou
     let Some((min, max)) = finite_bounds(&cloud.points) else {
         return Ok(PointCloud::from_points(Vec::new()));
     };
-    let min_bound = min.coords.cast::<f64>() - Vector3::repeat(voxel_size * 0.5);
-    let extent = max.coords.cast::<f64>() - min_bound;
-    let max_index = extent.map(|e| (e / voxel_size).floor().max(0.0));
-    if max_index.max() >= (1u64 << 62) as f64 {
-        return Err(CloudError::InvalidParameter {
-            name: "voxel_size",
-            value: voxel_size.to_string(),
-            reason: "too small for the extent of the cloud",
-        });
-    }
-    let bx = bits_for(max_index.x as u64);
-    let by = bits_for(max_index.y as u64);
-    let bz = bits_for(max_index.z as u64);
-    if bx + by + bz > 64 {
-        return Err(CloudError::InvalidParameter {
-            name: "voxel_size",
-            value: voxel_size.to_string(),
-            reason: "too small for the extent of the cloud (voxel key exceeds 64 bits)",
-        });
-    }
+    let GridLayout {
+        min_bound,
+        extent,
+        max_index,
+        bits: [bx, by, bz],
+    } = GridLayout::new(&min, &max, voxel_size)?;
     let grid = Grid {
         min_bound,
         axis: AxisIndex::new(voxel_size),
@@ -682,26 +704,11 @@ pub fn voxel_downsample_reference(
     let Some(bounds) = cloud.bounds() else {
         return Ok(PointCloud::from_points(Vec::new()));
     };
-    let min_bound = bounds.min.coords.cast::<f64>() - Vector3::repeat(voxel_size * 0.5);
-    let extent = bounds.max.coords.cast::<f64>() - min_bound;
-    let max_index = extent.map(|e| (e / voxel_size).floor().max(0.0));
-    if max_index.max() >= (1u64 << 62) as f64 {
-        return Err(CloudError::InvalidParameter {
-            name: "voxel_size",
-            value: voxel_size.to_string(),
-            reason: "too small for the extent of the cloud",
-        });
-    }
-    let bx = bits_for(max_index.x as u64);
-    let by = bits_for(max_index.y as u64);
-    let bz = bits_for(max_index.z as u64);
-    if bx + by + bz > 64 {
-        return Err(CloudError::InvalidParameter {
-            name: "voxel_size",
-            value: voxel_size.to_string(),
-            reason: "too small for the extent of the cloud (voxel key exceeds 64 bits)",
-        });
-    }
+    let GridLayout {
+        min_bound,
+        bits: [bx, by, bz],
+        ..
+    } = GridLayout::new(&bounds.min, &bounds.max, voxel_size)?;
     let layout = KeyLayout {
         shift_x: by + bz,
         shift_y: bz,

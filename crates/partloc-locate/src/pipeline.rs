@@ -217,37 +217,22 @@ fn local_scene(
     let c = scene_from_model.cast::<f32>() * Point3f::from(centre);
     let radius = (model.diameter * 0.5 + 3.0 * model.voxel) as f32;
     let r2 = radius * radius;
-    // A linear scan is cheaper than indexing the whole dense scene for one query.
     // The search's dense region (with its cached normals) when it holds the ball.
     if let Some(region) = region
         && let Some(ball) = region.ball(&c, radius)
     {
         return local_scene_in_region(region, model, model_index, scene_from_model, &ball);
     }
-    // (In parallel; rayon's collect keeps the order.)
+    // A linear scan is cheaper than indexing the whole dense scene for one query. (In parallel;
+    // rayon's collect keeps the order.)
     let around: Vec<Point3f> = scene
         .dense_points
         .par_iter()
         .filter(|p| (*p - c).norm_squared() <= r2)
         .copied()
         .collect();
-    let model_from_scene = scene_from_model.inverse().cast::<f32>();
-    let shell = 2.0 * model.voxel as f32;
-    let shell2 = shell * shell;
-    // Most points of the ball (the table around the part) are outside the model's box grown by
-    // the shell: a box test spares them the nearest-neighbour query.
-    let bounds = partloc_core::cloud::Aabb::from_points(model.points.iter());
-    let points: Vec<Point3f> = around
-        .par_iter()
-        .filter(|p| {
-            let q = model_from_scene * **p;
-            let in_box = bounds.as_ref().is_none_or(|b| {
-                (0..3).all(|k| q[k] >= b.min[k] - shell && q[k] <= b.max[k] + shell)
-            });
-            in_box && model_index.nearest(&q).is_some_and(|n| n.dist2 <= shell2)
-        })
-        .copied()
-        .collect();
+    let in_shell = shell_test(model, model_index, scene_from_model);
+    let points: Vec<Point3f> = around.par_iter().filter(|p| in_shell(p)).copied().collect();
     let vp = scene.viewpoint.cast::<f32>();
     // Normals from the 12 nearest shell points: a bounded search (a radius search would gather
     // every point of the dense scan in the ball); enough for point-to-plane residuals.
@@ -273,6 +258,27 @@ fn local_scene(
     }
 }
 
+/// Whether a scene point lies within `2 x voxel` of the model at `scene_from_model` (the shell
+/// of [`LocalScene::points`]). Most points of the ball (the table around the part) are outside
+/// the model's box grown by the shell: a box test spares them the nearest-neighbour query.
+fn shell_test<'a>(
+    model: &'a Model,
+    model_index: &'a KdTree,
+    scene_from_model: &Isometry3,
+) -> impl Fn(&Point3f) -> bool + Sync + 'a {
+    let model_from_scene = scene_from_model.inverse().cast::<f32>();
+    let shell = 2.0 * model.voxel as f32;
+    let shell2 = shell * shell;
+    let bounds = partloc_core::cloud::Aabb::from_points(model.points.iter());
+    move |p: &Point3f| {
+        let q = model_from_scene * p;
+        let in_box = bounds
+            .as_ref()
+            .is_none_or(|b| (0..3).all(|k| q[k] >= b.min[k] - shell && q[k] <= b.max[k] + shell));
+        in_box && model_index.nearest(&q).is_some_and(|n| n.dist2 <= shell2)
+    }
+}
+
 /// [`local_scene`] from the search's dense region: `ball` are the region's points within the
 /// model's bounding sphere; the shell's normals come from the region's cache (PCA of the 12
 /// nearest dense points, where the plain local scene takes the 12 nearest shell points).
@@ -283,20 +289,11 @@ fn local_scene_in_region(
     scene_from_model: &Isometry3,
     ball: &[usize],
 ) -> LocalScene {
-    let model_from_scene = scene_from_model.inverse().cast::<f32>();
-    let shell = 2.0 * model.voxel as f32;
-    let shell2 = shell * shell;
-    let bounds = partloc_core::cloud::Aabb::from_points(model.points.iter());
+    let in_shell = shell_test(model, model_index, scene_from_model);
     let shell_ids: Vec<usize> = ball
         .par_iter()
         .copied()
-        .filter(|&i| {
-            let q = model_from_scene * region.dense[i];
-            let in_box = bounds.as_ref().is_none_or(|b| {
-                (0..3).all(|k| q[k] >= b.min[k] - shell && q[k] <= b.max[k] + shell)
-            });
-            in_box && model_index.nearest(&q).is_some_and(|n| n.dist2 <= shell2)
-        })
+        .filter(|&i| in_shell(&region.dense[i]))
         .collect();
     let points: Vec<Point3f> = shell_ids.iter().map(|&i| region.dense[i]).collect();
     let normals: Vec<Vector3f> = shell_ids.par_iter().map(|&i| region.normal(i)).collect();
@@ -1171,13 +1168,16 @@ impl<'a> ChamferCost<'a> {
         let t = pose.cast::<f32>();
         let sum: f64 = visible
             .iter()
-            .map(|&i| {
-                self.scene_index
-                    .nearest(&(t * self.side_points[i]))
-                    .map_or(self.tau2, |n| n.dist2.min(self.tau2)) as f64
-            })
+            .map(|&i| self.truncated(&self.scene_index, &(t * self.side_points[i])))
             .sum();
         (sum / visible.len() as f64, visible.len())
+    }
+
+    /// The squared distance from `q` to its nearest point in `index`, truncated at one voxel.
+    fn truncated(&self, index: &KdTree, q: &Point3f) -> f64 {
+        index
+            .nearest(q)
+            .map_or(self.tau2, |n| n.dist2.min(self.tau2)) as f64
     }
 
     /// The mean truncated squared distance from the `region` points to the model at `pose`.
@@ -1185,11 +1185,7 @@ impl<'a> ChamferCost<'a> {
         let inv = pose.inverse().cast::<f32>();
         let sum: f64 = region
             .iter()
-            .map(|&i| {
-                self.model_index
-                    .nearest(&(inv * self.object[i]))
-                    .map_or(self.tau2, |n| n.dist2.min(self.tau2)) as f64
-            })
+            .map(|&i| self.truncated(&self.model_index, &(inv * self.object[i])))
             .sum();
         sum / region.len().max(1) as f64
     }
@@ -1407,7 +1403,6 @@ fn refine_and_score(
         scored = visible.len(),
         fitness = s.fitness,
         rmse = s.rmse,
-        noise_ratio = s.rmse / scene.plane_rms.max(1e-6),
         "visibility"
     );
     let min_fitness = match model.kind {

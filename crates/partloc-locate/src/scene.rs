@@ -41,9 +41,6 @@ pub struct Scene {
     pub plane: Option<(nalgebra::Vector3<f64>, f64)>,
     /// Points within this distance of the plane (metres) count as the table.
     pub plane_band: f64,
-    /// RMS distance of the table's inliers to the plane (metres): the scan's noise at the
-    /// table's range. 0 without a table.
-    pub plane_rms: f64,
     /// Diameter (bounding-box diagonal) of the cleaned scene.
     pub diameter: f64,
     /// Which viewing rays carry scene data (see [`Scene::coverage`]), built on first use.
@@ -194,7 +191,6 @@ impl Scene {
         // The table: the dominant plane; removed only for feature matching.
         let mut plane = None;
         let mut plane_band = 0.0;
-        let mut plane_rms = 0.0;
         let mut object_points = None;
         if config.plane.enabled
             && let Some(fit) = partloc_cloud::plane::segment_plane(
@@ -224,7 +220,6 @@ impl Scene {
             let thr = (3.0 * rms).clamp(0.001, config.plane.distance_threshold);
             tracing::debug!(rms, band = thr, "table plane");
             plane_band = thr;
-            plane_rms = rms;
             object_points = Some(
                 grid.points
                     .iter()
@@ -287,7 +282,6 @@ impl Scene {
             object_index,
             plane,
             plane_band,
-            plane_rms,
             diameter,
             coverage: std::sync::OnceLock::new(),
             timings,

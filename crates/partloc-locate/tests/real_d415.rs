@@ -92,18 +92,7 @@ fn x_sweep_steps_are_20_mm() {
                 .scene_from_model
         })
         .collect();
-    for i in 1..4 {
-        let step = poses[i].translation.vector - poses[i - 1].translation.vector;
-        let dr = angle_deg(&poses[i], &poses[i - 1]);
-        eprintln!(
-            "x sweep {}->{}: step [{:.2}, {:.2}, {:.2}] mm, rotation {:.2} deg",
-            i - 1,
-            i,
-            step.x * 1e3,
-            step.y * 1e3,
-            step.z * 1e3,
-            dr
-        );
+    for (i, (step, dr)) in sweep_steps("x sweep", &poses) {
         assert!(
             (step - Vector3::new(0.020, 0.0, 0.0)).norm() < 0.003,
             "step {i}: {:?}",
@@ -111,6 +100,27 @@ fn x_sweep_steps_are_20_mm() {
         );
         assert!(dr < 2.0, "step {i}: rotation differs by {dr:.2} deg");
     }
+}
+
+/// Consecutive poses of a sweep: for each `i >= 1`, the translation from pose `i - 1` to pose
+/// `i` (metres) and the rotation between them (degrees), printed under `label`.
+fn sweep_steps(label: &str, poses: &[Isometry3<f64>]) -> Vec<(usize, (Vector3<f64>, f64))> {
+    (1..poses.len())
+        .map(|i| {
+            let step = poses[i].translation.vector - poses[i - 1].translation.vector;
+            let dr = angle_deg(&poses[i], &poses[i - 1]);
+            eprintln!(
+                "{label} {}->{}: step [{:.2}, {:.2}, {:.2}] mm, rotation {:.2} deg",
+                i - 1,
+                i,
+                step.x * 1e3,
+                step.y * 1e3,
+                step.z * 1e3,
+                dr
+            );
+            (i, (step, dr))
+        })
+        .collect()
 }
 
 /// The thesis's scores of a pose (Open3D's `evaluate_registration` at 5 mm): the fraction of the
@@ -238,18 +248,7 @@ fn cad_mesh_reproduces_the_x_sweep() {
                 .scene_from_model
         })
         .collect();
-    for i in 1..4 {
-        let step = poses[i].translation.vector - poses[i - 1].translation.vector;
-        let dr = angle_deg(&poses[i], &poses[i - 1]);
-        eprintln!(
-            "CAD x sweep {}->{}: step [{:.2}, {:.2}, {:.2}] mm, rotation {:.2} deg",
-            i - 1,
-            i,
-            step.x * 1e3,
-            step.y * 1e3,
-            step.z * 1e3,
-            dr
-        );
+    for (i, (step, dr)) in sweep_steps("CAD x sweep", &poses) {
         assert!(
             (step.norm() - 0.020).abs() < 0.003 && (step.x - 0.020).abs() < 0.003,
             "step {i}: {step:?}"
