@@ -193,22 +193,72 @@ fn expected_visible(model: &Model, scene: &Scene, scene_from_model: &Isometry3) 
 /// The dense scene points around the model at a pose: all of them within the model's bounding
 /// sphere (for the ray checks), and the shell near the model's surface with normals towards the
 /// sensor (for ICP and the scores).
-struct LocalScene {
+struct LocalScene<'r> {
     /// Every dense scene point within the bounding sphere (plus margin).
     around: Vec<Point3f>,
     /// Those within `2 x voxel` of the model's surface at the pose.
     points: Vec<Point3f>,
-    normals: Vec<Vector3f>,
+    /// Their normals, towards the sensor, each computed when ICP first pairs with its point (it
+    /// pairs with a fraction of the shell); see [`LocalScene::normal`].
+    normals: ShellNormals<'r>,
     index: Option<KdTree>,
+    viewpoint: Point3f,
 }
 
-fn local_scene(
+/// Where the shell's normals come from.
+enum ShellNormals<'r> {
+    /// PCA of the 12 nearest shell points, cached per point.
+    Own(Vec<std::sync::OnceLock<Vector3f>>),
+    /// The search's dense region's cache (PCA of the 12 nearest dense points): `ids[j]` is shell
+    /// point `j` in the region.
+    Region {
+        region: &'r ChamferCost<'r>,
+        ids: Vec<usize>,
+    },
+}
+
+impl LocalScene<'_> {
+    /// The normal of shell point `j`, oriented towards the sensor ((0, 0, 1) where its
+    /// neighbourhood is degenerate, as [`partloc_cloud::estimate_normals`]).
+    fn normal(&self, j: usize) -> Vector3f {
+        match &self.normals {
+            ShellNormals::Region { region, ids } => region.normal(ids[j]),
+            ShellNormals::Own(cache) => *cache[j].get_or_init(|| {
+                let p = self.points[j];
+                let Some(index) = &self.index else {
+                    return Vector3f::z();
+                };
+                let mut nb = Vec::with_capacity(12);
+                index.knn(&p, 12, &mut nb);
+                let ids: Vec<u32> = nb.iter().map(|n| n.index as u32).collect();
+                let n = partloc_cloud::normals::pca_normal(&self.points, &ids)
+                    .map_or(Vector3f::z(), |(n, _)| n.cast::<f32>());
+                if n.dot(&(self.viewpoint - p)) < 0.0 {
+                    -n
+                } else {
+                    n
+                }
+            }),
+        }
+    }
+}
+
+impl partloc_registration::NormalField for LocalScene<'_> {
+    fn len(&self) -> usize {
+        self.points.len()
+    }
+    fn normal(&self, i: usize) -> Vector3f {
+        LocalScene::normal(self, i)
+    }
+}
+
+fn local_scene<'r>(
     scene: &Scene,
     model: &Model,
     model_index: &KdTree,
     scene_from_model: &Isometry3,
-    region: Option<&ChamferCost>,
-) -> LocalScene {
+    region: Option<&'r ChamferCost<'r>>,
+) -> LocalScene<'r> {
     let centre = model
         .points
         .iter()
@@ -233,28 +283,18 @@ fn local_scene(
         .collect();
     let in_shell = shell_test(model, model_index, scene_from_model);
     let points: Vec<Point3f> = around.par_iter().filter(|p| in_shell(p)).copied().collect();
-    let vp = scene.viewpoint.cast::<f32>();
     // Normals from the 12 nearest shell points: a bounded search (a radius search would gather
     // every point of the dense scan in the ball); enough for point-to-plane residuals.
-    let index = KdTree::new(&points).ok();
-    let mut normals = match &index {
-        Some(tree) => partloc_cloud::estimate_normals(
-            &partloc_core::PointCloud::from_points(points.clone()),
-            tree,
-            partloc_cloud::NormalSearch::Knn(12),
-        ),
-        None => vec![Vector3f::z(); points.len()],
-    };
-    for (p, n) in points.iter().zip(normals.iter_mut()) {
-        if n.dot(&(vp - p)) < 0.0 {
-            *n = -*n;
-        }
-    }
     LocalScene {
         around,
+        index: KdTree::new(&points).ok(),
+        normals: ShellNormals::Own(
+            (0..points.len())
+                .map(|_| std::sync::OnceLock::new())
+                .collect(),
+        ),
         points,
-        normals,
-        index,
+        viewpoint: scene.viewpoint.cast::<f32>(),
     }
 }
 
@@ -282,13 +322,13 @@ fn shell_test<'a>(
 /// [`local_scene`] from the search's dense region: `ball` are the region's points within the
 /// model's bounding sphere; the shell's normals come from the region's cache (PCA of the 12
 /// nearest dense points, where the plain local scene takes the 12 nearest shell points).
-fn local_scene_in_region(
-    region: &ChamferCost,
+fn local_scene_in_region<'r>(
+    region: &'r ChamferCost<'r>,
     model: &Model,
     model_index: &KdTree,
     scene_from_model: &Isometry3,
     ball: &[usize],
-) -> LocalScene {
+) -> LocalScene<'r> {
     let in_shell = shell_test(model, model_index, scene_from_model);
     let shell_ids: Vec<usize> = ball
         .par_iter()
@@ -296,12 +336,15 @@ fn local_scene_in_region(
         .filter(|&i| in_shell(&region.dense[i]))
         .collect();
     let points: Vec<Point3f> = shell_ids.iter().map(|&i| region.dense[i]).collect();
-    let normals: Vec<Vector3f> = shell_ids.par_iter().map(|&i| region.normal(i)).collect();
     LocalScene {
         around: ball.iter().map(|&i| region.dense[i]).collect(),
         index: KdTree::new(&points).ok(),
         points,
-        normals,
+        normals: ShellNormals::Region {
+            region,
+            ids: shell_ids,
+        },
+        viewpoint: region.viewpoint.cast::<f32>(),
     }
 }
 
@@ -1293,11 +1336,11 @@ fn refine_and_score(
                     .unwrap_or_else(Vector3f::z)
             })
             .collect();
-        let next = partloc_registration::icp(
+        let next = partloc_registration::icp_with_normal_field(
             &src,
             Some(&src_n),
             &local.points,
-            Some(&local.normals),
+            Some(&local),
             local_index,
             &fine,
             &icp_config(

@@ -181,6 +181,33 @@ impl IcpResult {
     }
 }
 
+/// The normals of a target cloud, looked up by point index: a slice, or a field that computes
+/// each normal the first time a correspondence needs it (ICP pairs only a fraction of a dense
+/// target, so most of its normals would be computed for nothing).
+///
+/// `normal(i)` must be a function of `i` alone (not of the order of the calls), so that ICP
+/// stays deterministic on any thread count.
+pub trait NormalField: Sync {
+    /// Number of target points covered.
+    fn len(&self) -> usize;
+    /// Whether it covers no point.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The normal of target point `i` (`i < len()`); zero or NaN where there is none.
+    fn normal(&self, i: usize) -> Vector3f;
+}
+
+impl NormalField for [Vector3f] {
+    fn len(&self) -> usize {
+        <[Vector3f]>::len(self)
+    }
+    #[inline]
+    fn normal(&self, i: usize) -> Vector3f {
+        self[i]
+    }
+}
+
 /// One correspondence as seen by a residual term.
 #[derive(Debug, Clone, Copy)]
 pub struct Pair {
@@ -225,15 +252,15 @@ impl ResidualTerm<3> for PointToPointTerm {
 /// least-squares optimization for point-to-plane ICP", eq. 7-8: `n . (omega x q) =
 /// omega . (q x n)`).
 #[derive(Debug, Clone, Copy)]
-pub struct PointToPlaneTerm<'a> {
+pub struct PointToPlaneTerm<'a, T: NormalField + ?Sized = [Vector3f]> {
     /// Unit normals of the target points.
-    pub target_normals: &'a [Vector3f],
+    pub target_normals: &'a T,
 }
 
-impl ResidualTerm<1> for PointToPlaneTerm<'_> {
+impl<T: NormalField + ?Sized> ResidualTerm<1> for PointToPlaneTerm<'_, T> {
     #[inline]
     fn linearize(&self, pair: &Pair) -> Option<(SVector<f64, 1>, SMatrix<f64, 1, 6>)> {
-        let n = self.target_normals[pair.target_index].cast::<f64>();
+        let n = self.target_normals.normal(pair.target_index).cast::<f64>();
         let len2 = n.norm_squared();
         // A missing (zero or NaN) normal carries no plane: skip the pair.
         if !len2.is_finite() || len2 <= 1e-12 {
@@ -255,16 +282,16 @@ impl ResidualTerm<1> for PointToPlaneTerm<'_> {
 /// the Mahalanobis norm `|L r|` is in metres, close to the point-to-plane distance, and robust
 /// kernel scales mean the same as for the other terms.
 #[derive(Debug, Clone, Copy)]
-pub struct PlaneToPlaneTerm<'a> {
+pub struct PlaneToPlaneTerm<'a, T: NormalField + ?Sized = [Vector3f]> {
     /// Unit normals of the source points (source frame).
     pub source_normals: &'a [Vector3f],
     /// Unit normals of the target points.
-    pub target_normals: &'a [Vector3f],
+    pub target_normals: &'a T,
     /// Covariance along the normal relative to across it. Segal et al. use 1e-3.
     pub epsilon: f64,
 }
 
-impl PlaneToPlaneTerm<'_> {
+impl<T: NormalField + ?Sized> PlaneToPlaneTerm<'_, T> {
     fn disc(&self, n: &Vector3<f64>) -> Matrix3<f64> {
         Matrix3::identity() - n * n.transpose() * (1.0 - self.epsilon)
     }
@@ -276,11 +303,11 @@ fn unit(n: &Vector3f) -> Option<Vector3<f64>> {
     (len2.is_finite() && len2 > 1e-12).then(|| n / len2.sqrt())
 }
 
-impl ResidualTerm<3> for PlaneToPlaneTerm<'_> {
+impl<T: NormalField + ?Sized> ResidualTerm<3> for PlaneToPlaneTerm<'_, T> {
     #[inline]
     fn linearize(&self, pair: &Pair) -> Option<(SVector<f64, 3>, SMatrix<f64, 3, 6>)> {
         let ns = pair.rotation * unit(&self.source_normals[pair.source_index])?;
-        let nt = unit(&self.target_normals[pair.target_index])?;
+        let nt = unit(&self.target_normals.normal(pair.target_index))?;
         let c = self.disc(&nt) + self.disc(&ns);
         let m = c.try_inverse()? * (2.0 * self.epsilon);
         // M = L^T L with L = (Cholesky factor)^T.
@@ -448,6 +475,27 @@ pub fn icp<N: NearestNeighbors>(
     initial_target_from_source: &Isometry3,
     config: &IcpConfig,
 ) -> Result<IcpResult, RegistrationError> {
+    icp_with_normal_field(
+        source_points,
+        source_normals,
+        target_points,
+        target_normals,
+        target_index,
+        initial_target_from_source,
+        config,
+    )
+}
+
+/// [`icp`] with the target normals as any [`NormalField`] (for example computed on first use).
+pub fn icp_with_normal_field<N: NearestNeighbors, T: NormalField + ?Sized>(
+    source_points: &[Point3f],
+    source_normals: Option<&[Vector3f]>,
+    target_points: &[Point3f],
+    target_normals: Option<&T>,
+    target_index: &N,
+    initial_target_from_source: &Isometry3,
+    config: &IcpConfig,
+) -> Result<IcpResult, RegistrationError> {
     config.validate()?;
     if source_points.is_empty() {
         return Err(RegistrationError::Empty("source_points"));
@@ -548,7 +596,7 @@ mod tests {
             rotation: UnitQuaternion::identity(),
         };
         let plane = PointToPlaneTerm {
-            target_normals: &normals,
+            target_normals: &normals[..],
         };
         let (_, j_pt) = PointToPointTerm.linearize(&pair(q)).unwrap();
         // GICP's weight is frozen per iteration, so its Jacobian is L J for a fixed L: check
@@ -556,7 +604,7 @@ mod tests {
         let src_normals = [Vector3f::new(-0.2, 0.1, 0.9).normalize()];
         let gicp = PlaneToPlaneTerm {
             source_normals: &src_normals,
-            target_normals: &normals,
+            target_normals: &normals[..],
             epsilon: 1e-3,
         };
         let (wr, wj) = gicp.linearize(&pair(q)).unwrap();

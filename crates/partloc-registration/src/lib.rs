@@ -60,7 +60,10 @@ pub mod se3;
 
 pub use error::RegistrationError;
 pub use features::{Correspondence, FeatureMatchConfig, match_features};
-pub use icp::{IcpConfig, IcpMethod, IcpResult, RobustKernel, icp, icp_clouds};
+pub use icp::{
+    IcpConfig, IcpMethod, IcpResult, NormalField, RobustKernel, icp, icp_clouds,
+    icp_with_normal_field,
+};
 pub use kabsch::rigid_from_correspondences;
 pub use ppf::{PpfConfig, PpfHypothesis, PpfModel, PpfParts, ppf_match, ppf_match_top};
 pub use ransac::{RansacConfig, RansacResult, ransac_feature_matching, ransac_on_features};

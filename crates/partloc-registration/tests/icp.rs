@@ -15,7 +15,8 @@ use common::{Surface, pose_error, random_transform};
 use partloc_core::Isometry3;
 use partloc_core::knn::NearestNeighbors;
 use partloc_registration::{
-    IcpConfig, IcpMethod, IcpResult, RegistrationError, RobustKernel, evaluate_registration, icp,
+    IcpConfig, IcpMethod, IcpResult, NormalField, RegistrationError, RobustKernel,
+    evaluate_registration, icp, icp_with_normal_field,
 };
 
 const SIGMA: f64 = 0.0005;
@@ -382,6 +383,64 @@ fn bit_identical_on_one_and_two_threads() {
     };
     assert_eq!(bits(&one), bits(&two));
     assert!(one.iterations > 1);
+}
+
+/// Normals handed out on request, counting the distinct points asked for.
+struct CountingField<'a> {
+    normals: &'a [partloc_core::Vector3f],
+    asked: Vec<std::sync::atomic::AtomicBool>,
+}
+
+impl NormalField for CountingField<'_> {
+    fn len(&self) -> usize {
+        self.normals.len()
+    }
+    fn normal(&self, i: usize) -> partloc_core::Vector3f {
+        self.asked[i].store(true, std::sync::atomic::Ordering::Relaxed);
+        self.normals[i]
+    }
+}
+
+#[test]
+fn normal_field_gives_the_slice_result_and_is_asked_only_for_paired_points() {
+    let c = case(80, 10.0, 0.01);
+    let init = perturbed(&c, 800, 5.0, 0.005);
+    for method in [IcpMethod::PointToPlane, IcpMethod::GeneralizedIcp] {
+        let cfg = IcpConfig {
+            max_correspondence_distance: 0.005,
+            ..coarse(method)
+        };
+        let field = CountingField {
+            normals: &c.target.normals,
+            asked: (0..c.target.normals.len())
+                .map(|_| std::sync::atomic::AtomicBool::new(false))
+                .collect(),
+        };
+        let lazy = icp_with_normal_field(
+            &c.source.points,
+            Some(&c.source.normals),
+            &c.target.points,
+            Some(&field),
+            &c.target_index,
+            &init,
+            &cfg,
+        )
+        .unwrap();
+        let eager = run(&c, &init, &cfg);
+        assert_eq!(lazy, eager, "{method:?}");
+        let asked = field
+            .asked
+            .iter()
+            .filter(|a| a.load(std::sync::atomic::Ordering::Relaxed))
+            .count();
+        // Each iteration pairs the 3000 source points with at most 3000 of the 5000 target
+        // points; as the pose settles the union over iterations grows little beyond that
+        // (measured: 3489), so a field that is asked for everything fails.
+        assert!(
+            asked > c.source.points.len() / 2 && asked < 4000,
+            "{method:?}: {asked}"
+        );
+    }
 }
 
 #[test]
