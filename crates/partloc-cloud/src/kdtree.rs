@@ -387,6 +387,18 @@ impl NearestNeighbors for KdTree {
         })
     }
 
+    fn nearest_within(&self, query: &Point3f, max_dist2: f32) -> Option<Neighbor> {
+        if self.points.is_empty() || !is_finite(query) || max_dist2.is_nan() {
+            return None;
+        }
+        self.exact()
+            .nearest_within(query, max_dist2)
+            .map(|(index, dist2)| Neighbor {
+                index: index as usize,
+                dist2,
+            })
+    }
+
     fn knn(&self, query: &Point3f, k: usize, out: &mut Vec<Neighbor>) {
         self.knn_bounded(query, k, f32::INFINITY, out);
     }
@@ -506,6 +518,18 @@ impl ExactTree {
         };
         self.search(query, &mut best);
         best.dist2.is_finite().then_some((best.index, best.dist2))
+    }
+
+    /// [`Self::nearest`] among the points with `dist2 <= r2` (not NaN): the search starts with
+    /// `r2` as its bound, so it prunes every cell beyond it from the start. `query` is finite.
+    fn nearest_within(&self, query: &Point3f, r2: f32) -> Option<(u32, f32)> {
+        // `index = u32::MAX` loses every tie, so a point at exactly `r2` is still taken.
+        let mut best = NearestOne {
+            dist2: r2,
+            index: u32::MAX,
+        };
+        self.search(query, &mut best);
+        (best.index != u32::MAX && best.dist2.is_finite()).then_some((best.index, best.dist2))
     }
 
     /// The at most `k` (`1..=EXACT_KNN_MAX`) nearest points with `dist2 <= r2` (which may be

@@ -59,6 +59,9 @@ proptest! {
         let (mut a, mut b) = (Vec::new(), Vec::new());
         for q in &queries {
             prop_assert_eq!(tree.nearest(q), bf.nearest(q));
+            // Radii on the lattice's distances: a nearest point exactly at the bound is kept.
+            let r2 = radius * radius;
+            prop_assert_eq!(tree.nearest_within(q, r2), bf.nearest_within(q, r2), "within {}", radius);
             tree.knn(q, k, &mut a);
             bf.knn(q, k, &mut b);
             prop_assert_eq!(&a, &b, "knn k={}", k);
@@ -114,6 +117,8 @@ fn non_finite_query_returns_nothing() {
     let bf = BruteForce::new(&pts);
     let q = Point3f::new(f32::NAN, 0.0, 0.0);
     assert_eq!(tree.nearest(&q), bf.nearest(&q));
+    assert_eq!(tree.nearest_within(&q, f32::INFINITY), None);
+    assert_eq!(tree.nearest_within(&pts[0], f32::NAN), None);
     let mut out = vec![];
     tree.within_radius(&q, f32::INFINITY, &mut out);
     assert!(out.is_empty());
@@ -222,6 +227,12 @@ proptest! {
         for &(x, y, z) in &queries {
             let q = lattice_point(x, y, z, step * 0.5);
             prop_assert_eq!(tree.nearest(&q), bf.nearest(&q), "query {:?}", q);
+            // Bounds at lattice distances (ties exactly at the bound) and between them.
+            for r2 in [0.0, 0.25, 0.5, 0.75, 1.0, 2.25].map(|f| f * step * step) {
+                prop_assert_eq!(
+                    tree.nearest_within(&q, r2), bf.nearest_within(&q, r2), "within2 {}, query {:?}", r2, q
+                );
+            }
             tree.knn(&q, 12, &mut a);
             bf.knn(&q, 12, &mut b);
             prop_assert_eq!(&a, &b, "knn 12, query {:?}", q);
@@ -247,6 +258,9 @@ proptest! {
             // Every other query sits on a cloud point (distance 0).
             let q = if i % 2 == 0 { pts[i * 7919 % pts.len()] } else { Point3f::new(x, y, z) };
             prop_assert_eq!(tree.nearest(&q), bf.nearest(&q), "query {:?}", q);
+            for r2 in [0.0f32, 1e-4, 0.01, 0.1, 1.0, f32::INFINITY] {
+                prop_assert_eq!(tree.nearest_within(&q, r2), bf.nearest_within(&q, r2));
+            }
         }
     }
 }

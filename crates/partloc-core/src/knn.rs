@@ -34,6 +34,13 @@ pub trait NearestNeighbors: Sync {
     /// The nearest point, `None` for an empty index.
     fn nearest(&self, query: &Point3f) -> Option<Neighbor>;
 
+    /// The nearest point when it is within squared distance `max_dist2` (inclusive), else
+    /// `None`: the same as `nearest(query).filter(|n| n.dist2 <= max_dist2)`, which an index may
+    /// answer faster (ICP, fitness and truncated distances ask only about near points).
+    fn nearest_within(&self, query: &Point3f, max_dist2: f32) -> Option<Neighbor> {
+        self.nearest(query).filter(|n| n.dist2 <= max_dist2)
+    }
+
     /// The `k` nearest points, sorted (fewer when the index is smaller). Clears `out` first.
     fn knn(&self, query: &Point3f, k: usize, out: &mut Vec<Neighbor>);
 

@@ -146,8 +146,7 @@ fn score(
             local
                 .index
                 .as_ref()
-                .and_then(|ix| ix.nearest(&(t * p)))
-                .filter(|n| n.dist2 <= max_d2)
+                .and_then(|ix| ix.nearest_within(&(t * p), max_d2))
                 .map(|n| n.dist2)
         })
         .collect();
@@ -315,7 +314,7 @@ fn shell_test<'a>(
         let in_box = bounds
             .as_ref()
             .is_none_or(|b| (0..3).all(|k| q[k] >= b.min[k] - shell && q[k] <= b.max[k] + shell));
-        in_box && model_index.nearest(&q).is_some_and(|n| n.dist2 <= shell2)
+        in_box && model_index.nearest_within(&q, shell2).is_some()
     }
 }
 
@@ -895,8 +894,8 @@ fn front_fitness(model: &Model, scene: &Scene, pose: &Isometry3, max_distance: f
         .filter(|&&i| {
             scene
                 .points_index
-                .nearest(&(t * model.points[i]))
-                .is_some_and(|nb| nb.dist2 <= max_d2)
+                .nearest_within(&(t * model.points[i]), max_d2)
+                .is_some()
         })
         .count();
     hit as f64 / visible.len() as f64
@@ -1219,8 +1218,8 @@ impl<'a> ChamferCost<'a> {
     /// The squared distance from `q` to its nearest point in `index`, truncated at one voxel.
     fn truncated(&self, index: &KdTree, q: &Point3f) -> f64 {
         index
-            .nearest(q)
-            .map_or(self.tau2, |n| n.dist2.min(self.tau2)) as f64
+            .nearest_within(q, self.tau2)
+            .map_or(self.tau2, |n| n.dist2) as f64
     }
 
     /// The mean truncated squared distance from the `region` points to the model at `pose`.

@@ -70,8 +70,10 @@ pub(crate) fn inlier_neighbor<N: NearestNeighbors>(
     q: &Point3<f64>,
     max_distance2: f64,
 ) -> Option<Neighbor> {
-    let n = index.nearest(&q.cast::<f32>())?;
-    ((n.dist2 as f64) <= max_distance2).then_some(n)
+    // The f32 bound may round up: the f64 test decides (the nearest point is the same).
+    index
+        .nearest_within(&q.cast::<f32>(), max_distance2 as f32)
+        .filter(|n| (n.dist2 as f64) <= max_distance2)
 }
 
 /// Scores `target_from_source` like Open3D's `evaluate_registration`: every finite source point
