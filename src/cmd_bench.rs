@@ -3,7 +3,6 @@
 use crate::input::{UnitArg, load_config, load_model, load_scene};
 use anyhow::{Context, Result};
 use partloc_locate::{Model, Scene, Timings, locate};
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -45,6 +44,51 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
+/// Stage times of repeated runs (or of many images), for their medians. A stage missing from
+/// a run counts as 0 ms there, so that each median is over every run.
+#[derive(Debug, Default)]
+pub struct StageTimes {
+    /// Stages in the order first seen, each with its times (ms) per run.
+    stages: Vec<(String, Vec<f64>)>,
+    totals: Vec<f64>,
+}
+
+impl StageTimes {
+    /// Adds one run: its stage times and its wall total (ms).
+    pub fn add(&mut self, timings: &Timings, total_ms: f64) {
+        let runs = self.totals.len();
+        for (s, ms) in &timings.0 {
+            match self.stages.iter_mut().find(|(name, _)| name == s) {
+                Some((_, v)) => v.push(*ms),
+                None => {
+                    let mut v = vec![0.0; runs];
+                    v.push(*ms);
+                    self.stages.push((s.clone(), v));
+                }
+            }
+        }
+        self.totals.push(total_ms);
+        for (_, v) in &mut self.stages {
+            v.resize(runs + 1, 0.0);
+        }
+    }
+
+    /// One line per stage, then the total: `  NAME median X ms`.
+    pub fn lines(&self) -> Vec<String> {
+        let mut out: Vec<String> = self
+            .stages
+            .iter()
+            .map(|(s, v)| format!("  {s:<18} median {:8.2} ms", median(&mut v.clone())))
+            .collect();
+        out.push(format!(
+            "  {:<18} median {:8.2} ms",
+            "total",
+            median(&mut self.totals.clone())
+        ));
+        out
+    }
+}
+
 pub fn run(args: BenchArgs) -> Result<()> {
     let config = load_config(args.config.as_deref())?;
     let (scene_cloud, _) = load_scene(&args.scene, args.scene_units)?;
@@ -53,9 +97,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         .iter()
         .map(|p| load_model(p, args.model_units, &config).map(|(m, _)| m))
         .collect::<Result<_>>()?;
-    let mut stages: BTreeMap<String, Vec<f64>> = BTreeMap::new();
-    let mut order: Vec<String> = Vec::new();
-    let mut totals = Vec::new();
+    let mut stages = StageTimes::default();
     let mut last = None;
     for run in 0..=args.runs {
         let t0 = Instant::now();
@@ -81,13 +123,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         if run == 0 {
             continue; // warm-up
         }
-        for (s, ms) in &timings.0 {
-            if !stages.contains_key(s) {
-                order.push(s.clone());
-            }
-            stages.entry(s.clone()).or_default().push(*ms);
-        }
-        totals.push(total);
+        stages.add(&timings, total);
         last = Some(result);
     }
     println!(
@@ -100,12 +136,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
             "prepared every run"
         }
     );
-    for s in &order {
-        if let Some(v) = stages.get_mut(s) {
-            println!("  {s:<18} median {:8.2} ms", median(v));
-        }
+    for line in stages.lines() {
+        println!("{line}");
     }
-    println!("  {:<18} median {:8.2} ms", "total", median(&mut totals));
     if let Some(r) = last {
         match r.found.clone().or_else(|| r.best().cloned()) {
             Some(c) => println!(

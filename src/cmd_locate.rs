@@ -83,6 +83,7 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
             render_dir: args.render_png.as_deref(),
             with_rejected: args.with_rejected,
             find: &args.find,
+            stage_medians: verbose > 0,
         };
         return crate::cmd_locate_bop::run(root, &options, &config);
     }

@@ -23,6 +23,8 @@ pub struct BopOptions<'a> {
     pub with_rejected: bool,
     /// Objects to look for in every image instead of the targets (empty: the targets).
     pub find: &'a [u32],
+    /// Print each stage's median time per image at the end (stderr).
+    pub stage_medians: bool,
 }
 
 /// Runs the localization on every target of `test_targets_bop19.json` (or, without one, every
@@ -41,6 +43,7 @@ pub fn run(root: &Path, options: &BopOptions, config: &LocateConfig) -> Result<(
         render_dir,
         with_rejected,
         find,
+        stage_medians,
     } = *options;
     let dataset = BopDataset::open(root, split)?;
     if let Some(dir) = render_dir {
@@ -113,6 +116,8 @@ pub fn run(root: &Path, options: &BopOptions, config: &LocateConfig) -> Result<(
     let mut asked = 0usize;
     // The pixel rays of the last camera: BOP images of a scene share their intrinsics.
     let mut projector: Option<(partloc_core::camera::CameraModel, DepthProjector)> = None;
+    // Per image, every stage's time summed over the image's objects (ms).
+    let mut stages = crate::cmd_bench::StageTimes::default();
     for (&(scene_id, im_id), objs) in &jobs {
         let image = dataset
             .scene(scene_id)
@@ -121,7 +126,9 @@ pub fn run(root: &Path, options: &BopOptions, config: &LocateConfig) -> Result<(
                 format!("target scene {scene_id} image {im_id} is not in the dataset")
             })?;
         let t = Instant::now();
+        let mut timings = partloc_locate::Timings::default();
         let depth = image.read_depth()?;
+        timings.push("read_depth", t.elapsed().as_secs_f64() * 1e3);
         if projector.as_ref().is_none_or(|(c, _)| *c != image.camera) {
             let p = DepthProjector::new(&image.camera).with_context(|| {
                 format!("camera of scene {scene_id} image {im_id} (scene_camera.json)")
@@ -133,6 +140,7 @@ pub fn run(root: &Path, options: &BopOptions, config: &LocateConfig) -> Result<(
             .map(|(_, p)| p.cloud(&depth, image.depth_scale_mm * 1e-3, None))
             .context("no camera")?
             .with_context(|| format!("{}", image.depth_path.display()))?;
+        timings.push("depth_to_cloud", t.elapsed().as_secs_f64() * 1e3 - timings.total());
         let mut image_results = Vec::new();
         // (object, pose, accepted) to draw.
         let mut drawn: Vec<(u32, partloc_core::Isometry3, bool)> = Vec::new();
@@ -147,6 +155,8 @@ pub fn run(root: &Path, options: &BopOptions, config: &LocateConfig) -> Result<(
                 }
             };
             let r = locate(&scene, std::slice::from_ref(model), config)?;
+            timings.extend(&scene.timings);
+            timings.extend(&r.timings);
             if let Some(c) = r.found.as_ref().or_else(|| r.best()) {
                 drawn.push((*obj, c.scene_from_model, r.found.is_some()));
             }
@@ -158,6 +168,7 @@ pub fn run(root: &Path, options: &BopOptions, config: &LocateConfig) -> Result<(
             }
         }
         let secs = t.elapsed().as_secs_f64();
+        stages.add(&timings, secs * 1e3);
         if let Some(dir) = render_dir {
             let png = dir.join(format!("{scene_id:06}_{im_id:06}.png"));
             render_image_png(&png, image, &depth, &meshes, &drawn)?;
@@ -175,6 +186,12 @@ pub fn run(root: &Path, options: &BopOptions, config: &LocateConfig) -> Result<(
         bar.inc(1);
     }
     bar.finish_and_clear();
+    if stage_medians {
+        eprintln!("median per image over {} images:", jobs.len());
+        for line in stages.lines() {
+            eprintln!("{line}");
+        }
+    }
     partloc_io::bop::write_results_csv(out, &results)?;
     eprintln!(
         "{found} of {asked} targets found in {} images; results in {} ({:.1} s)",

@@ -44,6 +44,58 @@ pub struct Model {
     /// Near self-symmetries (model-frame transforms other than the identity) whose poses a
     /// scan may confuse with the true one (CAD surfaces without a symmetry axis).
     pub ambiguities: Vec<Isometry3>,
+    /// Search structures over the model's own points, built on first use.
+    pub(crate) indexes: ModelIndexes,
+}
+
+/// Search structures over a model's own points, built when a search first needs them and then
+/// shared by every scene the model is located in (a robot cell locates one prepared model in
+/// frame after frame). A clone starts empty.
+#[derive(Debug, Default)]
+pub(crate) struct ModelIndexes {
+    points: std::sync::OnceLock<Option<KdTree>>,
+    dense: std::sync::OnceLock<Option<KdTree>>,
+    /// The dense points thinned to one per half-voxel cell (the chamfer cost's model side).
+    half_voxel_sample: std::sync::OnceLock<Vec<usize>>,
+}
+
+impl Clone for ModelIndexes {
+    fn clone(&self) -> Self {
+        ModelIndexes::default()
+    }
+}
+
+impl Model {
+    /// A kd-tree over [`Model::points`] (`None` only for more than `u32::MAX` points).
+    pub(crate) fn points_index(&self) -> Option<&KdTree> {
+        self.indexes
+            .points
+            .get_or_init(|| KdTree::new(&self.points).ok())
+            .as_ref()
+    }
+
+    /// A kd-tree over [`Model::dense_points`].
+    pub(crate) fn dense_index(&self) -> Option<&KdTree> {
+        self.indexes
+            .dense
+            .get_or_init(|| KdTree::new(&self.dense_points).ok())
+            .as_ref()
+    }
+
+    /// Indices of the dense points thinned to one per half-voxel grid cell.
+    pub(crate) fn half_voxel_sample(&self) -> &[usize] {
+        self.indexes.half_voxel_sample.get_or_init(|| {
+            grid_representatives(&self.dense_points, 0..self.dense_points.len(), self.voxel / 2.0)
+        })
+    }
+
+    /// The normal of dense point `i` ((0, 0, 1) where the model has none).
+    pub(crate) fn dense_normal(&self, i: usize) -> Vector3f {
+        self.dense_normals
+            .get(i)
+            .copied()
+            .unwrap_or_else(Vector3f::z)
+    }
 }
 
 /// One point per cell of a grid of `step` (the first in the given order): a deterministic
@@ -238,6 +290,7 @@ impl Model {
             ppf,
             symmetry_axis,
             ambiguities,
+            indexes: ModelIndexes::default(),
         })
     }
 

@@ -568,6 +568,7 @@ impl Model {
             ppf,
             symmetry_axis,
             ambiguities,
+            indexes: Default::default(),
         })
     }
 }
@@ -635,6 +636,7 @@ mod tests {
                 nalgebra::Translation3::new(0.001, 0.002, -0.003),
                 nalgebra::UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
             )],
+            indexes: Default::default(),
         }
     }
 

@@ -388,8 +388,9 @@ fn align_model(
     );
     if let Some(ppf) = &model.ppf {
         let targets = neighbourhood_targets(model, scene, config);
-        let model_tree =
-            KdTree::new(&model.points).map_err(|e| LocateError::Other(e.to_string()))?;
+        let model_tree = model
+            .points_index()
+            .ok_or_else(|| LocateError::Other("model too large to index".into()))?;
         let mut sw0 = Stopwatch::start();
         // The chamfer cost tells a CAD part from its near-symmetric turns; a recorded view is
         // ranked by its fitness (it holds only what the sensor saw, table bits included).
@@ -431,7 +432,9 @@ fn align_model(
     let distances =
         crate::matching::DescriptorDistances::new(&model.features, &scene.object_features, &needed);
     timings.push("feature_matching", sw.lap());
-    let model_tree = KdTree::new(&model.points).map_err(|e| LocateError::Other(e.to_string()))?;
+    let model_tree = model
+        .points_index()
+        .ok_or_else(|| LocateError::Other("model too large to index".into()))?;
     let mut coarse: Vec<Coarse> = Vec::new();
     let mut raw: Vec<Isometry3> = Vec::new();
     let mut refined: Vec<(Isometry3, Candidate)> = Vec::new();
@@ -1056,7 +1059,7 @@ struct ChamferCost<'a> {
     dense_normals: Vec<std::sync::OnceLock<Vector3f>>,
     /// The off-table voxel points (the scene side of the cost takes those near the pose).
     object: &'a [Point3f],
-    model_index: KdTree,
+    model_index: &'a KdTree,
     /// The model side's sample: the dense points thinned to half a voxel (a mean over them
     /// sees the same features at a fraction of the queries), with their normals.
     side_points: Vec<Point3f>,
@@ -1087,11 +1090,7 @@ impl<'a> ChamferCost<'a> {
             .copied()
             .collect();
         let scene_index = KdTree::new(&around).ok()?;
-        let side = crate::model::grid_representatives(
-            &model.dense_points,
-            0..model.dense_points.len(),
-            model.voxel / 2.0,
-        );
+        let side = model.half_voxel_sample();
         Some(ChamferCost {
             model,
             viewpoint: scene.viewpoint,
@@ -1103,18 +1102,9 @@ impl<'a> ChamferCost<'a> {
             region_radius: radius,
             scene_index,
             object: &scene.object_points,
-            model_index: KdTree::new(&model.dense_points).ok()?,
+            model_index: model.dense_index()?,
             side_points: side.iter().map(|&i| model.dense_points[i]).collect(),
-            side_normals: side
-                .iter()
-                .map(|&i| {
-                    model
-                        .dense_normals
-                        .get(i)
-                        .copied()
-                        .unwrap_or_else(Vector3f::z)
-                })
-                .collect(),
+            side_normals: side.iter().map(|&i| model.dense_normal(i)).collect(),
             model_centre,
             tau2: (model.voxel * model.voxel) as f32,
         })
@@ -1325,16 +1315,7 @@ fn refine_and_score(
             break;
         };
         let src: Vec<Point3f> = visible.iter().map(|&i| model.dense_points[i]).collect();
-        let src_n: Vec<Vector3f> = visible
-            .iter()
-            .map(|&i| {
-                model
-                    .dense_normals
-                    .get(i)
-                    .copied()
-                    .unwrap_or_else(Vector3f::z)
-            })
-            .collect();
+        let src_n: Vec<Vector3f> = visible.iter().map(|&i| model.dense_normal(i)).collect();
         let next = partloc_registration::icp_with_normal_field(
             &src,
             Some(&src_n),
@@ -1466,14 +1447,7 @@ fn refine_and_score(
         let band = scene.plane_band;
         let world_normals: Vec<Vector3f> = self_visible
             .iter()
-            .map(|&i| {
-                t.rotation
-                    * model
-                        .dense_normals
-                        .get(i)
-                        .copied()
-                        .unwrap_or_else(Vector3f::z)
-            })
+            .map(|&i| t.rotation * model.dense_normal(i))
             .collect();
         let c = crate::visibility::silhouette_continuation(
             &world,
@@ -1588,10 +1562,10 @@ pub fn evaluate_pose(
     max_distance: f64,
 ) -> (f64, f64) {
     let all: Vec<usize> = (0..model.dense_points.len()).collect();
-    let Ok(model_tree) = KdTree::new(&model.points) else {
+    let Some(model_tree) = model.points_index() else {
         return (0.0, f64::INFINITY);
     };
-    let local = local_scene(scene, model, &model_tree, scene_from_model, None);
+    let local = local_scene(scene, model, model_tree, scene_from_model, None);
     let s = score(model, &local, scene_from_model, max_distance, &all);
     (s.fitness, s.rmse)
 }
