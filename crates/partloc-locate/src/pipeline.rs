@@ -1217,7 +1217,7 @@ impl<'a> ChamferCost<'a> {
         let inv = pose.inverse().cast::<f32>();
         let sum: f64 = region
             .iter()
-            .map(|&i| self.truncated(&self.model_index, &(inv * self.object[i])))
+            .map(|&i| self.truncated(self.model_index, &(inv * self.object[i])))
             .sum();
         sum / region.len().max(1) as f64
     }
