@@ -639,27 +639,23 @@ impl RayCoverage {
             let (u, v) = (d.dot(&x) / dz, d.dot(&y) / dz);
             (u.abs() < 5.7 && v.abs() < 5.7).then_some([u, v])
         };
-        let uv: Vec<[f32; 2]> = points
-            .par_iter()
-            .with_min_len(8192)
-            .filter_map(tangent)
-            .collect();
-        if uv.is_empty() {
-            return None;
-        }
-        // Minimum and maximum do not depend on the order of reduction.
-        let (lo, hi) = uv
-            .par_iter()
-            .with_min_len(8192)
-            .fold(
-                || ([f32::MAX; 2], [f32::MIN; 2]),
-                |(lo, hi), q| {
-                    (
-                        [lo[0].min(q[0]), lo[1].min(q[1])],
-                        [hi[0].max(q[0]), hi[1].max(q[1])],
-                    )
-                },
-            )
+        // Two passes over the points, none stored: the bounds, then the occupied cells. Minimum
+        // and maximum do not depend on the order of reduction, and marking a cell is idempotent,
+        // so both are the same on any thread count.
+        const CHUNK: usize = 16384;
+        let (lo, hi) = points
+            .par_chunks(CHUNK)
+            .map(|chunk| {
+                chunk.iter().filter_map(tangent).fold(
+                    ([f32::MAX; 2], [f32::MIN; 2]),
+                    |(lo, hi), q| {
+                        (
+                            [lo[0].min(q[0]), lo[1].min(q[1])],
+                            [hi[0].max(q[0]), hi[1].max(q[1])],
+                        )
+                    },
+                )
+            })
             .reduce(
                 || ([f32::MAX; 2], [f32::MIN; 2]),
                 |a, b| {
@@ -669,16 +665,28 @@ impl RayCoverage {
                     )
                 },
             );
+        if lo[0] > hi[0] {
+            // No point in front of the viewpoint.
+            return None;
+        }
         let span = (hi[0] - lo[0]).max(hi[1] - lo[1]);
         let cell = cell.max(span / 2047.0).max(1e-6);
         let width = ((hi[0] - lo[0]) / cell) as usize + 1;
         let height = ((hi[1] - lo[1]) / cell) as usize + 1;
-        let mut count = vec![0u32; width * height];
-        for q in &uv {
-            let i = (((q[0] - lo[0]) / cell) as usize).min(width - 1);
-            let j = (((q[1] - lo[1]) / cell) as usize).min(height - 1);
-            count[j * width + i] = 1;
-        }
+        let occupied: Vec<std::sync::atomic::AtomicBool> = (0..width * height)
+            .map(|_| std::sync::atomic::AtomicBool::new(false))
+            .collect();
+        points.par_chunks(CHUNK).for_each(|chunk| {
+            for q in chunk.iter().filter_map(tangent) {
+                let i = (((q[0] - lo[0]) / cell) as usize).min(width - 1);
+                let j = (((q[1] - lo[1]) / cell) as usize).min(height - 1);
+                occupied[j * width + i].store(true, std::sync::atomic::Ordering::Relaxed);
+            }
+        });
+        let count: Vec<u32> = occupied
+            .into_iter()
+            .map(|o| u32::from(o.into_inner()))
+            .collect();
         let w1 = width + 1;
         let mut sat = vec![0u32; w1 * (height + 1)];
         for j in 0..height {
