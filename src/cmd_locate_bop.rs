@@ -140,7 +140,10 @@ pub fn run(root: &Path, options: &BopOptions, config: &LocateConfig) -> Result<(
             .map(|(_, p)| p.cloud(&depth, image.depth_scale_mm * 1e-3, None))
             .context("no camera")?
             .with_context(|| format!("{}", image.depth_path.display()))?;
-        timings.push("depth_to_cloud", t.elapsed().as_secs_f64() * 1e3 - timings.total());
+        timings.push(
+            "depth_to_cloud",
+            t.elapsed().as_secs_f64() * 1e3 - timings.total(),
+        );
         let mut image_results = Vec::new();
         // (object, pose, accepted) to draw.
         let mut drawn: Vec<(u32, partloc_core::Isometry3, bool)> = Vec::new();

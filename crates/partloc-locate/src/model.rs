@@ -85,7 +85,11 @@ impl Model {
     /// Indices of the dense points thinned to one per half-voxel grid cell.
     pub(crate) fn half_voxel_sample(&self) -> &[usize] {
         self.indexes.half_voxel_sample.get_or_init(|| {
-            grid_representatives(&self.dense_points, 0..self.dense_points.len(), self.voxel / 2.0)
+            grid_representatives(
+                &self.dense_points,
+                0..self.dense_points.len(),
+                self.voxel / 2.0,
+            )
         })
     }
 

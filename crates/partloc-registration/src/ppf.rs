@@ -638,10 +638,16 @@ pub fn ppf_match_top<N: NearestNeighbors>(
                     vec![0u32; model.len() * n_rot],
                     Vec::<Neighbor>::new(),
                     Vec::<u32>::new(),
+                    Vec::<u32>::new(),
                 )
             },
-            |(acc, neighbours, keys), &r| {
-                acc.fill(0);
+            |(acc, neighbours, keys, touched), &r| {
+                // Only the cells voted for are non-zero: reset those (the accumulator is
+                // model points x rotation bins, mostly untouched by one reference).
+                for &cell in touched.iter() {
+                    acc[cell as usize] = 0;
+                }
+                touched.clear();
                 let sr = &scene_points[r];
                 let nr = &scene_normals[r];
                 if !(sr.coords.iter().all(|v| v.is_finite()) && nr.iter().all(|v| v.is_finite())) {
@@ -672,11 +678,15 @@ pub fn ppf_match_top<N: NearestNeighbors>(
                                 a -= 2.0 * PI;
                             }
                             let bin = (((a + PI) * rot_scale) as usize).min(n_rot - 1);
-                            acc[m as usize * n_rot + bin] += 1;
+                            let cell = m as usize * n_rot + bin;
+                            if acc[cell] == 0 {
+                                touched.push(cell as u32);
+                            }
+                            acc[cell] += 1;
                         }
                     }
                 }
-                top_peaks(acc, n_rot, config.peaks_per_reference)
+                top_peaks(acc, touched, config.peaks_per_reference)
                     .into_iter()
                     .map(|(cell, votes)| Peak {
                         scene_ref: r,
@@ -698,8 +708,33 @@ pub fn ppf_match_top<N: NearestNeighbors>(
     Ok(cluster_poses(&poses, config, max_hypotheses))
 }
 
-/// The `k` cells with the most votes (ties: lowest cell first), zero cells excluded.
-fn top_peaks(acc: &[u32], _n_rot: usize, k: usize) -> Vec<(usize, u32)> {
+/// The `k` cells with the most votes (ties: lowest cell first), zero cells excluded. `touched`
+/// lists every non-zero cell of `acc` once, in any order.
+fn top_peaks(acc: &[u32], touched: &[u32], k: usize) -> Vec<(usize, u32)> {
+    let mut best: Vec<(usize, u32)> = Vec::with_capacity(k + 1);
+    if k == 0 {
+        return best;
+    }
+    // Ranked by (votes descending, cell ascending), so the visiting order does not matter.
+    let before = |a: (usize, u32), b: (usize, u32)| a.1 > b.1 || (a.1 == b.1 && a.0 < b.0);
+    for &cell in touched {
+        let c = (cell as usize, acc[cell as usize]);
+        if c.1 == 0 || (best.len() == k && !before(c, best[k - 1])) {
+            continue;
+        }
+        let pos = best
+            .iter()
+            .position(|&b| before(c, b))
+            .unwrap_or(best.len());
+        best.insert(pos, c);
+        best.truncate(k);
+    }
+    best
+}
+
+/// [`top_peaks`] by a scan of every cell: the reference for its tests.
+#[cfg(test)]
+fn top_peaks_dense(acc: &[u32], k: usize) -> Vec<(usize, u32)> {
     let mut best: Vec<(usize, u32)> = Vec::with_capacity(k + 1);
     for (cell, &v) in acc.iter().enumerate() {
         if v == 0 || (best.len() == k && v <= best[k - 1].1) {
@@ -815,6 +850,26 @@ mod tests {
     use super::*;
     use partloc_core::knn::BruteForce;
     use rand::{RngExt, SeedableRng};
+
+    proptest::proptest! {
+        /// The sparse peak search (touched cells, any order) equals the scan of every cell,
+        /// ties (few distinct vote counts) included.
+        #[test]
+        fn top_peaks_over_touched_cells_equals_the_dense_scan(
+            votes in proptest::collection::vec(proptest::prop_oneof![
+                3 => proptest::strategy::Just(0u32), 2 => 1u32..4, 1 => 0u32..50
+            ], 1..400),
+            k in 1usize..8,
+            rotate in 0usize..400,
+        ) {
+            let mut touched: Vec<u32> =
+                (0..votes.len() as u32).filter(|&c| votes[c as usize] > 0).collect();
+            let r = rotate % touched.len().max(1);
+            touched.rotate_left(r);
+            touched.reverse();
+            proptest::prop_assert_eq!(top_peaks(&votes, &touched, k), top_peaks_dense(&votes, k));
+        }
+    }
 
     /// Oriented points on the surface of a box of half sizes `h`, about `step` apart.
     fn box_surface(h: [f32; 3], step: f32) -> (Vec<Point3f>, Vec<Vector3f>) {
