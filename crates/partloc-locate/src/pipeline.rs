@@ -1433,7 +1433,8 @@ fn refine_and_score(
         ModelKind::PartialView => config.decision.min_fitness,
     };
     timings.push("refine_fit", sw.lap());
-    let under = under_table(&model.dense_points, scene, model.voxel, &fine);
+    // The refined pose: the band alone.
+    let under = under_table(&model.dense_points, scene, 0.0, &fine);
     let mut accepted = s.fitness >= min_fitness
         && s.rmse <= config.decision.max_rmse
         && see_through <= config.decision.max_see_through
@@ -1489,12 +1490,16 @@ fn refine_and_score(
 }
 
 /// The fraction of `points` (model frame) that `scene_from_model` puts below the table plane by
-/// more than the table's band and a voxel (the scan's noise and the pose's own error). 0 when
-/// the scene has no table.
+/// more than the table's band (three times the scatter of single table points about the plane)
+/// plus `margin` (for a pose that is not refined yet). The plane is fitted to thousands of
+/// points and a refined pose to hundreds, so a part resting on the table reaches into it by far
+/// less than the band (measured on parts_single_v1 at the ground-truth poses: at most 0.45
+/// band); a part whose flange or plate was fitted onto the table top, the rest of it sunk into
+/// the table, reaches a band or more. 0 when the scene has no table.
 pub(crate) fn under_table(
     points: &[Point3f],
     scene: &Scene,
-    voxel: f64,
+    margin: f64,
     scene_from_model: &Isometry3,
 ) -> f64 {
     let Some((n, d)) = scene.plane else {
@@ -1503,7 +1508,7 @@ pub(crate) fn under_table(
     if points.is_empty() {
         return 0.0;
     }
-    let depth = (scene.plane_band + voxel) as f32;
+    let depth = (scene.plane_band + margin) as f32;
     let t = scene_from_model.cast::<f32>();
     let n = n.cast::<f32>();
     let d = d as f32;
@@ -1627,5 +1632,24 @@ mod tests {
         let band = scene.plane_band + 0.004;
         let f = under_table(&plate, &scene, 0.004, &at(-0.006 - band + 0.001));
         assert!(f > 0.2 && f < 0.8, "{f}");
+    }
+
+    /// The flanged bushing of parts_single_v1 was reported found on a plain cylinder with its
+    /// 6 mm flange sunk into the table (6 mm below the plane, 1.5 table bands), the flange's top
+    /// then within the fine distance of the table: a refined pose is judged by the band alone.
+    #[test]
+    fn regression_flange_sunk_a_band_into_the_table_is_under_the_table() {
+        let scene = table_scene();
+        let band = scene.plane_band;
+        assert!(band > 0.0);
+        let plate = plate();
+        let at = |z: f64| Isometry3::translation(-0.05, -0.05, z);
+        // Half a band into the table (the plane's and the pose's own error): nothing below.
+        assert_eq!(under_table(&plate, &scene, 0.0, &at(-0.5 * band)), 0.0);
+        // Its lower half more than a band below: rejected by the refined test, not by the
+        // coarse one (whose margin is a voxel).
+        let sunk = at(-band - 0.003);
+        assert!(under_table(&plate, &scene, 0.0, &sunk) > 0.2);
+        assert_eq!(under_table(&plate, &scene, 0.004, &sunk), 0.0);
     }
 }
