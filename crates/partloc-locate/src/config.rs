@@ -262,8 +262,8 @@ pub struct DecisionConfig {
     /// surface (a pose fitted onto a face of something larger; see
     /// `visibility::silhouette_continuation`).
     pub max_continuation: f64,
-    /// Maximum fraction of the model's points below the table (by more than the table band and
-    /// a voxel): parts rest on the table, not inside it.
+    /// Maximum fraction of the model's points below the table (by more than the table band; a
+    /// voxel more for unrefined hypotheses): parts rest on the table, not inside it.
     pub max_under_table: f64,
     /// Stop searching further clusters once an accepted pose reaches this fitness.
     pub early_accept_fitness: f64,
