@@ -158,3 +158,43 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn timings(stages: &[(&str, f64)]) -> Timings {
+        let mut t = Timings::default();
+        for (s, ms) in stages {
+            t.push(s, *ms);
+        }
+        t
+    }
+
+    #[test]
+    fn stage_medians_count_a_missing_stage_as_zero() {
+        let mut st = StageTimes::default();
+        st.add(&timings(&[("a", 1.0)]), 10.0);
+        // "b" first appears in the second run: 0 in the first.
+        st.add(&timings(&[("a", 3.0), ("b", 5.0)]), 20.0);
+        st.add(&timings(&[("b", 7.0)]), 30.0);
+        let lines = st.lines();
+        assert_eq!(lines.len(), 3);
+        // a: 1, 3, 0 -> 1; b: 0, 5, 7 -> 5; total: 10, 20, 30 -> 20.
+        assert!(
+            lines[0].starts_with("  a ") && lines[0].ends_with(" 1.00 ms"),
+            "{}",
+            lines[0]
+        );
+        assert!(
+            lines[1].starts_with("  b ") && lines[1].ends_with(" 5.00 ms"),
+            "{}",
+            lines[1]
+        );
+        assert!(
+            lines[2].contains("total") && lines[2].ends_with(" 20.00 ms"),
+            "{}",
+            lines[2]
+        );
+    }
+}
