@@ -47,6 +47,8 @@ pub struct LocateConfig {
     pub features: FeatureConfig,
     /// Global alignment.
     pub global: GlobalConfig,
+    /// Hypotheses from the part's resting poses on the table (CAD meshes).
+    pub resting: RestingConfig,
     /// ICP refinement.
     pub refine: RefineConfig,
     /// The found / not-found decision.
@@ -61,6 +63,7 @@ impl Default for LocateConfig {
             plane: PlaneConfig::default(),
             features: FeatureConfig::default(),
             global: GlobalConfig::default(),
+            resting: RestingConfig::default(),
             refine: RefineConfig::default(),
             decision: DecisionConfig::default(),
         }
@@ -217,6 +220,38 @@ impl Default for GlobalConfig {
     }
 }
 
+/// Hypotheses from a CAD part's stable resting poses (faces of its convex hull that hold the
+/// centre of mass; see `partloc_locate::resting`): each put onto the scene's table over each
+/// search target and swept about the table normal. They join the point pair voting's
+/// hypotheses in the coarse ICP; the refinement and the decision treat them alike. They find a
+/// part that shows the sensor only a thin face (a relay standing on its narrow end), which the
+/// voting misses.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RestingConfig {
+    /// Generate them (CAD meshes in a scene with a table plane). Off by default: the sweep costs
+    /// about 7-12 ms per image on the relay benchmark, over its 100 ms budget.
+    pub enabled: bool,
+    /// Step of the sweep about the table normal (degrees); the best placements are then refined
+    /// by halving steps three times (to an eighth of it).
+    pub yaw_step_deg: f64,
+    /// Best distinct placements (over all targets) handed to the coarse ICP.
+    pub hypotheses: usize,
+    /// Search targets swept, best size match first.
+    pub max_targets: usize,
+}
+
+impl Default for RestingConfig {
+    fn default() -> Self {
+        RestingConfig {
+            enabled: false,
+            yaw_step_deg: 15.0,
+            hypotheses: 2,
+            max_targets: 2,
+        }
+    }
+}
+
 /// ICP refinement.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -339,6 +374,7 @@ impl LocateConfig {
         if self.global.hypotheses == 0 {
             return Err("global.hypotheses must be at least 1".into());
         }
+        pos("resting.yaw_step_deg", self.resting.yaw_step_deg)?;
         pos(
             "refine.coarse_distance_factor",
             self.refine.coarse_distance_factor,

@@ -46,13 +46,14 @@ mod matching;
 mod model;
 pub mod model_file;
 mod pipeline;
+pub mod resting;
 mod scene;
 pub mod symmetry;
 pub mod visibility;
 
 pub use config::{
     AutoLength, DecisionConfig, FeatureConfig, GlobalConfig, GlobalMethod, LocateConfig,
-    PlaneConfig, RefineConfig, SceneConfig,
+    PlaneConfig, RefineConfig, RestingConfig, SceneConfig,
 };
 pub use model::{Model, ModelKind};
 pub use model_file::{MODEL_FILE_MAGIC, MODEL_FILE_VERSION};

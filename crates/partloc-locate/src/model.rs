@@ -57,6 +57,8 @@ pub(crate) struct ModelIndexes {
     dense: std::sync::OnceLock<Option<KdTree>>,
     /// The dense points thinned to one per half-voxel cell (the chamfer cost's model side).
     half_voxel_sample: std::sync::OnceLock<Vec<usize>>,
+    /// The stable resting poses (CAD surfaces; see [`crate::resting`]).
+    resting: std::sync::OnceLock<Vec<crate::resting::RestingPose>>,
 }
 
 impl Clone for ModelIndexes {
@@ -85,7 +87,21 @@ impl Model {
     /// Indices of the dense points thinned to one per half-voxel grid cell.
     pub(crate) fn half_voxel_sample(&self) -> &[usize] {
         self.indexes.half_voxel_sample.get_or_init(|| {
-            grid_representatives(&self.dense_points, 0..self.dense_points.len(), self.voxel / 2.0)
+            grid_representatives(
+                &self.dense_points,
+                0..self.dense_points.len(),
+                self.voxel / 2.0,
+            )
+        })
+    }
+
+    /// The part's stable resting poses on a plane, most stable first (CAD surfaces only; empty
+    /// for a recorded view, which holds one side of the part). Computed from the dense points on
+    /// first use.
+    pub fn resting_poses(&self) -> &[crate::resting::RestingPose] {
+        self.indexes.resting.get_or_init(|| match self.kind {
+            ModelKind::Surface => crate::resting::resting_poses(&self.dense_points),
+            ModelKind::PartialView => Vec::new(),
         })
     }
 

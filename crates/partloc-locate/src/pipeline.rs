@@ -963,10 +963,24 @@ fn ppf_coarse(
     timings.push("hypothesis_scoring", sw.lap());
     // The coarse ICPs are independent: run side by side (each is small, so this beats the
     // parallelism inside one), collected in rank order.
+    // CAD parts on a table: placements in the part's resting poses join them (ranked by their own
+    // sweep, not by the voting's score).
+    let resting = if config.resting.enabled && model.kind == ModelKind::Surface {
+        let settings = crate::resting::SweepSettings {
+            yaw_step: config.resting.yaw_step_deg.to_radians(),
+            hypotheses: config.resting.hypotheses,
+            max_targets: config.resting.max_targets,
+        };
+        crate::resting::hypotheses(model, scene, targets, &settings)
+    } else {
+        Vec::new()
+    };
+    timings.push("resting", sw.lap());
     let top: Vec<&Isometry3> = ranked
         .iter()
         .take(config.refine.fine_candidates * 3)
         .map(|(_, p)| p)
+        .chain(&resting)
         .collect();
     let mut coarse: Vec<Coarse> = top
         .par_iter()

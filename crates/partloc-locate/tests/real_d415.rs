@@ -295,3 +295,52 @@ fn cad_and_template_poses_agree_through_the_template_frame() {
         assert!(dr < 3.0, "scene {i}: rotations {dr:.2} deg apart");
     }
 }
+
+/// The relay standing "on its narrow end" in scene_13 cannot stand upright: the CAD mesh's flat
+/// end is only 14.6 mm deep (z 8.5..23.1 mm) and its centre of mass (z ~32 mm) lies beyond it, so
+/// the stable placements with the long axis up lean on the 40 mm shoulder face, 32 degrees from
+/// upright, 87.5 mm tall. The scan agrees: the part's points rise 87.5 mm above the table (an
+/// upright relay would reach 92.1 mm). Measured when written: resting poses 18.0 mm (two, lying
+/// flat), 64.1 mm (two, on the DIN-rail side and the front) and 87.5 mm (two shoulders, tilt
+/// 32.2 deg); scene_13's highest off-table point 87.5 mm above the fitted plane. Tolerances: 0.5 mm
+/// on mesh heights (the dense grid rounds corners by under a third of a voxel, 1.4 mm, and the hull
+/// keeps the outermost samples), 1 degree on the tilt, 3 mm on the scan's top (D415 noise at 0.5 m
+/// is ~1-2 mm; the top is the maximum of ~250 points there).
+#[test]
+fn relay_on_its_end_leans_on_its_shoulder() {
+    let Some(data) = data_dir() else { return };
+    let config = LocateConfig::default();
+    let mesh = partloc_io::read_mesh(data.join("clouds/models/relay_cad_mesh_m.ply")).unwrap();
+    let model = Model::from_mesh("relay_cad_mesh_m", &mesh, &config).unwrap();
+    let rests = model.resting_poses();
+    let mut heights: Vec<f64> = rests.iter().map(|r| r.height * 1e3).collect();
+    heights.sort_by(f64::total_cmp);
+    eprintln!("relay resting heights (mm): {heights:.1?}");
+    assert_eq!(heights.len(), 6, "{heights:?}");
+    for (h, want) in heights.iter().zip([18.0, 18.0, 64.1, 64.1, 87.5, 87.5]) {
+        assert!((h - want).abs() < 0.5, "{heights:?}");
+    }
+    // No placement with the long axis (model y) up; the tallest lean 32 degrees.
+    for r in rests {
+        let tilt = r.face_normal.y.abs().acos().to_degrees();
+        assert!(tilt > 20.0, "an upright placement: {r:?}");
+        if r.height > 0.08 {
+            assert!((tilt - 32.2).abs() < 1.0, "{tilt}");
+        }
+    }
+    let cloud = scene_cloud(&data, "d415_multi_template/scene_13_base_link.pcd");
+    let scene = Scene::prepare(&cloud, model.voxel, &config).unwrap();
+    let (n, d) = scene.plane.unwrap();
+    // The part: off-table points within 8 cm (horizontally) of where it stands.
+    let top = scene
+        .dense_points
+        .iter()
+        .filter(|p| (p.x - 0.486).hypot(p.y - 0.039) < 0.08)
+        .map(|p| n.dot(&p.coords.cast::<f64>()) + d)
+        .fold(f64::NEG_INFINITY, f64::max);
+    eprintln!(
+        "scene_13: top of the part {:.1} mm above the table",
+        top * 1e3
+    );
+    assert!((top - 0.0875).abs() < 0.003, "{top}");
+}
