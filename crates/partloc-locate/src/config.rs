@@ -230,7 +230,8 @@ impl Default for GlobalConfig {
 #[serde(default, deny_unknown_fields)]
 pub struct RestingConfig {
     /// Generate them (CAD meshes in a scene with a table plane). Off by default: the sweep costs
-    /// about 7-12 ms per image on the relay benchmark, over its 100 ms budget.
+    /// about 5-6 ms per image on the relay benchmark (and two more coarse ICPs), which
+    /// takes its median past the 100 ms budget.
     pub enabled: bool,
     /// Step of the sweep about the table normal (degrees); the best placements are then refined
     /// by halving steps three times (to an eighth of it).

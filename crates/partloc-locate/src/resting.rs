@@ -456,8 +456,8 @@ pub(crate) fn hypotheses(
         return Vec::new();
     };
     let voxel = model.voxel;
-    // Coarse samples (one per two voxels): the sweep needs the part's outline, not detail.
-    let spacing = 2.0 * voxel;
+    // Coarse samples (one per three voxels): the sweep needs the part's outline, not detail.
+    let spacing = 3.0 * voxel;
     let sample = grid_representatives(&model.points, 0..model.points.len(), spacing);
     let s_pts: Vec<Point3f> = sample.iter().map(|&i| model.points[i]).collect();
     let s_nrm: Vec<Vector3f> = sample.iter().map(|&i| model.normals[i]).collect();
@@ -817,6 +817,95 @@ mod tests {
         assert!(!has_normal(&poses, Vector3::x()), "{poses:#?}");
         assert!(!has_normal(&poses, Vector3::y()), "{poses:#?}");
         assert_eq!(poses.len(), 5, "{poses:#?}");
+    }
+
+    /// Points on the box's faces with their outward normals.
+    fn box_with_normals(a: f32, b: f32, c: f32, s: f32) -> (Vec<Point3f>, Vec<Vector3f>) {
+        let pts = box_surface(a, b, c, s);
+        let normals = pts
+            .iter()
+            .map(|p| {
+                let mut n = Vector3f::zeros();
+                for (k, l) in [a, b, c].into_iter().enumerate() {
+                    if p[k] <= 1e-6 {
+                        n[k] = -1.0;
+                    } else if p[k] >= l - 1e-6 {
+                        n[k] = 1.0;
+                    }
+                }
+                n.normalize()
+            })
+            .collect();
+        (pts, normals)
+    }
+
+    /// A 20 x 60 x 35 mm box standing on its 20 x 35 mm end, turned 40 degrees about the table
+    /// normal, seen from the side and above: the sweep's best placements include one with the
+    /// long side up within a degree (the resting poses are exact for a box) and the box within
+    /// 3 mm of where it stands (centroid match and nearest-point shifts on a 2 mm scan, refined
+    /// yaw steps of 15/8 deg: 1 deg at the box's 32 mm half-diagonal is 0.6 mm).
+    #[test]
+    fn sweep_finds_a_box_standing_on_its_end() {
+        let (pts, nrm) = box_with_normals(0.02, 0.06, 0.035, 0.002);
+        let mut cloud = partloc_core::PointCloud::from_points(pts.clone());
+        cloud.normals = Some(nrm.clone());
+        let mut config = crate::LocateConfig::default();
+        config.scene.viewpoint = Some([0.45, 0.1, 0.35]);
+        let model = Model::from_cloud("box", &cloud, crate::ModelKind::Surface, &config).unwrap();
+        // Truth: model y up, rotated 40 deg about z, the box's end face at z = 0 around (0.05, -0.03).
+        let up = UnitQuaternion::rotation_between(&Vector3::y(), &Vector3::z()).unwrap();
+        let truth = Isometry3::from_parts(
+            Translation3::new(0.05, -0.03, 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 40f64.to_radians()) * up,
+        ) * Translation3::new(-0.01, 0.0, -0.0175);
+        let vp = Point3::new(0.45, 0.1, 0.35);
+        let mut scene_pts = Vec::new();
+        for i in -60..=60 {
+            for j in -60..=60 {
+                let p = Point3f::new(i as f32 * 0.002, j as f32 * 0.002, 0.0);
+                // The box's footprint hides the table under it.
+                let local = truth.inverse() * p.cast::<f64>();
+                let under =
+                    (-0.002..0.022).contains(&local.x) && (-0.002..0.037).contains(&local.z);
+                if !under {
+                    scene_pts.push(p);
+                }
+            }
+        }
+        for (p, n) in pts.iter().zip(&nrm) {
+            let w = truth * p.cast::<f64>();
+            let wn = truth.rotation * n.cast::<f64>();
+            if wn.dot(&(vp - w)) > 0.0 {
+                scene_pts.push(w.cast::<f32>());
+            }
+        }
+        let scene = Scene::prepare(
+            &partloc_core::PointCloud::from_points(scene_pts),
+            model.voxel,
+            &config,
+        )
+        .unwrap();
+        assert!(scene.plane.is_some());
+        let targets: Vec<(f64, Vec<usize>)> =
+            scene.clusters.iter().map(|c| (0.0, c.clone())).collect();
+        let settings = SweepSettings {
+            yaw_step: 15f64.to_radians(),
+            hypotheses: 2,
+            max_targets: 2,
+        };
+        let hyps = hypotheses(&model, &scene, &targets, &settings);
+        assert!(!hyps.is_empty());
+        let centre = Point3::new(0.01, 0.03, 0.0175);
+        let good = hyps.iter().any(|h| {
+            let tilt = (h.rotation * Vector3::y()).z.abs().acos().to_degrees();
+            let dc = (h * centre - truth * centre).norm();
+            eprintln!(
+                "placement: long side {tilt:.2} deg from up, centre {:.2} mm off",
+                dc * 1e3
+            );
+            tilt < 1.0 && dc < 0.003
+        });
+        assert!(good, "{hyps:?}");
     }
 
     fn random_rotation(ax: f64, ay: f64, az: f64, angle: f64) -> UnitQuaternion<f64> {
