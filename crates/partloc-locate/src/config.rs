@@ -229,9 +229,10 @@ impl Default for GlobalConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RestingConfig {
-    /// Generate them (CAD meshes in a scene with a table plane). Off by default: the sweep costs
-    /// about 5-6 ms per image on the relay benchmark (and two more coarse ICPs), which
-    /// takes its median past the 100 ms budget.
+    /// Generate them (CAD meshes in a scene with a table plane). On by default: they find the
+    /// L-bracket seen edge-on that the voting misses (parts_single_v1 60 of 60, 59 without), for
+    /// a sweep of about 5 ms per image (relay_single_v1 median 0.086 s with and without them in
+    /// the same session, within the machine's noise).
     pub enabled: bool,
     /// Step of the sweep about the table normal (degrees); the best placements are then refined
     /// by halving steps three times (to an eighth of it).
@@ -245,7 +246,7 @@ pub struct RestingConfig {
 impl Default for RestingConfig {
     fn default() -> Self {
         RestingConfig {
-            enabled: false,
+            enabled: true,
             yaw_step_deg: 15.0,
             hypotheses: 2,
             max_targets: 2,
