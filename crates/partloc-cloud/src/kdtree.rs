@@ -399,6 +399,13 @@ impl NearestNeighbors for KdTree {
             })
     }
 
+    fn any_within(&self, query: &Point3f, max_dist2: f32) -> bool {
+        !self.points.is_empty()
+            && is_finite(query)
+            && !max_dist2.is_nan()
+            && self.exact().any_within(query, max_dist2)
+    }
+
     fn knn(&self, query: &Point3f, k: usize, out: &mut Vec<Neighbor>) {
         self.knn_bounded(query, k, f32::INFINITY, out);
     }
@@ -532,6 +539,13 @@ impl ExactTree {
         (best.index != u32::MAX && best.dist2.is_finite()).then_some((best.index, best.dist2))
     }
 
+    /// Whether some point has `dist2 <= r2` (not NaN). `query` is finite.
+    fn any_within(&self, query: &Point3f, r2: f32) -> bool {
+        let mut any = AnyWithin { r2, found: false };
+        self.search(query, &mut any);
+        any.found
+    }
+
     /// The at most `k` (`1..=EXACT_KNN_MAX`) nearest points with `dist2 <= r2` (which may be
     /// infinite), sorted by (distance, index), into `out` (cleared first). `query` is finite.
     fn knn_within(&self, query: &Point3f, k: usize, r2: f32, out: &mut Vec<Neighbor>) {
@@ -624,6 +638,31 @@ trait LeafCollector {
     fn limit(&self) -> f32;
     /// Offers the points of one leaf.
     fn scan(&mut self, coords: &[[f32; 3]], index: &[u32], q: &[f32; 3]);
+}
+
+/// Whether some point has `dist2 <= r2`: once one is seen the limit drops below every bound,
+/// which ends the search.
+struct AnyWithin {
+    r2: f32,
+    found: bool,
+}
+
+impl LeafCollector for AnyWithin {
+    #[inline(always)]
+    fn limit(&self) -> f32 {
+        if self.found { -1.0 } else { self.r2 }
+    }
+
+    #[inline(always)]
+    fn scan(&mut self, coords: &[[f32; 3]], _index: &[u32], q: &[f32; 3]) {
+        if !self.found {
+            // An overflowing distance is never a neighbour (as in `nearest`).
+            self.found = coords.iter().any(|p| {
+                let d = dist2(p[0], p[1], p[2], q);
+                d <= self.r2 && d < f32::INFINITY
+            });
+        }
+    }
 }
 
 /// The best point so far by (distance, index); `dist2 == inf` while there is none.

@@ -62,6 +62,7 @@ proptest! {
             // Radii on the lattice's distances: a nearest point exactly at the bound is kept.
             let r2 = radius * radius;
             prop_assert_eq!(tree.nearest_within(q, r2), bf.nearest_within(q, r2), "within {}", radius);
+            prop_assert_eq!(tree.any_within(q, r2), bf.any_within(q, r2), "any within {}", radius);
             tree.knn(q, k, &mut a);
             bf.knn(q, k, &mut b);
             prop_assert_eq!(&a, &b, "knn k={}", k);
@@ -119,6 +120,9 @@ fn non_finite_query_returns_nothing() {
     assert_eq!(tree.nearest(&q), bf.nearest(&q));
     assert_eq!(tree.nearest_within(&q, f32::INFINITY), None);
     assert_eq!(tree.nearest_within(&pts[0], f32::NAN), None);
+    assert!(!tree.any_within(&q, f32::INFINITY));
+    assert!(!tree.any_within(&pts[0], f32::NAN));
+    assert!(tree.any_within(&pts[0], 0.0));
     let mut out = vec![];
     tree.within_radius(&q, f32::INFINITY, &mut out);
     assert!(out.is_empty());
@@ -232,6 +236,7 @@ proptest! {
                 prop_assert_eq!(
                     tree.nearest_within(&q, r2), bf.nearest_within(&q, r2), "within2 {}, query {:?}", r2, q
                 );
+                prop_assert_eq!(tree.any_within(&q, r2), bf.any_within(&q, r2), "any {}, {:?}", r2, q);
             }
             tree.knn(&q, 12, &mut a);
             bf.knn(&q, 12, &mut b);
@@ -260,6 +265,7 @@ proptest! {
             prop_assert_eq!(tree.nearest(&q), bf.nearest(&q), "query {:?}", q);
             for r2 in [0.0f32, 1e-4, 0.01, 0.1, 1.0, f32::INFINITY] {
                 prop_assert_eq!(tree.nearest_within(&q, r2), bf.nearest_within(&q, r2));
+                prop_assert_eq!(tree.any_within(&q, r2), bf.any_within(&q, r2));
             }
         }
     }

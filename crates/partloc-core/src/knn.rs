@@ -41,6 +41,13 @@ pub trait NearestNeighbors: Sync {
         self.nearest(query).filter(|n| n.dist2 <= max_dist2)
     }
 
+    /// Whether some point is within squared distance `max_dist2` (inclusive): the same as
+    /// `nearest_within(query, max_dist2).is_some()`, which an index may answer faster (it may
+    /// stop at the first such point).
+    fn any_within(&self, query: &Point3f, max_dist2: f32) -> bool {
+        self.nearest_within(query, max_dist2).is_some()
+    }
+
     /// The `k` nearest points, sorted (fewer when the index is smaller). Clears `out` first.
     fn knn(&self, query: &Point3f, k: usize, out: &mut Vec<Neighbor>);
 

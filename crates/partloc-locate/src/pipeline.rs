@@ -314,7 +314,7 @@ fn shell_test<'a>(
         let in_box = bounds
             .as_ref()
             .is_none_or(|b| (0..3).all(|k| q[k] >= b.min[k] - shell && q[k] <= b.max[k] + shell));
-        in_box && model_index.nearest_within(&q, shell2).is_some()
+        in_box && model_index.any_within(&q, shell2)
     }
 }
 
@@ -897,8 +897,7 @@ fn front_fitness(model: &Model, scene: &Scene, pose: &Isometry3, max_distance: f
         .filter(|&&i| {
             scene
                 .points_index
-                .nearest_within(&(t * model.points[i]), max_d2)
-                .is_some()
+                .any_within(&(t * model.points[i]), max_d2)
         })
         .count();
     hit as f64 / visible.len() as f64
