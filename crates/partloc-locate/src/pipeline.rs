@@ -222,24 +222,24 @@ impl LocalScene<'_> {
     fn normal(&self, j: usize) -> Vector3f {
         match &self.normals {
             ShellNormals::Region { region, ids } => region.normal(ids[j]),
-            ShellNormals::Own(cache) => *cache[j].get_or_init(|| {
-                let p = self.points[j];
-                let Some(index) = &self.index else {
-                    return Vector3f::z();
-                };
-                let mut nb = Vec::with_capacity(12);
-                index.knn(&p, 12, &mut nb);
-                let ids: Vec<u32> = nb.iter().map(|n| n.index as u32).collect();
-                let n = partloc_cloud::normals::pca_normal(&self.points, &ids)
-                    .map_or(Vector3f::z(), |(n, _)| n.cast::<f32>());
-                if n.dot(&(self.viewpoint - p)) < 0.0 {
-                    -n
-                } else {
-                    n
-                }
+            ShellNormals::Own(cache) => *cache[j].get_or_init(|| match &self.index {
+                Some(index) => knn_normal(&self.points, index, j, self.viewpoint),
+                None => Vector3f::z(),
             }),
         }
     }
+}
+
+/// The normal of `points[j]` by PCA of its 12 nearest points in `index` (built over `points`),
+/// oriented towards `viewpoint`; (0, 0, 1) where the neighbourhood is degenerate.
+fn knn_normal(points: &[Point3f], index: &KdTree, j: usize, viewpoint: Point3f) -> Vector3f {
+    let p = points[j];
+    let mut nb = Vec::with_capacity(12);
+    index.knn(&p, 12, &mut nb);
+    let ids: Vec<u32> = nb.iter().map(|n| n.index as u32).collect();
+    let n = partloc_cloud::normals::pca_normal(points, &ids)
+        .map_or(Vector3f::z(), |(n, _)| n.cast::<f32>());
+    if n.dot(&(viewpoint - p)) < 0.0 { -n } else { n }
 }
 
 impl partloc_registration::NormalField for LocalScene<'_> {
@@ -1145,14 +1145,12 @@ impl<'a> ChamferCost<'a> {
     /// The normal of dense point `i`, towards the sensor: PCA of its 12 nearest dense points.
     fn normal(&self, i: usize) -> Vector3f {
         *self.dense_normals[i].get_or_init(|| {
-            let p = self.dense[i];
-            let mut nb = Vec::with_capacity(12);
-            self.scene_index.knn(&p, 12, &mut nb);
-            let ids: Vec<u32> = nb.iter().map(|n| n.index as u32).collect();
-            let n = partloc_cloud::normals::pca_normal(&self.dense, &ids)
-                .map_or(Vector3f::z(), |(n, _)| n.cast::<f32>());
-            let vp = self.viewpoint.cast::<f32>();
-            if n.dot(&(vp - p)) < 0.0 { -n } else { n }
+            knn_normal(
+                &self.dense,
+                &self.scene_index,
+                i,
+                self.viewpoint.cast::<f32>(),
+            )
         })
     }
 

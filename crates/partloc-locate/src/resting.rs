@@ -10,7 +10,7 @@
 //! finds placements that the point pair voting misses when the part shows the sensor only a thin
 //! face (a relay standing on its narrow end).
 //!
-//! [`resting_poses`] computes the poses once per model (cached on the model); [`hypotheses`]
+//! [`resting_poses`] computes the poses once per model (cached on the model); `hypotheses`
 //! puts each onto the scene's table over each search target, sweeps the rotation about the table
 //! normal and returns the best few placements by a cheap truncated chamfer cost, for the same
 //! coarse ICP, refinement and decision as the voting's hypotheses.
@@ -22,7 +22,6 @@ use nalgebra::{Point2, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
 use partloc_core::knn::NearestNeighbors;
 use partloc_core::{Isometry3, Point3f, Vector3f};
 use rayon::prelude::*;
-use std::collections::HashMap;
 
 /// Hull triangles whose normals are within this angle of a face's first (largest) triangle are
 /// one face: a sampled planar face's hull is a fan of nearly coplanar triangles, and the voxel
@@ -65,7 +64,7 @@ pub struct RestingPose {
 }
 
 /// The stable resting poses of a part given by points on its surface (model frame), most stable
-/// (largest tipping angle) first, at most [`MAX_POSES`]. The centre of mass is taken as the
+/// (largest tipping angle) first, at most `MAX_POSES` (12). The centre of mass is taken as the
 /// centroid of the points (uniform surface samples: a thin-walled part's centre, and close to a
 /// solid convex part's). Empty when the points span no volume.
 pub fn resting_poses(points: &[Point3f]) -> Vec<RestingPose> {
@@ -82,10 +81,12 @@ pub fn resting_poses(points: &[Point3f]) -> Vec<RestingPose> {
     if diameter <= 0.0 {
         return Vec::new();
     }
-    let hull = convex_hull(&pts, 1e-6 * diameter);
-    if hull.is_empty() {
+    // The exact hull of the synthetic scenes' stable poses; an error means no volume.
+    let corners: Vec<Point3<f64>> = pts.iter().map(|p| Point3::from(*p)).collect();
+    let Ok(hull) = partloc_synth::stable::convex_hull(&corners) else {
         return Vec::new();
-    }
+    };
+    let hull = hull.triangles;
     let mut vertices: Vec<usize> = hull.iter().flatten().copied().collect();
     vertices.sort_unstable();
     vertices.dedup();
@@ -255,160 +256,6 @@ fn inside_margin(poly: &[Point2<f64>], c: &Point2<f64>) -> f64 {
             }
         })
         .fold(f64::INFINITY, f64::min)
-}
-
-/// A hull face under construction (quickhull).
-struct HullFace {
-    v: [usize; 3],
-    normal: Vector3<f64>,
-    offset: f64,
-    outside: Vec<usize>,
-    alive: bool,
-}
-
-fn hull_face(pts: &[Vector3<f64>], v: [usize; 3]) -> HullFace {
-    let c = (pts[v[1]] - pts[v[0]]).cross(&(pts[v[2]] - pts[v[0]]));
-    let normal = c.try_normalize(0.0).unwrap_or_else(Vector3::zeros);
-    HullFace {
-        v,
-        normal,
-        offset: normal.dot(&pts[v[0]]),
-        outside: Vec::new(),
-        alive: true,
-    }
-}
-
-/// The convex hull of `pts` as triangles (vertex indices, counter-clockwise seen from outside),
-/// by quickhull (Barber, Dobkin, Huhdanpaa 1996): points within `eps` of a face count as on it.
-/// Empty when the points are (nearly) coplanar. Deterministic: ties go to the lowest index.
-pub(crate) fn convex_hull(pts: &[Vector3<f64>], eps: f64) -> Vec<[usize; 3]> {
-    let Some(simplex) = initial_simplex(pts, eps) else {
-        return Vec::new();
-    };
-    let mut faces: Vec<HullFace> = Vec::new();
-    let inner = simplex.iter().fold(Vector3::zeros(), |a, &i| a + pts[i]) / 4.0;
-    let [a, b, c, d] = simplex;
-    for v in [[a, b, c], [a, b, d], [a, c, d], [b, c, d]] {
-        let mut f = hull_face(pts, v);
-        if f.normal.dot(&inner) > f.offset {
-            f = hull_face(pts, [v[0], v[2], v[1]]);
-        }
-        faces.push(f);
-    }
-    // Directed edge -> the face that holds it.
-    let mut edges: HashMap<(usize, usize), usize> = HashMap::new();
-    for (fi, f) in faces.iter().enumerate() {
-        for k in 0..3 {
-            edges.insert((f.v[k], f.v[(k + 1) % 3]), fi);
-        }
-    }
-    let assign = |faces: &mut Vec<HullFace>, candidates: &[usize], points: &[usize]| {
-        for &p in points {
-            if let Some(&fi) = candidates
-                .iter()
-                .find(|&&fi| faces[fi].normal.dot(&pts[p]) - faces[fi].offset > eps)
-            {
-                faces[fi].outside.push(p);
-            }
-        }
-    };
-    let rest: Vec<usize> = (0..pts.len()).filter(|i| !simplex.contains(i)).collect();
-    assign(&mut faces, &[0, 1, 2, 3], &rest);
-    let mut next = 0;
-    while next < faces.len() {
-        if !faces[next].alive || faces[next].outside.is_empty() {
-            next += 1;
-            continue;
-        }
-        let f0 = next;
-        // The farthest outside point of this face (lowest index on ties).
-        let dist = |p: usize| faces[f0].normal.dot(&pts[p]) - faces[f0].offset;
-        let eye = faces[f0]
-            .outside
-            .iter()
-            .copied()
-            .fold(None::<usize>, |best, p| match best {
-                Some(b) if dist(b) >= dist(p) => Some(b),
-                _ => Some(p),
-            });
-        let Some(eye) = eye else { break };
-        // The faces that see the eye point, connected to f0.
-        let mut visible = vec![f0];
-        let mut seen = std::collections::HashSet::from([f0]);
-        let mut k = 0;
-        while k < visible.len() {
-            let f = visible[k];
-            k += 1;
-            for e in 0..3 {
-                let (u, w) = (faces[f].v[e], faces[f].v[(e + 1) % 3]);
-                if let Some(&g) = edges.get(&(w, u))
-                    && !seen.contains(&g)
-                    && faces[g].normal.dot(&pts[eye]) - faces[g].offset > eps
-                {
-                    seen.insert(g);
-                    visible.push(g);
-                }
-            }
-        }
-        // Horizon: edges of visible faces whose other side is not visible, in order of discovery.
-        let mut horizon = Vec::new();
-        for &f in &visible {
-            for e in 0..3 {
-                let (u, w) = (faces[f].v[e], faces[f].v[(e + 1) % 3]);
-                let other = edges.get(&(w, u)).copied();
-                if other.is_none_or(|g| !seen.contains(&g)) {
-                    horizon.push((u, w));
-                }
-            }
-        }
-        let mut orphans = Vec::new();
-        for &f in &visible {
-            faces[f].alive = false;
-            orphans.append(&mut faces[f].outside);
-            for e in 0..3 {
-                edges.remove(&(faces[f].v[e], faces[f].v[(e + 1) % 3]));
-            }
-        }
-        let first_new = faces.len();
-        for (u, w) in horizon {
-            let fi = faces.len();
-            faces.push(hull_face(pts, [u, w, eye]));
-            for (x, y) in [(u, w), (w, eye), (eye, u)] {
-                edges.insert((x, y), fi);
-            }
-        }
-        orphans.retain(|&p| p != eye);
-        orphans.sort_unstable();
-        let new_faces: Vec<usize> = (first_new..faces.len()).collect();
-        assign(&mut faces, &new_faces, &orphans);
-        // Faces before `next` have no outside points left; new ones come after it.
-    }
-    faces.iter().filter(|f| f.alive).map(|f| f.v).collect()
-}
-
-/// Four points spanning a tetrahedron of non-negligible volume, if any: the extremes along x,
-/// the point farthest from their line, the point farthest from their plane.
-fn initial_simplex(pts: &[Vector3<f64>], eps: f64) -> Option<[usize; 4]> {
-    let argmax = |f: &dyn Fn(&Vector3<f64>) -> f64| {
-        (0..pts.len()).fold(0, |b, i| if f(&pts[i]) > f(&pts[b]) { i } else { b })
-    };
-    let a = argmax(&|p| -p.x);
-    let b = argmax(&|p| (p - pts[a]).norm_squared());
-    let ab = pts[b] - pts[a];
-    if ab.norm() <= eps {
-        return None;
-    }
-    let c = argmax(&|p| ab.cross(&(p - pts[a])).norm_squared());
-    let n = ab.cross(&(pts[c] - pts[a]));
-    if n.norm() <= eps * ab.norm() {
-        return None;
-    }
-    let n = n.normalize();
-    let d = argmax(&|p| n.dot(&(p - pts[a])).abs());
-    if n.dot(&(pts[d] - pts[a])).abs() <= eps {
-        return None;
-    }
-    Some([a, b, c, d])
 }
 
 /// Settings of the per-scene sweep (see [`crate::config::RestingConfig`]).
@@ -744,27 +591,6 @@ mod tests {
         poses
             .iter()
             .any(|p| p.face_normal.angle(&n) < 1f64.to_radians())
-    }
-
-    #[test]
-    fn hull_of_a_cube_has_twelve_triangles_and_eight_vertices() {
-        let pts: Vec<Vector3<f64>> = box_surface(1.0, 1.0, 1.0, 0.25)
-            .iter()
-            .map(|p| p.coords.cast::<f64>())
-            .collect();
-        let hull = convex_hull(&pts, 1e-9);
-        assert_eq!(hull.len(), 12, "{hull:?}");
-        let mut v: Vec<usize> = hull.iter().flatten().copied().collect();
-        v.sort_unstable();
-        v.dedup();
-        assert_eq!(v.len(), 8);
-        // Every point is inside or on every face plane (outward normals).
-        for t in &hull {
-            let n = (pts[t[1]] - pts[t[0]]).cross(&(pts[t[2]] - pts[t[0]]));
-            for p in &pts {
-                assert!(n.dot(&(p - pts[t[0]])) <= 1e-9);
-            }
-        }
     }
 
     #[test]

@@ -20,6 +20,12 @@ fn template(data: &Path, k: usize, config: &LocateConfig) -> Model {
     .unwrap()
 }
 
+/// The relay's CAD mesh (metres) prepared as a model.
+fn relay_cad(data: &Path, config: &LocateConfig) -> Model {
+    let mesh = partloc_io::read_mesh(data.join("clouds/models/relay_cad_mesh_m.ply")).unwrap();
+    Model::from_mesh("relay_cad_mesh_m", &mesh, config).unwrap()
+}
+
 fn scene_cloud(data: &Path, rel: &str) -> PointCloud {
     partloc_io::read_cloud(data.join("clouds").join(rel)).unwrap()
 }
@@ -236,8 +242,7 @@ fn same_answer_on_one_and_two_threads() {
 fn cad_mesh_reproduces_the_x_sweep() {
     let Some(data) = data_dir() else { return };
     let config = LocateConfig::default();
-    let mesh = partloc_io::read_mesh(data.join("clouds/models/relay_cad_mesh_m.ply")).unwrap();
-    let model = Model::from_mesh("relay_cad_mesh_m", &mesh, &config).unwrap();
+    let model = relay_cad(&data, &config);
     let poses: Vec<Isometry3<f64>> = (0..4)
         .map(|i| {
             let cloud = scene_cloud(&data, &format!("d415_x_sweep/scene_{i}_base_link.pcd"));
@@ -265,8 +270,7 @@ fn cad_mesh_reproduces_the_x_sweep() {
 fn cad_and_template_poses_agree_through_the_template_frame() {
     let Some(data) = data_dir() else { return };
     let config = LocateConfig::default();
-    let mesh = partloc_io::read_mesh(data.join("clouds/models/relay_cad_mesh_m.ply")).unwrap();
-    let cad = Model::from_mesh("relay_cad_mesh_m", &mesh, &config).unwrap();
+    let cad = relay_cad(&data, &config);
     let tpl = template(&data, 1, &config);
     let pose = |model: &Model, scene: &str| -> Isometry3<f64> {
         let cloud = scene_cloud(&data, scene);
@@ -310,8 +314,7 @@ fn cad_and_template_poses_agree_through_the_template_frame() {
 fn relay_on_its_end_leans_on_its_shoulder() {
     let Some(data) = data_dir() else { return };
     let config = LocateConfig::default();
-    let mesh = partloc_io::read_mesh(data.join("clouds/models/relay_cad_mesh_m.ply")).unwrap();
-    let model = Model::from_mesh("relay_cad_mesh_m", &mesh, &config).unwrap();
+    let model = relay_cad(&data, &config);
     let rests = model.resting_poses();
     let mut heights: Vec<f64> = rests.iter().map(|r| r.height * 1e3).collect();
     heights.sort_by(f64::total_cmp);
