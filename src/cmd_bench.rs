@@ -1,6 +1,6 @@
 //! `partloc bench`: per-stage medians of repeated localizations.
 
-use crate::input::{UnitArg, load_config, load_model, load_scene};
+use crate::input::{UnitArg, load_config, load_model, load_model_reporting, load_scene};
 use anyhow::{Context, Result};
 use partloc_locate::{Model, Scene, Timings, locate};
 use std::path::PathBuf;
@@ -109,7 +109,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             let m: Vec<_> = args
                 .models
                 .iter()
-                .map(|p| load_model(p, args.model_units, &config).map(|(m, _)| m))
+                .map(|p| load_model_reporting(p, args.model_units, &config, false).map(|(m, _)| m))
                 .collect::<Result<_>>()?;
             timings.push("prepare_models", t.elapsed().as_secs_f64() * 1e3);
             m

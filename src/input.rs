@@ -68,7 +68,12 @@ pub fn is_prepared_model(path: &Path) -> bool {
 }
 
 /// Loads a prepared model (`.model`): always in metres, prepared with `config`'s keys.
-fn load_prepared_model(path: &Path, units: UnitArg, config: &LocateConfig) -> Result<Model> {
+fn load_prepared_model(
+    path: &Path,
+    units: UnitArg,
+    config: &LocateConfig,
+    report: bool,
+) -> Result<Model> {
     let name = path.display().to_string();
     if units == UnitArg::Mm {
         bail!("{name}: a prepared model is stored in metres; --model-units mm does not apply");
@@ -76,12 +81,14 @@ fn load_prepared_model(path: &Path, units: UnitArg, config: &LocateConfig) -> Re
     let bytes =
         std::fs::read(path).with_context(|| format!("cannot read prepared model {name}"))?;
     let mut model = Model::from_bytes(&bytes, config).with_context(|| name.clone())?;
-    eprintln!(
-        "model {name}: prepared model, unit m ({:.3} m across, {} points, prepared from {})",
-        model.diameter,
-        model.dense_points.len(),
-        model.name
-    );
+    report.then(|| {
+        eprintln!(
+            "model {name}: prepared model, unit m ({:.3} m across, {} points, prepared from {})",
+            model.diameter,
+            model.dense_points.len(),
+            model.name
+        )
+    });
     model.name = name;
     Ok(model)
 }
@@ -93,8 +100,22 @@ pub fn load_model(
     units: UnitArg,
     config: &LocateConfig,
 ) -> Result<(Model, LengthUnit)> {
+    load_model_reporting(path, units, config, true)
+}
+
+/// [`load_model`], with the unit report on stderr only when `report` (a benchmark that loads
+/// the same model every run reports it once).
+pub fn load_model_reporting(
+    path: &Path,
+    units: UnitArg,
+    config: &LocateConfig,
+    report: bool,
+) -> Result<(Model, LengthUnit)> {
     if is_prepared_model(path) {
-        return Ok((load_prepared_model(path, units, config)?, LengthUnit::M));
+        return Ok((
+            load_prepared_model(path, units, config, report)?,
+            LengthUnit::M,
+        ));
     }
     let name = path.display().to_string();
     let data = read_model_file(path)?;
@@ -104,10 +125,7 @@ pub fn load_model(
     }
     .with_context(|| format!("{name}: model has no valid point"))?;
     let (unit, how) = resolve_unit(units, diagonal);
-    eprintln!(
-        "model {name}: unit {unit} ({how}; {:.1} {unit} across)",
-        diagonal
-    );
+    report.then(|| eprintln!("model {name}: unit {unit} ({how}; {diagonal:.1} {unit} across)"));
     let factor = unit.to_metres();
     let model = match data {
         ModelData::Mesh(mut m) => {

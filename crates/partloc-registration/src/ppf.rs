@@ -144,6 +144,30 @@ pub struct PpfModel {
     offsets: Vec<u32>,
     /// (model reference index, alpha_m) per pair, grouped by feature.
     entries: Vec<(u32, f32)>,
+    /// `entries` packed for voting: the reference index in the high 16 bits, alpha_m in
+    /// [`alpha_fixed`] units in the low 16 (see [`pack_votes`]).
+    votes: Vec<u32>,
+}
+
+/// Most model points a table holds (the voting packs a reference index into 16 bits).
+const MAX_MODEL_POINTS: usize = 20_000;
+
+/// An angle in [-pi, pi] as a fixed-point fraction of the full turn, `(a + pi) / 2 pi` in units
+/// of 2^-16 (pi maps to 0 like -pi: the same angle). The voting subtracts two of them modulo
+/// 2^16, which is the wrap of Drost's `alpha = alpha_s - alpha_m` into one turn without branches;
+/// a unit is 9.6e-5 rad, three orders of magnitude under a rotation bin.
+fn alpha_fixed(a: f32) -> u32 {
+    const UNITS_PER_RADIAN: f32 = 65536.0 / (2.0 * PI);
+    (((a + PI) * UNITS_PER_RADIAN) as i64).rem_euclid(65536) as u32
+}
+
+/// The voting's form of the entries: `index << 16 | alpha_fixed(alpha_m)` (indices are under
+/// [`MAX_MODEL_POINTS`]).
+fn pack_votes(entries: &[(u32, f32)]) -> Vec<u32> {
+    entries
+        .iter()
+        .map(|&(m, alpha_m)| (m << 16) | alpha_fixed(alpha_m))
+        .collect()
 }
 
 /// The stored parts of a [`PpfModel`], for saving a prepared table and loading it back
@@ -235,7 +259,7 @@ impl PpfModel {
                 expected: points.len(),
             });
         }
-        if points.len() > 20_000 {
+        if points.len() > MAX_MODEL_POINTS {
             return Err(RegistrationError::InvalidConfig {
                 field: "points",
                 value: points.len().to_string(),
@@ -259,6 +283,7 @@ impl PpfModel {
             distance_bins,
             offsets: Vec::new(),
             entries: Vec::new(),
+            votes: Vec::new(),
         };
         let keys = model.key_count();
         let coplanar = config.coplanar_tolerance.map(|t| t as f32);
@@ -316,6 +341,7 @@ impl PpfModel {
             *slot += 1;
         }
         model.offsets = counts;
+        model.votes = pack_votes(&entries);
         model.entries = entries;
         Ok(model)
     }
@@ -393,6 +419,13 @@ impl PpfModel {
                 got: parts.normals.len(),
                 expected: parts.points.len(),
             });
+        }
+        if parts.points.len() > MAX_MODEL_POINTS {
+            return bad(
+                "points",
+                parts.points.len().to_string(),
+                "more than 20000 model points",
+            );
         }
         if let Some(i) = parts
             .points
@@ -475,6 +508,7 @@ impl PpfModel {
             max_distance: parts.max_distance,
             distance_bins: parts.distance_bins,
             offsets: parts.offsets,
+            votes: pack_votes(&parts.entries),
             entries: parts.entries,
         })
     }
@@ -629,7 +663,7 @@ pub fn ppf_match_top<N: NearestNeighbors>(
     };
     let coplanar = config.coplanar_tolerance.map(|t| t as f32);
     let n_rot = config.rotation_bins;
-    let rot_scale = n_rot as f32 / (2.0 * PI);
+    let n_rot_u = n_rot as u32;
     let peaks: Vec<Vec<Peak>> = refs
         .par_iter()
         .map_init(
@@ -665,20 +699,17 @@ pub fn ppf_match_top<N: NearestNeighbors>(
                         continue;
                     };
                     let q = rot * scene_points[i].coords + t;
-                    let alpha_s = alpha_of(&q);
+                    // alpha = alpha_s - alpha_m wrapped into [-pi, pi), binned from -pi: in
+                    // fixed point, (alpha_s + pi) - (alpha_m + pi) + pi modulo a turn.
+                    let alpha_s = alpha_fixed(alpha_of(&q)) + 32768;
                     model.lookup_keys(&model.bins(&f), keys);
                     for &key in keys.iter() {
                         let lo = model.offsets[key as usize] as usize;
                         let hi = model.offsets[key as usize + 1] as usize;
-                        for &(m, alpha_m) in &model.entries[lo..hi] {
-                            let mut a = alpha_s - alpha_m;
-                            if a < -PI {
-                                a += 2.0 * PI;
-                            } else if a >= PI {
-                                a -= 2.0 * PI;
-                            }
-                            let bin = (((a + PI) * rot_scale) as usize).min(n_rot - 1);
-                            let cell = m as usize * n_rot + bin;
+                        for &packed in &model.votes[lo..hi] {
+                            let turn = alpha_s.wrapping_sub(packed & 0xFFFF) & 0xFFFF;
+                            let bin = (turn * n_rot_u) >> 16;
+                            let cell = ((packed >> 16) * n_rot_u + bin) as usize;
                             if acc[cell] == 0 {
                                 touched.push(cell as u32);
                             }
@@ -869,6 +900,45 @@ mod tests {
             touched.reverse();
             proptest::prop_assert_eq!(top_peaks(&votes, &touched, k), top_peaks_dense(&votes, k));
         }
+
+        /// The fixed-point rotation bin of the voting equals Drost's float one, `alpha_s -
+        /// alpha_m` wrapped into [-pi, pi) and binned from -pi, except within a few fixed-point
+        /// units (2^-16 turn each) of a bin edge, where the two roundings may fall apart.
+        #[test]
+        fn fixed_point_rotation_bin_equals_the_float_bin_away_from_edges(
+            alpha_s in -PI..=PI,
+            alpha_m in -PI..=PI,
+            n_rot in 2u32..=1024,
+        ) {
+            let mut a = alpha_s - alpha_m;
+            if a < -PI {
+                a += 2.0 * PI;
+            } else if a >= PI {
+                a -= 2.0 * PI;
+            }
+            let exact = (a as f64 + std::f64::consts::PI) * n_rot as f64 / std::f64::consts::TAU;
+            let float_bin = (exact as u32).min(n_rot - 1);
+            let turn = (alpha_fixed(alpha_s) + 32768).wrapping_sub(alpha_fixed(alpha_m)) & 0xFFFF;
+            let fixed_bin = (turn * n_rot) >> 16;
+            proptest::prop_assert!(fixed_bin < n_rot);
+            // Distance to the nearest bin edge, in fixed-point units of the turn.
+            let frac = exact - exact.floor();
+            let edge_units = frac.min(1.0 - frac) * 65536.0 / n_rot as f64;
+            if edge_units > 4.0 {
+                proptest::prop_assert_eq!(fixed_bin, float_bin);
+            }
+        }
+    }
+
+    #[test]
+    fn alpha_fixed_maps_the_turn_onto_sixteen_bits() {
+        assert_eq!(alpha_fixed(-PI), 0);
+        assert_eq!(alpha_fixed(PI), 0, "pi is -pi");
+        assert_eq!(alpha_fixed(0.0), 32768);
+        assert_eq!(alpha_fixed(PI / 2.0), 49152);
+        assert!(alpha_fixed(PI - 1e-4) > 65530);
+        let packed = pack_votes(&[(19_999, 0.0), (3, -PI)]);
+        assert_eq!(packed, vec![(19_999 << 16) | 32768, 3 << 16]);
     }
 
     /// Oriented points on the surface of a box of half sizes `h`, about `step` apart.
