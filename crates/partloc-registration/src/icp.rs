@@ -29,6 +29,12 @@ pub enum IcpMethod {
     /// `r = n_t . (T s - t)` (1 row; Chen & Medioni 1992, linearised as in Low 2004). Needs
     /// target normals; converges in few iterations on surfaces.
     PointToPlane,
+    /// `r = (R n_s) . (T s - t)`: the source's tangent plane against the target point (the
+    /// point-to-plane distance with the roles of the normals swapped, as in the symmetric
+    /// objective of Rusinkiewicz 2019 with one side). Needs SOURCE normals only: for a source
+    /// whose normals are known (a recorded view or a mesh, prepared once) it spares estimating
+    /// normals on every target.
+    PlaneToPoint,
     /// Plane-to-plane Generalized ICP (Segal, Haehnel & Thrun 2009, §III-B): `r = T s - t`
     /// weighted by `(C_t + R C_s R^T)^-1`, where each point's covariance is a flat disc across
     /// its normal (`eps` along it, 1 across). Needs source AND target normals; the most
@@ -271,6 +277,31 @@ impl<T: NormalField + ?Sized> ResidualTerm<1> for PointToPlaneTerm<'_, T> {
         let c = q.cross(&n);
         let j = SMatrix::<f64, 1, 6>::from_row_slice(&[c.x, c.y, c.z, n.x, n.y, n.z]);
         Some((SVector::<f64, 1>::new(n.dot(&(q - pair.target))), j))
+    }
+}
+
+/// `r = n . (q - t)` with the source normal carried by the pose, `n = R n_s`. Under the left
+/// perturbation both `q` and `n` turn by `omega`: `dr = (omega x n) . (q - t) + n . (omega x q +
+/// v) = omega . (t x n) + n . v`, so `J = [(t x n)^T  n^T]` (the point-to-plane Jacobian of Low
+/// 2004 with the target point in place of the source point).
+#[derive(Debug, Clone, Copy)]
+pub struct PlaneToPointTerm<'a> {
+    /// Unit normals of the source points (source frame).
+    pub source_normals: &'a [Vector3f],
+}
+
+impl ResidualTerm<1> for PlaneToPointTerm<'_> {
+    #[inline]
+    fn linearize(&self, pair: &Pair) -> Option<(SVector<f64, 1>, SMatrix<f64, 1, 6>)> {
+        // A missing (zero or NaN) normal carries no plane: skip the pair.
+        let n = pair.rotation * unit(&self.source_normals[pair.source_index])?;
+        let t = pair.target;
+        let c = t.cross(&n);
+        let j = SMatrix::<f64, 1, 6>::from_row_slice(&[c.x, c.y, c.z, n.x, n.y, n.z]);
+        Some((
+            SVector::<f64, 1>::new(n.dot(&(pair.transformed_source - t))),
+            j,
+        ))
     }
 }
 
@@ -533,6 +564,16 @@ pub fn icp_with_normal_field<N: NearestNeighbors, T: NormalField + ?Sized>(
                 initial_target_from_source,
             )
         }
+        IcpMethod::PlaneToPoint => {
+            let source_normals = source_normals.ok_or(RegistrationError::MissingNormals {
+                method: "plane-to-point ICP",
+                what: "source_normals",
+            })?;
+            problem.run(
+                &PlaneToPointTerm { source_normals },
+                initial_target_from_source,
+            )
+        }
         IcpMethod::GeneralizedIcp => {
             let missing = |what| RegistrationError::MissingNormals {
                 method: "generalized ICP",
@@ -643,5 +684,47 @@ mod tests {
                 "point-to-plane column {k}"
             );
         }
+    }
+
+    #[test]
+    fn plane_to_point_jacobian_matches_finite_differences_of_the_turning_plane() {
+        // The source normal turns with the pose: perturb the rotation and the point together.
+        let src_normals = [Vector3f::new(-0.2, 0.1, 0.9).normalize()];
+        let term = PlaneToPointTerm {
+            source_normals: &src_normals,
+        };
+        let target = Vector3::new(0.1, 0.2, -0.05);
+        let pose = Isometry3::new(Vector3::new(0.3, -0.1, 0.4), Vector3::new(0.2, -0.4, 0.7));
+        let s = nalgebra::Point3::new(0.05, 0.02, -0.03);
+        let pair = |t: &Isometry3| Pair {
+            source_index: 0,
+            target_index: 0,
+            transformed_source: (t * s).coords,
+            target,
+            rotation: t.rotation,
+        };
+        let (r0, j) = term.linearize(&pair(&pose)).unwrap();
+        let n = pose.rotation * src_normals[0].cast::<f64>().normalize();
+        assert!((r0[0] - n.dot(&((pose * s).coords - target))).abs() < 1e-12);
+        let h = 1e-7;
+        for k in 0..6 {
+            let mut xi = Vector6::zeros();
+            xi[k] = h;
+            let plus = term.linearize(&pair(&(exp_se3(&xi) * pose))).unwrap().0;
+            xi[k] = -h;
+            let minus = term.linearize(&pair(&(exp_se3(&xi) * pose))).unwrap().0;
+            let d = (plus - minus) / (2.0 * h);
+            assert!(
+                (d[0] - j[(0, k)]).abs() < 1e-7,
+                "column {k}: {d} vs {}",
+                j[(0, k)]
+            );
+        }
+        // A zero normal carries no plane.
+        let zero = [Vector3f::zeros()];
+        let none = PlaneToPointTerm {
+            source_normals: &zero,
+        };
+        assert!(none.linearize(&pair(&pose)).is_none());
     }
 }

@@ -12,9 +12,9 @@
 //!   [`RansacResult`]).
 //! - [`match_features`]: exact nearest-descriptor correspondences, top-k and mutual filter
 //!   ([`FeatureMatchConfig`]; [`features::nearest_descriptors`] for raw neighbours).
-//! - [`icp()`]: point-to-point, point-to-plane or plane-to-plane GICP refinement with robust
-//!   kernels ([`IcpConfig`], [`IcpMethod`], [`RobustKernel`], [`IcpResult`]); [`icp_clouds`]
-//!   takes two `PointCloud`s.
+//! - [`icp()`]: point-to-point, point-to-plane (target normals), plane-to-point (source
+//!   normals) or plane-to-plane GICP refinement with robust kernels ([`IcpConfig`],
+//!   [`IcpMethod`], [`RobustKernel`], [`IcpResult`]); [`icp_clouds`] takes two `PointCloud`s.
 //! - [`ppf_match`] (and [`ppf_match_top`], with a chosen number of pose clusters): global
 //!   alignment by point pair feature voting (Drost 2010) against a
 //!   [`PpfModel`] table ([`PpfConfig`], [`PpfHypothesis`]); needs only oriented points, so a CAD

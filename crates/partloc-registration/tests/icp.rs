@@ -134,6 +134,67 @@ fn point_to_plane_recovers_15_degrees_2_cm() {
 }
 
 #[test]
+fn plane_to_point_recovers_15_degrees_2_cm_forward_and_inverse() {
+    for seed in 0..3 {
+        let c = case(50 + seed, 30.0, 0.1);
+        let init = perturbed(&c, 500 + seed, 15.0, 0.02);
+        let r = coarse_to_fine(&c, &init, IcpMethod::PlaneToPoint);
+        let (ang, dist) = pose_error(&r.target_from_source, &c.truth);
+        assert!(r.converged, "seed {seed}: {r:?}");
+        assert!(
+            ang < TOL_R && dist < TOL_T,
+            "seed {seed}: {ang} rad, {dist} m"
+        );
+        assert!(r.fitness > 0.98, "{r:?}");
+        // The other way round (the target's normals now serve as the source's).
+        let back = Case {
+            source: c.target.clone(),
+            target: c.source.clone(),
+            target_index: GridIndex::new(&c.source.points, 0.005),
+            truth: c.truth.inverse(),
+        };
+        let init_back = perturbed(&back, 600 + seed, 15.0, 0.02);
+        let rb = coarse_to_fine(&back, &init_back, IcpMethod::PlaneToPoint);
+        let (ang, dist) = pose_error(
+            &(r.target_from_source * rb.target_from_source),
+            &Isometry3::identity(),
+        );
+        assert!(
+            ang < 2.0 * TOL_R && dist < 2.0 * TOL_T,
+            "seed {seed} inverse: {ang} rad, {dist} m"
+        );
+    }
+    // Plane-to-point needs the source normals, not the target's.
+    let c = case(53, 0.0, 0.0);
+    let no_source = icp(
+        &c.source.points,
+        None,
+        &c.target.points,
+        Some(&c.target.normals),
+        &c.target_index,
+        &Isometry3::identity(),
+        &coarse(IcpMethod::PlaneToPoint),
+    );
+    assert!(matches!(
+        no_source,
+        Err(RegistrationError::MissingNormals {
+            what: "source_normals",
+            ..
+        })
+    ));
+    let no_target = icp::<GridIndex>(
+        &c.source.points,
+        Some(&c.source.normals),
+        &c.target.points,
+        None,
+        &c.target_index,
+        &Isometry3::identity(),
+        &coarse(IcpMethod::PlaneToPoint),
+    );
+    assert!(no_target.is_ok(), "{no_target:?}");
+}
+
+#[test]
 fn generalized_icp_recovers_15_degrees_2_cm() {
     for seed in 0..2 {
         let c = case(80 + seed, 120.0, 0.1);
