@@ -591,6 +591,15 @@ fn choose_by_chamfer(
             &accepted[a].0.scene_from_model,
             &accepted[b].0.scene_from_model,
         );
+        // Poses on different objects (centres over half a diameter apart: a distractor, another
+        // part) are compared each over its own neighbourhood. Over a shared one, the pose that
+        // covers a face of the larger object would win by leaving fewer of the union's points
+        // unexplained, however well the other explains its own object.
+        let centre_a = pa.cast::<f32>() * chamfer.model_centre;
+        let centre_b = pb.cast::<f32>() * chamfer.model_centre;
+        if f64::from((centre_a - centre_b).norm()) >= 0.5 * model.diameter {
+            return (accepted[a].1, accepted[b].1);
+        }
         let region = chamfer.region(&[pa, pb]);
         (
             model_sides[a] + chamfer.scene_side(pa, &region),
@@ -918,8 +927,9 @@ fn ppf_coarse(
 ) -> Result<Vec<Coarse>, LocateError> {
     let mut sw = Stopwatch::start();
     let step = ppf.config().distance_step;
-    let mut hypotheses: Vec<Isometry3> = Vec::new();
-    for (_, target) in targets {
+    // Each hypothesis with the search target that voted for it.
+    let mut hypotheses: Vec<(usize, Isometry3)> = Vec::new();
+    for (ti, (_, target)) in targets.iter().enumerate() {
         let sub =
             crate::model::grid_representatives(&scene.object_points, target.iter().copied(), step);
         if sub.len() < 3 {
@@ -945,7 +955,7 @@ fn ppf_coarse(
             best_votes = found.first().map(|h| h.votes),
             "point pair voting"
         );
-        hypotheses.extend(found.into_iter().map(|h| h.target_from_source));
+        hypotheses.extend(found.into_iter().map(|h| (ti, h.target_from_source)));
     }
     timings.push("global", sw.lap());
     let coarse_distance = coarse_cfg.max_correspondence_distance;
@@ -953,11 +963,12 @@ fn ppf_coarse(
     // A hypothesis that sinks the part into the table is dropped before it takes a place among
     // the few that are refined.
     let max_under = config.decision.max_under_table;
-    let mut ranked: Vec<(f64, Isometry3)> = hypotheses
+    let mut ranked: Vec<(f64, usize, Isometry3)> = hypotheses
         .par_iter()
-        .filter(|p| under_table(&model.points, scene, model.voxel, p) <= max_under)
-        .map(|p| (front_fitness(model, scene, p, coarse_distance), *p))
+        .filter(|(_, p)| under_table(&model.points, scene, model.voxel, p) <= max_under)
+        .map(|(ti, p)| (front_fitness(model, scene, p, coarse_distance), *ti, *p))
         .collect();
+    // Stable: equal scores keep the voting's order.
     ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
     timings.push("hypothesis_scoring", sw.lap());
     // The coarse ICPs are independent: run side by side (each is small, so this beats the
@@ -975,10 +986,8 @@ fn ppf_coarse(
         Vec::new()
     };
     timings.push("resting", sw.lap());
-    let top: Vec<&Isometry3> = ranked
-        .iter()
-        .take(config.refine.fine_candidates * 3)
-        .map(|(_, p)| p)
+    let top: Vec<&Isometry3> = coarse_selection(&ranked, config.refine.fine_candidates)
+        .into_iter()
         .chain(&resting)
         .collect();
     let mut coarse: Vec<Coarse> = top
@@ -1045,10 +1054,29 @@ fn ppf_coarse(
             r = ?c.pose.rotation.scaled_axis().as_slice(),
             "coarse"
         );
-        c.rank = -cost;
+        // Without a chamfer cost (a recorded view) the rank stays the coarse fitness.
+        if chamfer.is_some() {
+            c.rank = -cost;
+        }
     }
     timings.push("chamfer_order", sw.lap());
     Ok(coarse)
+}
+
+/// The hypotheses that go on to the coarse ICP, from `ranked` (score, search target, pose; best
+/// first): the best `3 x per_target` overall, and each target's best `per_target` among them.
+/// Objects of about the part's size (distractors, other parts) fit one or two of their faces
+/// as well as the part itself does at the coarse level; ranked together they may fill every
+/// place, and the part's own target would never be refined. In rank order.
+fn coarse_selection(ranked: &[(f64, usize, Isometry3)], per_target: usize) -> Vec<&Isometry3> {
+    let mut taken: Vec<usize> = Vec::new();
+    for (k, (_, ti, _)) in ranked.iter().enumerate() {
+        let same_target = taken.iter().filter(|&&j| ranked[j].1 == *ti).count();
+        if k < 3 * per_target || same_target < per_target {
+            taken.push(k);
+        }
+    }
+    taken.into_iter().map(|k| &ranked[k].2).collect()
 }
 
 /// A truncated chamfer distance between a model at a pose and the scene around it: the mean
@@ -1624,6 +1652,29 @@ mod tests {
             }
         }
         pts
+    }
+
+    /// Distractors of the part's size fitted at the coarse level took every place of the coarse
+    /// ICP (seen on a peer-generated parts set with two distractors per image): each search
+    /// target keeps its best `per_target` hypotheses besides the best overall.
+    #[test]
+    fn regression_distractor_hypotheses_took_every_coarse_place() {
+        let pose = |x: f64| Isometry3::translation(x, 0.0, 0.0);
+        // Target 1 (a distractor) scores best eight times; target 0 (the part) after it.
+        let mut ranked: Vec<(f64, usize, Isometry3)> = (0..8)
+            .map(|k| (1.0 - 0.01 * k as f64, 1, pose(k as f64)))
+            .collect();
+        ranked.extend((0..3).map(|k| (0.5 - 0.01 * k as f64, 0, pose(10.0 + k as f64))));
+        let xs: Vec<f64> = coarse_selection(&ranked, 2)
+            .iter()
+            .map(|p| p.translation.x)
+            .collect();
+        assert_eq!(xs, vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 10.0, 11.0]);
+        // One target: the best 3 x per_target, in rank order, as before.
+        let one: Vec<_> = ranked.iter().filter(|r| r.1 == 1).copied().collect();
+        assert_eq!(coarse_selection(&one, 2).len(), 6);
+        // Fewer hypotheses than places: all of them.
+        assert_eq!(coarse_selection(&ranked[..3], 2).len(), 3);
     }
 
     /// The L-bracket of parts_single_v1 was reported found with its plate fitted onto the table
