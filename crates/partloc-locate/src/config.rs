@@ -302,6 +302,14 @@ pub struct DecisionConfig {
     /// Maximum fraction of the model's points below the table (by more than the table band; a
     /// voxel more for unrefined hypotheses): parts rest on the table, not inside it.
     pub max_under_table: f64,
+    /// Maximum number of model points embedded in another object, as a fraction of the
+    /// self-visible ones: points that lie behind a scene surface the model does not explain, by
+    /// more than two fine distances (the noise) and less than `embedded_depth` (a part whose
+    /// body is sunk into a distractor; see `plausibility`). 1 turns the check off.
+    pub max_embedded: f64,
+    /// The thickness every object is assumed to have behind its visible surface (metres): a
+    /// model point closer than this behind a foreign surface is inside that object.
+    pub embedded_depth: f64,
     /// Stop searching further clusters once an accepted pose reaches this fitness.
     pub early_accept_fitness: f64,
 }
@@ -316,6 +324,8 @@ impl Default for DecisionConfig {
             min_unoccluded: 0.3,
             max_continuation: 0.15,
             max_under_table: 0.05,
+            max_embedded: 0.04,
+            embedded_depth: 0.04,
             early_accept_fitness: 0.95,
         }
     }
@@ -388,6 +398,10 @@ impl LocateConfig {
             return Err("decision.min_fitness and min_fitness_cad must be in [0, 1]".into());
         }
         pos("decision.max_rmse", self.decision.max_rmse)?;
+        pos("decision.embedded_depth", self.decision.embedded_depth)?;
+        if self.decision.max_embedded.is_nan() || self.decision.max_embedded < 0.0 {
+            return Err("decision.max_embedded must be >= 0".into());
+        }
         if let (Some(a), Some(b)) = (self.scene.crop_min, self.scene.crop_max)
             && (0..3).any(|k| a[k] > b[k])
         {

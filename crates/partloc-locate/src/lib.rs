@@ -33,7 +33,8 @@
 //! 8. Scores and decision (see [`Candidate`] and [`DecisionConfig`]): fitness of the
 //!    expected-visible points not hidden by other objects (CAD: without the silhouette band and
 //!    the pixels the sensor dropped), inlier RMSE, see-through, unoccluded fraction, outline
-//!    continuation (CAD) and the fraction below the table.
+//!    continuation (CAD), the fraction below the table and the fraction embedded in another
+//!    object (a body sunk into a distractor, see [`plausibility`]).
 //!
 //! ## Conventions
 //! - Metres inside; poses are `scene_from_model`.
@@ -46,6 +47,7 @@ mod matching;
 mod model;
 pub mod model_file;
 mod pipeline;
+pub mod plausibility;
 pub mod resting;
 mod scene;
 pub mod symmetry;

@@ -86,6 +86,11 @@ pub struct Candidate {
     /// plane: a part cannot rest inside the table, so a pose that sinks it there (a plate
     /// fitted onto the table top) is not accepted.
     pub under_table: f64,
+    /// Model points (hidden sides included) inside another object, as a fraction of the
+    /// self-visible ones: behind a scene surface the model does not explain, at less than
+    /// `decision.embedded_depth` (computed for candidates that pass the other thresholds; 0 for
+    /// the others; see [`crate::plausibility`]).
+    pub embedded: f64,
     /// Two different poses explain the scene equally well (CAD models): not accepted.
     pub ambiguous: bool,
     /// RANSAC iterations used.
@@ -1481,6 +1486,13 @@ fn refine_and_score(
         accepted = continuation <= config.decision.max_continuation;
     }
     timings.push("refine_outline", sw.lap());
+    let mut embedded = 0.0;
+    if accepted && config.decision.max_embedded < 1.0 {
+        embedded = embedded_fraction(model, model_tree, &local.around, scene, config, &fine, dist)
+            / self_visible.len().max(1) as f64;
+        accepted = embedded <= config.decision.max_embedded;
+    }
+    timings.push("refine_embedded", sw.lap());
     Candidate {
         model_index,
         model_name: model.name.clone(),
@@ -1494,10 +1506,51 @@ fn refine_and_score(
         see_through,
         continuation,
         under_table: under,
+        embedded,
         ambiguous: false,
         ransac_iterations,
         accepted,
     }
+}
+
+/// The number of the model's dense points (all of them, hidden sides included) that `pose` puts
+/// inside another object ([`crate::plausibility::embedded_count`]): behind a scene point of
+/// `around` that no model point lies within two fine distances of, by more than two fine
+/// distances (four times the depth noise at 0.75 m) and less than `decision.embedded_depth`. `dist`:
+/// the pose's distance from the sensor (the depth image's cell is half a voxel there).
+fn embedded_fraction(
+    model: &Model,
+    model_tree: &KdTree,
+    around: &[Point3f],
+    scene: &Scene,
+    config: &LocateConfig,
+    pose: &Isometry3,
+    dist: f64,
+) -> f64 {
+    let t = pose.cast::<f32>();
+    let world: Vec<Point3f> = model.dense_points.iter().map(|p| t * p).collect();
+    let model_from_scene = pose.inverse().cast::<f32>();
+    let explained_d = 2.0 * config.refine.fine_distance;
+    let explained_d2 = (explained_d * explained_d) as f32;
+    // The voxel model is within half a voxel of every dense point: a scene point within the
+    // distance of a dense point is within it and half a voxel of a voxel point.
+    let reach = explained_d + 0.5 * model.voxel;
+    let reach2 = (reach * reach) as f32;
+    let dense = model.dense_index();
+    let explained = |p: &Point3f| {
+        let q = model_from_scene * p;
+        match dense {
+            Some(ix) => ix.any_within(&q, explained_d2),
+            None => model_tree.any_within(&q, reach2),
+        }
+    };
+    let settings = crate::plausibility::EmbeddedSettings {
+        cell_rad: (model.voxel / 2.0 / dist) as f32,
+        tolerance: explained_d as f32,
+        depth: config.decision.embedded_depth as f32,
+    };
+    crate::plausibility::embedded_count(&world, around, &scene.viewpoint, &settings, explained)
+        as f64
 }
 
 /// The fraction of `points` (model frame) that `scene_from_model` puts below the table plane by

@@ -249,7 +249,7 @@ mod see_through_tests {
 
 /// An angular image around the direction from a viewpoint to a set of points: the pixel of a
 /// point is its direction's tangent coordinates divided by the cell size (radians).
-struct ViewFrame {
+pub(crate) struct ViewFrame {
     viewpoint: Point3f,
     x: Vector3f,
     y: Vector3f,
@@ -259,7 +259,11 @@ struct ViewFrame {
 
 impl ViewFrame {
     /// Looking from `viewpoint` at the centroid of `points`; `None` when they coincide with it.
-    fn new(points: &[Point3f], viewpoint: &nalgebra::Point3<f64>, cell_rad: f32) -> Option<Self> {
+    pub(crate) fn new(
+        points: &[Point3f],
+        viewpoint: &nalgebra::Point3<f64>,
+        cell_rad: f32,
+    ) -> Option<Self> {
         if points.is_empty() || cell_rad.is_nan() || cell_rad <= 0.0 {
             return None;
         }
@@ -287,7 +291,7 @@ impl ViewFrame {
     }
 
     /// Pixel and range of `p`; `None` behind the viewpoint.
-    fn project(&self, p: &Point3f) -> Option<(i64, i64, f32)> {
+    pub(crate) fn project(&self, p: &Point3f) -> Option<(i64, i64, f32)> {
         let d = p - self.viewpoint;
         let dz = d.dot(&self.z);
         (dz > 0.0).then(|| {

@@ -1,0 +1,306 @@
+//! Physical-plausibility measures of the reported pose of every image of a BOP dataset for one
+//! object: how high its lowest point is above the table, and which share of its points lie
+//! behind a foreign scene surface (not explained by the model) at a small depth (inside it).
+//!
+//! `cargo run --release -p partloc-locate --example plausibility_scores -- DATASET OBJ [cfg]`
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use partloc_cloud::KdTree;
+use partloc_core::knn::NearestNeighbors;
+use partloc_core::{Point3f, Vector3f};
+use partloc_locate::{LocateConfig, Model, Scene, locate};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let ds = partloc_io::bop::BopDataset::open(&args[1], "test").unwrap();
+    let oid: u32 = args[2].parse().unwrap();
+    let config = match args.get(3) {
+        Some(t) => LocateConfig::from_toml(&std::fs::read_to_string(t).unwrap()).unwrap(),
+        None => LocateConfig::default(),
+    };
+    let mesh = ds.read_model_m(oid).unwrap();
+    let model = Model::from_mesh("m", &mesh, &config).unwrap();
+    println!(
+        "scene im found err_deg err_mm hmin_mm vis e10 e20 e40 e10v e20v e40v support_mm cont concave"
+    );
+    for s in &ds.scenes {
+        for im in &s.images {
+            if !im.gt.is_empty() && !im.gt.iter().any(|g| g.obj_id == oid) {
+                continue;
+            }
+            let depth = im.read_depth().unwrap();
+            let cloud = partloc_io::depth::depth_to_cloud(
+                &depth,
+                &im.camera,
+                im.depth_scale_mm * 1e-3,
+                None,
+            )
+            .unwrap();
+            let Ok(scene) = Scene::prepare(&cloud, model.voxel, &config) else {
+                continue;
+            };
+            let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();
+            let Some(c) = r.found.as_ref() else {
+                println!("{} {} 0", s.scene_id, im.im_id);
+                continue;
+            };
+            let err = im.gt.iter().find(|g| g.obj_id == oid).map(|g| {
+                let (dr, dt) =
+                    partloc_core::transform::pose_error(&g.camera_from_model, &c.scene_from_model);
+                (dr.to_degrees(), dt * 1e3)
+            });
+            let t = c.scene_from_model.cast::<f32>();
+            let world: Vec<Point3f> = model.dense_points.iter().map(|p| t * p).collect();
+            let hmin = scene.plane.map_or(f64::NAN, |(n, d)| {
+                world
+                    .iter()
+                    .map(|p| n.dot(&p.coords.cast::<f64>()) + d)
+                    .fold(f64::INFINITY, f64::min)
+                    * 1e3
+            });
+            let normals: Vec<Vector3f> = (0..model.dense_points.len())
+                .map(|i| {
+                    model
+                        .dense_normals
+                        .get(i)
+                        .copied()
+                        .unwrap_or_else(Vector3f::z)
+                })
+                .collect();
+            let vis = partloc_locate::visibility::visible_points(
+                &model.dense_points,
+                &normals,
+                &c.scene_from_model,
+                &scene.viewpoint,
+                model.voxel / 3.0,
+            );
+            let e = embedded(&model, &scene, &world, config.refine.fine_distance);
+            let nv = vis.len().max(1) as f64;
+            let cont = {
+                let vis_world: Vec<Point3f> = vis.iter().map(|&i| world[i]).collect();
+                let vis_n: Vec<Vector3f> = vis.iter().map(|&i| t.rotation * normals[i]).collect();
+                let centre = t * Point3f::origin();
+                let radius = (model.diameter * 0.5 + 3.0 * model.voxel) as f32;
+                let around: Vec<Point3f> = scene
+                    .dense_points
+                    .iter()
+                    .filter(|p| (*p - centre).norm() <= radius + 0.03)
+                    .copied()
+                    .collect();
+                let dist = (c.scene_from_model.translation.vector - scene.viewpoint.coords)
+                    .norm()
+                    .max(0.05);
+                let table = scene.plane;
+                let band = scene.plane_band;
+                partloc_locate::visibility::silhouette_continuation(
+                    &vis_world,
+                    &vis_n,
+                    &around,
+                    &scene.viewpoint,
+                    (model.voxel / dist) as f32,
+                    (1.5 * model.voxel) as f32,
+                    |p| {
+                        table.is_some_and(|(n, d)| {
+                            (n.dot(&p.coords.cast::<f64>()) + d).abs() <= band
+                        })
+                    },
+                )
+            };
+            let sup = support_gap(
+                &model,
+                &scene,
+                &c.scene_from_model,
+                config.refine.fine_distance,
+            );
+            let n = world.len() as f64;
+            println!(
+                "{} {} 1 {} {hmin:.1} {} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {sup:.1} {:.4} {:.4}",
+                s.scene_id,
+                im.im_id,
+                err.map_or("- -".to_string(), |(r, t)| format!("{r:.2} {t:.2}")),
+                vis.len(),
+                e[0] as f64 / n,
+                e[1] as f64 / n,
+                e[2] as f64 / n,
+                e[0] as f64 / nv,
+                e[1] as f64 / nv,
+                e[2] as f64 / nv,
+                cont.fraction(),
+                flush(
+                    &model,
+                    &scene,
+                    &c.scene_from_model,
+                    &vis,
+                    config.refine.fine_distance
+                ) / nv,
+            );
+        }
+    }
+}
+
+/// Counts of model points (scene frame) behind an unexplained scene surface by more than 6 mm
+/// and less than 10, 20, 40 mm.
+fn embedded(model: &Model, scene: &Scene, world: &[Point3f], fine: f64) -> [usize; 3] {
+    let centre = world.iter().fold(Vector3f::zeros(), |a, p| a + p.coords) / world.len() as f32;
+    let radius = (model.diameter * 0.5 + 3.0 * model.voxel) as f32;
+    let around: Vec<Point3f> = scene
+        .dense_points
+        .iter()
+        .filter(|p| (p.coords - centre).norm() <= radius)
+        .copied()
+        .collect();
+    let tree = KdTree::new(world).unwrap();
+    let explained_d2 = (2.0 * fine * 2.0 * fine) as f32;
+    let vp = scene.viewpoint.cast::<f32>();
+    let z = (centre - vp.coords).normalize();
+    let helper = if z.x.abs() < 0.9 {
+        Vector3f::x()
+    } else {
+        Vector3f::y()
+    };
+    let x = z.cross(&helper).normalize();
+    let y = z.cross(&x);
+    let dist = (centre - vp.coords).norm();
+    let cell = (model.voxel / 2.0) as f32 / dist;
+    let key = |p: &Point3f| {
+        let d = p - vp;
+        let dz = d.dot(&z);
+        (
+            (d.dot(&x) / dz / cell).floor() as i64,
+            (d.dot(&y) / dz / cell).floor() as i64,
+            d.norm(),
+        )
+    };
+    let mut cells: std::collections::HashMap<(i64, i64), (f32, bool)> = Default::default();
+    for p in &around {
+        let (u, v, r) = key(p);
+        let explained = tree.any_within(p, explained_d2);
+        let e = cells.entry((u, v)).or_insert((f32::INFINITY, false));
+        if r < e.0 {
+            *e = (r, explained);
+        }
+    }
+    let mut out = [0; 3];
+    let tol = 0.006f32;
+    for p in world {
+        let (u, v, r) = key(p);
+        let Some(&(rs, explained)) = cells.get(&(u, v)) else {
+            continue;
+        };
+        if explained {
+            continue;
+        }
+        let gap = r - rs;
+        for (k, d) in [0.010f32, 0.020, 0.040].iter().enumerate() {
+            if gap > tol && gap < *d {
+                out[k] += 1;
+            }
+        }
+    }
+    out
+}
+
+/// The smallest vertical gap (mm) between a downward-facing model point and an upward-facing,
+/// unexplained off-table scene point within 15 mm horizontally (the table counts as a surface
+/// everywhere).
+fn support_gap(model: &Model, scene: &Scene, pose: &partloc_core::Isometry3, fine: f64) -> f64 {
+    let Some((n, d)) = scene.plane else {
+        return f64::NAN;
+    };
+    let up = n.cast::<f32>();
+    let d = d as f32;
+    let t = pose.cast::<f32>();
+    let world: Vec<Point3f> = model.dense_points.iter().map(|p| t * p).collect();
+    let tree = KdTree::new(&world).unwrap();
+    let mut best = f32::INFINITY;
+    let h = |p: &Point3f| up.dot(&p.coords) + d;
+    let low: Vec<usize> = (0..world.len())
+        .filter(|&i| {
+            let nn = t.rotation
+                * model
+                    .dense_normals
+                    .get(i)
+                    .copied()
+                    .unwrap_or_else(Vector3f::z);
+            nn.dot(&up) < -0.3
+        })
+        .collect();
+    for &i in &low {
+        best = best.min((h(&world[i]) - scene.plane_band as f32).max(0.0));
+    }
+    let fine2 = (fine * fine) as f32;
+    for (s, sn) in scene.object_points.iter().zip(&scene.object_normals) {
+        if sn.dot(&up).abs() < 0.5 || tree.any_within(s, fine2) {
+            continue;
+        }
+        let hs = h(s);
+        for &i in &low {
+            let m = world[i];
+            let dv = h(&m) - hs;
+            let horiz = ((m - s) - up * (m - s).dot(&up)).norm();
+            if horiz <= 0.015 && dv.abs() < best {
+                best = dv.abs();
+            }
+        }
+    }
+    best as f64 * 1e3
+}
+
+/// Off-table scene points inside the model's bounding box at the pose that the model does not
+/// explain (no model point within two fine distances) but that lie on the tangent plane (within
+/// a fine distance) of a visible model point within two voxels: a visible face continued flush
+/// into the part's own extent (a notch or hole of the part filled by a larger object's face).
+fn flush(
+    model: &Model,
+    scene: &Scene,
+    pose: &partloc_core::Isometry3,
+    vis: &[usize],
+    fine: f64,
+) -> f64 {
+    let t = pose.cast::<f32>();
+    let inv = pose.inverse().cast::<f32>();
+    let bounds = partloc_core::cloud::Aabb::from_points(model.dense_points.iter()).unwrap();
+    let dense_tree = KdTree::new(&model.dense_points).unwrap();
+    let vis_pts: Vec<Point3f> = vis.iter().map(|&i| model.dense_points[i]).collect();
+    let vis_tree = KdTree::new(&vis_pts).unwrap();
+    let e2 = (2.0 * fine * 2.0 * fine) as f32;
+    let r = 0.02f32;
+    let band = scene.plane_band as f32;
+    let plane = scene.plane.map(|(n, d)| (n.cast::<f32>(), d as f32));
+    let centre = t * Point3f::from(nalgebra::center(&bounds.min, &bounds.max).coords);
+    let radius = (model.diameter * 0.5 + 3.0 * model.voxel) as f32;
+    let mut count = 0usize;
+    let mut nb = Vec::new();
+    for s in &scene.dense_points {
+        if (s - centre).norm() > radius {
+            continue;
+        }
+        if let Some((n, d)) = plane
+            && n.dot(&s.coords) + d <= band
+        {
+            continue;
+        }
+        let q = inv * s;
+        if (0..3).any(|k| q[k] < bounds.min[k] || q[k] > bounds.max[k]) {
+            continue;
+        }
+        if dense_tree.any_within(&q, e2) {
+            continue;
+        }
+        vis_tree.within_radius(&q, r, &mut nb);
+        let on_plane = nb.iter().any(|m| {
+            let i = vis[m.index];
+            let n = model
+                .dense_normals
+                .get(i)
+                .copied()
+                .unwrap_or_else(Vector3f::z);
+            n.dot(&(q - model.dense_points[i])).abs() <= fine as f32
+        });
+        if on_plane {
+            count += 1;
+        }
+    }
+    let _ = t;
+    count as f64
+}

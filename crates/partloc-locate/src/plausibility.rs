@@ -1,0 +1,197 @@
+//! Physical plausibility of a pose: a rigid part cannot occupy space inside another object.
+//!
+//! A pose can fit the scene's surface well and still be impossible. The false positives on scenes
+//! without the part (`partloc synth --mode absent`) were of this kind: the bushing's flange fitted
+//! onto the top of a cylinder or a box with its hub sunk inside it, an L-bracket laid over two
+//! faces of a box with its plate and rib inside the box. The sensor sees those parts of the
+//! model behind the distractor's surface: the fitness leaves them out as occluded.
+//!
+//! What tells such a pose from a part that is merely hidden behind something in front of it is
+//! the depth of the hidden points behind the surface that hides them. A separate object in
+//! front of the part hides it behind its own thickness and the free space between them; a
+//! model point a few millimetres to a few centimetres behind a foreign surface (one the model
+//! does not explain) lies inside the object that surface belongs to, for every object at least
+//! that thick. [`embedded_fraction`] counts such points.
+
+use crate::visibility::ViewFrame;
+use partloc_core::Point3f;
+
+/// Settings of [`embedded_fraction`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EmbeddedSettings {
+    /// Angular cell of the depth image the scene is binned into (radians).
+    pub cell_rad: f32,
+    /// A model point counts only when the foreign surface lies more than this in front of it
+    /// (metres): the sensor's depth noise, with margin.
+    pub tolerance: f32,
+    /// ... and less than this (metres): the thickness every object in the scene is assumed to
+    /// have at least behind its visible surface.
+    pub depth: f32,
+}
+
+/// The number of `model` points (the whole model at its pose, scene frame, hidden sides
+/// included) that lie behind a foreign surface of the scene by more than `settings.tolerance`
+/// and less than `settings.depth`, seen from `viewpoint`. `scene` is binned on an angular grid;
+/// in each cell the nearest scene point is the surface the sensor saw there. That surface is
+/// foreign when `explained` says the model at its pose does not account for it (no model point
+/// near it); a point behind the model's own front surface is hidden by the part itself and says
+/// nothing. Rays without scene data say nothing either.
+pub fn embedded_count(
+    model: &[Point3f],
+    scene: &[Point3f],
+    viewpoint: &nalgebra::Point3<f64>,
+    settings: &EmbeddedSettings,
+    explained: impl Fn(&Point3f) -> bool,
+) -> usize {
+    let Some(frame) = ViewFrame::new(model, viewpoint, settings.cell_rad) else {
+        return 0;
+    };
+    // Nearest scene point per cell: (cell, range, index), sorted by cell.
+    let mut cells: Vec<((i64, i64), f32, usize)> = scene
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| frame.project(p).map(|(u, v, r)| ((u, v), r, i)))
+        .collect();
+    cells.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
+    cells.dedup_by(|b, a| a.0 == b.0);
+    // Whether each cell's surface is foreign, asked once per cell that a model point needs.
+    let mut foreign: Vec<Option<bool>> = vec![None; cells.len()];
+    let mut count = 0;
+    for p in model {
+        let Some((u, v, r)) = frame.project(p) else {
+            continue;
+        };
+        let Ok(k) = cells.binary_search_by(|c| c.0.cmp(&(u, v))) else {
+            continue;
+        };
+        let gap = r - cells[k].1;
+        if gap <= settings.tolerance || gap >= settings.depth {
+            continue;
+        }
+        let is_foreign = *foreign[k].get_or_insert_with(|| !explained(&scene[cells[k].2]));
+        if is_foreign {
+            count += 1;
+        }
+    }
+    count
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Points of an axis-aligned box's faces that face the viewpoint, on a grid of `step`.
+    fn box_front(min: [f32; 3], max: [f32; 3], vp: [f32; 3], step: f32) -> Vec<Point3f> {
+        let mut out = Vec::new();
+        for axis in 0..3 {
+            let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+            let na = ((max[a] - min[a]) / step).round() as usize;
+            let nb = ((max[b] - min[b]) / step).round() as usize;
+            for side in [min[axis], max[axis]] {
+                // The face is seen when the viewpoint is on its outer side.
+                let outward = if side == min[axis] { -1.0 } else { 1.0 };
+                if (vp[axis] - side) * outward <= 0.0 {
+                    continue;
+                }
+                for i in 0..=na {
+                    for j in 0..=nb {
+                        let mut p = [0.0f32; 3];
+                        p[axis] = side;
+                        p[a] = min[a] + i as f32 * step;
+                        p[b] = min[b] + j as f32 * step;
+                        out.push(Point3f::new(p[0], p[1], p[2]));
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// A solid block of points (all of a small part's volume) centred at `c`, half size `h`.
+    fn blob(c: [f32; 3], h: f32, step: f32) -> Vec<Point3f> {
+        let n = (2.0 * h / step).round() as i32;
+        let mut out = Vec::new();
+        for i in 0..=n {
+            for j in 0..=n {
+                for k in 0..=n {
+                    out.push(Point3f::new(
+                        c[0] - h + i as f32 * step,
+                        c[1] - h + j as f32 * step,
+                        c[2] - h + k as f32 * step,
+                    ));
+                }
+            }
+        }
+        out
+    }
+
+    fn settings() -> EmbeddedSettings {
+        EmbeddedSettings {
+            cell_rad: 0.002 / 0.6,
+            tolerance: 0.006,
+            depth: 0.04,
+        }
+    }
+
+    /// A 10 cm box seen from above and in front (its top and front faces); a small part inside
+    /// it, 2 cm behind its faces, is embedded; the same part 8 cm behind the box (a separate
+    /// object hidden by it) is not, nor is one beside it in free view.
+    #[test]
+    fn a_part_inside_a_box_is_embedded_one_behind_it_is_not() {
+        let vp = [0.0f32, -0.5, 0.5];
+        let viewpoint = nalgebra::Point3::new(0.0, -0.5, 0.5);
+        let scene = box_front([-0.05, -0.05, 0.0], [0.05, 0.05, 0.1], vp, 0.002);
+        let foreign = |_: &Point3f| false;
+        // Inside, near the front top edge: 2 cm behind both visible faces.
+        let inside = blob([0.0, -0.03, 0.08], 0.01, 0.002);
+        let n = embedded_count(&inside, &scene, &viewpoint, &settings(), foreign);
+        assert!(n * 10 > inside.len() * 8, "{n} of {}", inside.len());
+        // Behind the box, 8 cm behind its faces along the rays: hidden, not inside.
+        let behind = blob([0.0, 0.12, 0.03], 0.01, 0.002);
+        assert_eq!(
+            embedded_count(&behind, &scene, &viewpoint, &settings(), foreign),
+            0
+        );
+        // Beside the box, nothing in front of it.
+        let beside = blob([0.12, -0.03, 0.02], 0.01, 0.002);
+        assert_eq!(
+            embedded_count(&beside, &scene, &viewpoint, &settings(), foreign),
+            0
+        );
+    }
+
+    /// Points hidden behind a surface the model explains (its own front side) are not embedded;
+    /// nor are points within the noise tolerance of the surface.
+    #[test]
+    fn own_surface_and_noise_band_say_nothing() {
+        let vp = [0.0f32, -0.5, 0.5];
+        let viewpoint = nalgebra::Point3::new(0.0, -0.5, 0.5);
+        let scene = box_front([-0.05, -0.05, 0.0], [0.05, 0.05, 0.1], vp, 0.002);
+        let inside = blob([0.0, -0.03, 0.08], 0.01, 0.002);
+        assert_eq!(
+            embedded_count(&inside, &scene, &viewpoint, &settings(), |_| true),
+            0
+        );
+        // The box's own surface points, 3 mm behind (less than the tolerance).
+        let shifted: Vec<Point3f> = scene
+            .iter()
+            .map(|p| p + (p - Point3f::new(0.0, -0.5, 0.5)).normalize() * 0.003)
+            .collect();
+        assert_eq!(
+            embedded_count(&shifted, &scene, &viewpoint, &settings(), |_| false),
+            0
+        );
+        // 1 cm behind: within the depth.
+        let deeper: Vec<Point3f> = scene
+            .iter()
+            .map(|p| p + (p - Point3f::new(0.0, -0.5, 0.5)).normalize() * 0.01)
+            .collect();
+        let n = embedded_count(&deeper, &scene, &viewpoint, &settings(), |_| false);
+        assert!(n * 10 > deeper.len() * 9, "{n} of {}", deeper.len());
+        // Without scene data (an empty scene), nothing.
+        assert_eq!(
+            embedded_count(&deeper, &[], &viewpoint, &settings(), |_| false),
+            0
+        );
+    }
+}
