@@ -1490,6 +1490,7 @@ fn refine_and_score(
     if accepted && config.decision.max_embedded < 1.0 {
         embedded = embedded_fraction(model, model_tree, &local.around, scene, config, &fine, dist)
             / self_visible.len().max(1) as f64;
+        tracing::debug!(embedded, fitness = s.fitness, "embedded in another object");
         accepted = embedded <= config.decision.max_embedded;
     }
     timings.push("refine_embedded", sw.lap());

@@ -79,6 +79,7 @@ pub fn embedded_count(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     /// Points of an axis-aligned box's faces that face the viewpoint, on a grid of `step`.
     fn box_front(min: [f32; 3], max: [f32; 3], vp: [f32; 3], step: f32) -> Vec<Point3f> {
@@ -193,5 +194,134 @@ mod tests {
             embedded_count(&deeper, &[], &viewpoint, &settings(), |_| false),
             0
         );
+    }
+
+    /// Surface samples of a flanged bushing (flange radius 30 mm, 6 mm thick; hub radius 16 mm,
+    /// 40 mm long), flange at `z = 0..6 mm`, hub up (model frame, metres), about 1 mm apart.
+    fn bushing_points() -> Vec<Point3f> {
+        let mut out = Vec::new();
+        let ring = |r: f32, z: f32, out: &mut Vec<Point3f>| {
+            let n = (std::f32::consts::TAU * r / 0.001).ceil() as usize;
+            for k in 0..n {
+                let a = k as f32 * std::f32::consts::TAU / n as f32;
+                out.push(Point3f::new(r * a.cos(), r * a.sin(), z));
+            }
+        };
+        for i in 0..=6 {
+            ring(0.030, i as f32 * 0.001, &mut out);
+        }
+        for i in 6..=40 {
+            ring(0.016, i as f32 * 0.001, &mut out);
+        }
+        for i in 0..=30 {
+            let r = i as f32 * 0.001;
+            ring(r.max(0.0005), 0.0, &mut out);
+            if r >= 0.016 {
+                ring(r, 0.006, &mut out);
+            } else {
+                ring(r.max(0.0005), 0.040, &mut out);
+            }
+        }
+        out
+    }
+
+    /// Regression: on an absent-part image (`partloc synth --mode absent`, seed 5, image 47) the
+    /// bushing was reported found with its flange fitted into the top of a standing cylinder and
+    /// its hub inside the cylinder (fitness 0.978, continuation 0.144; every other check passed).
+    /// The scene is rendered here: a cylinder of radius 34 mm, 100 mm tall, and a bushing
+    /// standing on the table beside it. The pose inside the cylinder is embedded; the rendered
+    /// bushing's own pose is not.
+    #[test]
+    fn regression_hub_sunk_into_a_cylinder_is_embedded() {
+        use partloc_core::Isometry3;
+        use partloc_synth::primitives::{cylinder_mesh, table_mesh};
+        use partloc_synth::{RenderObject, render};
+        let eye = nalgebra::Point3::new(0.05, -0.42, 0.38);
+        let target = nalgebra::Point3::new(0.02, 0.0, 0.04);
+        let z = (target - eye).normalize();
+        let x = z.cross(&nalgebra::Vector3::z()).normalize();
+        let y = z.cross(&x);
+        let rot = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_rows(&[
+            x.transpose(),
+            y.transpose(),
+            z.transpose(),
+        ]));
+        let rq = nalgebra::UnitQuaternion::from_rotation_matrix(&rot);
+        let camera_from_world =
+            Isometry3::from_parts(nalgebra::Translation3::from(-(rq * eye.coords)), rq);
+        let table = table_mesh(0.8, 0.8, 0.02);
+        let cylinder = cylinder_mesh(0.034, 0.1, 48);
+        let disc = cylinder_mesh(0.030, 0.006, 48);
+        let hub = cylinder_mesh(0.016, 0.040, 48);
+        // The bushing on the table, 9 cm beside the cylinder (flange down).
+        let beside = Isometry3::translation(0.09, 0.0, 0.0);
+        let objects = [
+            RenderObject {
+                mesh: &table,
+                world_from_object: Isometry3::identity(),
+                id: 1,
+                cull_back_faces: true,
+            },
+            RenderObject {
+                mesh: &cylinder,
+                world_from_object: Isometry3::translation(0.0, 0.0, 0.05),
+                id: 2,
+                cull_back_faces: true,
+            },
+            RenderObject {
+                mesh: &disc,
+                world_from_object: beside * Isometry3::translation(0.0, 0.0, 0.003),
+                id: 3,
+                cull_back_faces: true,
+            },
+            RenderObject {
+                mesh: &hub,
+                world_from_object: beside * Isometry3::translation(0.0, 0.0, 0.020),
+                id: 4,
+                cull_back_faces: true,
+            },
+        ];
+        let camera = partloc_synth::scene::d415_camera();
+        let out = render(&objects, &camera, &camera_from_world);
+        // The depth image back to points, in the camera frame (the viewpoint is the origin).
+        let mut scene = Vec::new();
+        for v in 0..out.depth_m.height {
+            for u in 0..out.depth_m.width {
+                let d = out.depth_m.data[v * out.depth_m.width + u];
+                if d > 0.0 {
+                    let ray = camera
+                        .unproject(nalgebra::Point2::new(u as f64 + 0.5, v as f64 + 0.5))
+                        .unwrap();
+                    scene.push((ray * d as f64).cast::<f32>().into());
+                }
+            }
+        }
+        let viewpoint = nalgebra::Point3::origin();
+        let model = bushing_points();
+        let check = |world_from_model: &Isometry3| {
+            let t = (camera_from_world * world_from_model).cast::<f32>();
+            let world: Vec<Point3f> = model.iter().map(|p| t * p).collect();
+            // Explained: a model point within 6 mm (two fine distances).
+            let explained = |p: &Point3f| world.iter().any(|q| (q - p).norm() < 0.006);
+            let dist = (t.translation.vector).norm();
+            let settings = EmbeddedSettings {
+                cell_rad: 0.0012 / dist,
+                tolerance: 0.006,
+                depth: 0.04,
+            };
+            embedded_count(&world, &scene, &viewpoint, &settings, explained) as f64
+                / model.len() as f64
+        };
+        // Upside down, the flange's top face flush with the cylinder's top (z = 100 mm), the
+        // hub reaching down into it.
+        let flip = nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::x_axis(), PI);
+        let sunk = Isometry3::from_parts(nalgebra::Translation3::new(0.0, 0.0, 0.1), flip);
+        let inside = check(&sunk);
+        let own = check(&beside);
+        // The hub's front half lies 18-25 mm behind the cylinder's wall: 9.5 % of all the
+        // bushing's points (the decision divides by the self-visible ones, fewer, against
+        // `max_embedded` = 0.04); at its true pose nothing lies behind a foreign surface.
+        assert!(inside > 0.06, "sunk into the cylinder: {inside}");
+        assert!(own < 0.005, "standing beside it: {own}");
     }
 }
