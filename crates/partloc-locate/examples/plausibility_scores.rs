@@ -1,6 +1,17 @@
 //! Physical-plausibility measures of the reported pose of every image of a BOP dataset for one
-//! object: how high its lowest point is above the table, and which share of its points lie
-//! behind a foreign scene surface (not explained by the model) at a small depth (inside it).
+//! object (found poses only; on a dataset with ground truth, the images that show the object),
+//! for choosing the decision's plausibility checks from the distributions of right poses and of
+//! poses on absent parts. Columns: pose error; lowest model point above the table (mm); visible
+//! points; `e10 e20 e40`: model points 6 mm to 10 / 20 / 40 mm behind a foreign scene surface, over
+//! all points, then (`...v`) over the visible ones (the decision's `embedded` is `e40v`);
+//! `support_mm`: smallest vertical gap between a downward-facing model point and the table or an
+//! upward-facing foreign surface within 15 mm; `cont`: outline continuation; `flush`: foreign
+//! scene points inside the model's box on the tangent plane of a visible model point.
+//!
+//! Measured in session 4 (absent parts seeds 5, 6, 8 against parts_single_v1 and our seed-42
+//! set): `e40v` separates (right poses at most 0.007, bodies inside distractors 0.10-0.29);
+//! `support_mm`, `cont` and `flush` do not (right poses reach 3.3 mm, 0.10 and 0.088; false
+//! positives lie from 0 up to 10.6 mm, 0.005-0.22 and 0-0.28).
 //!
 //! `cargo run --release -p partloc-locate --example plausibility_scores -- DATASET OBJ [cfg]`
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -114,7 +125,7 @@ fn main() {
             );
             let n = world.len() as f64;
             println!(
-                "{} {} 1 {} {hmin:.1} {} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {sup:.1} {:.4} {:.4}",
+                "{} {} 1 {} {hmin:.1} {} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {sup:.1} {:.4} {:.4} {:.4}",
                 s.scene_id,
                 im.im_id,
                 err.map_or("- -".to_string(), |(r, t)| format!("{r:.2} {t:.2}")),
@@ -133,6 +144,7 @@ fn main() {
                     &vis,
                     config.refine.fine_distance
                 ) / nv,
+                in_hull(&model, &scene, &c.scene_from_model, config.refine.fine_distance) / nv,
             );
         }
     }
@@ -302,5 +314,51 @@ fn flush(
         }
     }
     let _ = t;
+    count as f64
+}
+
+/// Off-table scene points inside the model's convex hull (by more than 1 mm) at the pose that no
+/// dense model point lies within a fine distance of: foreign matter inside the part's hull.
+fn in_hull(model: &Model, scene: &Scene, pose: &partloc_core::Isometry3, fine: f64) -> f64 {
+    let pts: Vec<nalgebra::Point3<f64>> = model.points.iter().map(|p| p.cast::<f64>()).collect();
+    let Ok(hull) = partloc_synth::stable::convex_hull(&pts) else {
+        return f64::NAN;
+    };
+    let planes: Vec<(nalgebra::Vector3<f64>, f64)> = hull
+        .triangles
+        .iter()
+        .filter_map(|t| {
+            let (a, b, c) = (hull.points[t[0]], hull.points[t[1]], hull.points[t[2]]);
+            let n = (b - a).cross(&(c - a)).try_normalize(1e-12)?;
+            Some((n, n.dot(&a.coords)))
+        })
+        .collect();
+    let dense_tree = KdTree::new(&model.dense_points).unwrap();
+    let inv = pose.inverse().cast::<f32>();
+    let band = scene.plane_band;
+    let plane = scene.plane;
+    let f2 = (fine * fine) as f32;
+    let centre = pose.cast::<f32>() * Point3f::origin();
+    let reach = (model.diameter * 0.5 + 0.005) as f32;
+    let mut count = 0usize;
+    for s in &scene.dense_points {
+        if (s - centre).norm() > reach {
+            continue;
+        }
+        if let Some((n, d)) = plane
+            && n.dot(&s.coords.cast::<f64>()) + d <= band
+        {
+            continue;
+        }
+        let q = inv * s;
+        let qd = q.cast::<f64>();
+        if !planes.iter().all(|(n, d)| n.dot(&qd.coords) <= d - 0.001) {
+            continue;
+        }
+        if dense_tree.any_within(&q, f2) {
+            continue;
+        }
+        count += 1;
+    }
     count as f64
 }

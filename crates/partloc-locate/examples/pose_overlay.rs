@@ -1,7 +1,8 @@
 //! The reported (or best) pose of one object drawn over a BOP image, for looking at false
 //! positives: the model's dense points expected visible, coloured by what the sensor saw along
 //! their rays (green: consistent, red: occluded by another surface, yellow: seen through, blue:
-//! no data), the hidden ones dark grey. Prints the pose's scores and heights above the table.
+//! no data), the hidden ones dark grey; the crop around the model, 4x. Prints the pose's scores
+//! and heights above the table. Reads the dataset's first scene (absent-part sets have one).
 //!
 //! `cargo run --release -p partloc-locate --example pose_overlay -- DATASET OBJ IM OUT.png [cfg]`
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -113,6 +114,22 @@ fn main() {
             RayCheck::Unknown => [0, 0, 255],
         };
         paint(p, c);
+    }
+    // Scene points within the model's reach that no model point lies within 3 mm of: magenta
+    // (the table band left out).
+    {
+        let tree = partloc_cloud::KdTree::new(&world).unwrap();
+        let centre = t * Point3f::origin();
+        let reach = (model.diameter * 0.5) as f32;
+        let plane = scene.plane;
+        let band = scene.plane_band;
+        use partloc_core::knn::NearestNeighbors;
+        for p in &scene.dense_points {
+            let off_table = plane.is_none_or(|(n, d)| n.dot(&p.coords.cast::<f64>()) + d > band);
+            if off_table && (p - centre).norm() < reach && !tree.any_within(p, 9e-6) {
+                paint(p, [255, 0, 255]);
+            }
+        }
     }
     // The model's neighbourhood, 4x (nearest pixel).
     let uvs: Vec<(f64, f64)> = world
