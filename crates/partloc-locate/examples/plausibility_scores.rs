@@ -144,7 +144,12 @@ fn main() {
                     &vis,
                     config.refine.fine_distance
                 ) / nv,
-                in_hull(&model, &scene, &c.scene_from_model, config.refine.fine_distance) / nv,
+                in_hull(
+                    &model,
+                    &scene,
+                    &c.scene_from_model,
+                    config.refine.fine_distance
+                ) / nv,
             );
         }
     }
