@@ -6,12 +6,13 @@
 //! all points, then (`...v`) over the visible ones (the decision's `embedded` is `e40v`);
 //! `support_mm`: smallest vertical gap between a downward-facing model point and the table or an
 //! upward-facing foreign surface within 15 mm; `cont`: outline continuation; `flush`: foreign
-//! scene points inside the model's box on the tangent plane of a visible model point.
+//! scene points inside the model's box on the tangent plane of a visible model point; `hull`:
+//! foreign scene points inside the model's convex hull (more than a fine distance from it).
 //!
 //! Measured in session 4 (absent parts seeds 5, 6, 8 against parts_single_v1 and our seed-42
 //! set): `e40v` separates (right poses at most 0.007, bodies inside distractors 0.10-0.29);
-//! `support_mm`, `cont` and `flush` do not (right poses reach 3.3 mm, 0.10 and 0.088; false
-//! positives lie from 0 up to 10.6 mm, 0.005-0.22 and 0-0.28).
+//! `support_mm`, `cont`, `flush` and `hull` do not (right poses reach 3.3 mm, 0.10, 0.088 and
+//! 0.011; false positives lie from 0 up to 10.6 mm, 0.005-0.22, 0-0.28 and 0-0.067).
 //!
 //! `cargo run --release -p partloc-locate --example plausibility_scores -- DATASET OBJ [cfg]`
 #![allow(clippy::unwrap_used, clippy::expect_used)]
