@@ -184,13 +184,14 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
                 }
             }
             (None, Some(b)) => println!(
-                "not found (best: {} with fitness {:.3}, rmse {:.2} mm, see-through {:.3}, outline continuation {:.2}, under the table {:.2}{}; thresholds: fitness {:.2} (CAD {:.2}), rmse {:.2} mm)",
+                "not found (best: {} with fitness {:.3}, rmse {:.2} mm, see-through {:.3}, outline continuation {:.2}, under the table {:.2}, inside another object {:.3}{}; thresholds: fitness {:.2} (CAD {:.2}), rmse {:.2} mm)",
                 b.model_name,
                 b.fitness,
                 b.rmse * 1e3,
                 b.see_through,
                 b.continuation,
                 b.under_table,
+                b.embedded,
                 if b.ambiguous {
                     ", ambiguous: another pose explains the scene as well"
                 } else {

@@ -58,6 +58,9 @@ pub struct CandidateJson {
     /// CAD meshes: the share of the outline where the scene continues the part's surface.
     pub continuation: f64,
     pub under_table: f64,
+    /// The share of the model's points inside another object (behind a scene surface the model
+    /// does not explain).
+    pub embedded: f64,
     /// CAD meshes: another pose explains the scene as well.
     pub ambiguous: bool,
     pub pose: PoseJson,
@@ -77,6 +80,7 @@ impl CandidateJson {
             see_through: c.see_through,
             continuation: c.continuation,
             under_table: c.under_table,
+            embedded: c.embedded,
             ambiguous: c.ambiguous,
             pose: PoseJson::new(&c.scene_from_model),
         }
