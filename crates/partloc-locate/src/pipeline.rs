@@ -88,8 +88,8 @@ pub struct Candidate {
     pub under_table: f64,
     /// Model points (hidden sides included) inside another object, as a fraction of the
     /// self-visible ones: behind a scene surface the model does not explain, at less than
-    /// `decision.embedded_depth` (computed for candidates that pass the other thresholds; 0 for
-    /// the others; see [`crate::plausibility`]).
+    /// `decision.embedded_depth` (computed for CAD candidates that pass the other thresholds; 0
+    /// for the others; see [`crate::plausibility`]).
     pub embedded: f64,
     /// Two different poses explain the scene equally well (CAD models): not accepted.
     pub ambiguous: bool,
@@ -1515,7 +1515,9 @@ fn refine_and_score(
     }
     timings.push("refine_outline", sw.lap());
     let mut embedded = 0.0;
-    if accepted && config.decision.max_embedded < 1.0 {
+    // CAD meshes only: a recorded view holds just the surface its sensor saw, so its points
+    // behind a foreign surface are hidden by it, not inside it.
+    if accepted && model.kind == ModelKind::Surface && config.decision.max_embedded < 1.0 {
         embedded = embedded_fraction(model, model_tree, &local.around, scene, config, &fine, dist)
             / self_visible.len().max(1) as f64;
         tracing::debug!(embedded, fitness = s.fitness, "embedded in another object");
