@@ -266,6 +266,14 @@ pub struct RefineConfig {
     pub max_iterations: usize,
     /// Best distinct coarse hypotheses refined at full resolution.
     pub fine_candidates: usize,
+    /// CAD surfaces on a table: weight of a one-sided constraint in the fine ICP that keeps the
+    /// part's points out of the table (see `partloc_registration::HalfSpacePenalty`), as the
+    /// penalty's total weight over the correspondences' (the same weight spread over the
+    /// model's dense points); 0 switches it off.
+    pub table_weight: f64,
+    /// CAD surfaces: when the fine ICP leaves a pose below `decision.min_fitness_cad`, the pose
+    /// before it is scored too, and the better of the two (by the decision's ranking) is kept.
+    pub keep_better_coarse: bool,
 }
 
 impl Default for RefineConfig {
@@ -275,6 +283,8 @@ impl Default for RefineConfig {
             fine_distance: 0.003,
             max_iterations: 30,
             fine_candidates: 2,
+            table_weight: 0.0,
+            keep_better_coarse: true,
         }
     }
 }
@@ -382,6 +392,12 @@ impl LocateConfig {
             self.refine.coarse_distance_factor,
         )?;
         pos("refine.fine_distance", self.refine.fine_distance)?;
+        if !(self.refine.table_weight.is_finite() && self.refine.table_weight >= 0.0) {
+            return Err(format!(
+                "refine.table_weight must be a finite number >= 0, got {}",
+                self.refine.table_weight
+            ));
+        }
         if !(0.0..=1.0).contains(&self.decision.min_fitness)
             || !(0.0..=1.0).contains(&self.decision.min_fitness_cad)
         {

@@ -1316,28 +1316,36 @@ fn refine_and_score(
 ) -> Candidate {
     let mut sw = Stopwatch::start();
     let mut fine = *coarse;
-    let mut local = local_scene(scene, model, model_tree, &fine, region);
+    // The shell at the coarse pose, and the one at the latest pose when that differs.
+    let first = local_scene(scene, model, model_tree, &fine, region);
+    let mut moved: Option<LocalScene> = None;
     timings.push("refine_local_scene", sw.lap());
     // The expected-visible points and the scene shell depend on the pose: after a pass that
     // moved the pose noticeably, both are taken again at the new pose and ICP runs once more.
     for pass in 0..2 {
+        let local = moved.as_ref().unwrap_or(&first);
         let visible = expected_visible(model, scene, &fine);
         let Some(local_index) = local.index.as_ref().filter(|_| !visible.is_empty()) else {
             break;
         };
         let src: Vec<Point3f> = visible.iter().map(|&i| model.dense_points[i]).collect();
         let src_n: Vec<Vector3f> = visible.iter().map(|&i| model.dense_normal(i)).collect();
-        let next = partloc_registration::icp_with_normal_field(
+        let options = partloc_registration::IcpOptions {
+            half_space: table_penalty(model, model_tree, scene, config, local, &fine, src.len()),
+            ..Default::default()
+        };
+        let next = partloc_registration::icp_with_options(
             &src,
             Some(&src_n),
             &local.points,
-            Some(&local),
+            Some(local),
             local_index,
             &fine,
             &icp_config(
                 config.refine.fine_distance * 1.5,
                 config.refine.max_iterations,
             ),
+            &options,
         )
         .map(|r| r.target_from_source)
         .unwrap_or(fine);
@@ -1347,9 +1355,71 @@ fn refine_and_score(
         if pass == 1 || (dr < 1f64.to_radians() && dt < 0.25 * model.voxel) {
             break;
         }
-        local = local_scene(scene, model, model_tree, &fine, region);
+        moved = Some(local_scene(scene, model, model_tree, &fine, region));
         timings.push("refine_local_scene", sw.lap());
     }
+    let local = moved.as_ref().unwrap_or(&first);
+    let cand = score_candidate(
+        model_index,
+        model,
+        scene,
+        config,
+        local,
+        fine,
+        ransac_iterations,
+        timings,
+    );
+    // The fine ICP minimises point-to-plane distances over every point expected visible, the
+    // decision scores a trimmed set (the silhouette band, occluded points and dropped pixels
+    // left out), and the two can disagree: the refinement may turn a pose that fits the trimmed
+    // set into one that fits it worse (the relay on its end in the D415 scene_13: 0.960 before
+    // the fine ICP, 0.843 after). Where the refined pose fails the fitness test, the pose before
+    // it is scored too and the better of the two by the decision's ranking is kept. Only a
+    // failed fitness: a refined pose that fits but is refused by a plausibility check (see-
+    // through, outline continuation, table) makes the pose next to it a suspect as well.
+    if config.refine.keep_better_coarse
+        && model.kind == ModelKind::Surface
+        && cand.fitness < config.decision.min_fitness_cad
+        && fine != *coarse
+    {
+        let before = score_candidate(
+            model_index,
+            model,
+            scene,
+            config,
+            &first,
+            *coarse,
+            ransac_iterations,
+            timings,
+        );
+        tracing::debug!(
+            model = %model.name,
+            refined = cand.fitness,
+            before = before.fitness,
+            accepted_before = before.accepted,
+            "fine ICP lowered the fitness: the pose before it scored too"
+        );
+        if rank(&before, &cand) == std::cmp::Ordering::Less {
+            return before;
+        }
+    }
+    cand
+}
+
+/// The scores of a pose and the found / not-found decision on them, with `local` the scene shell
+/// around it.
+#[allow(clippy::too_many_arguments)]
+fn score_candidate(
+    model_index: usize,
+    model: &Model,
+    scene: &Scene,
+    config: &LocateConfig,
+    local: &LocalScene,
+    fine: Isometry3,
+    ransac_iterations: usize,
+    timings: &mut Timings,
+) -> Candidate {
+    let mut sw = Stopwatch::start();
 
     // Expected visible: facing the sensor, not hidden by the part itself, and not hidden by
     // other things in the scene (a scene surface in front of the point on its viewing ray).
@@ -1429,7 +1499,7 @@ fn refine_and_score(
     } else {
         visible
     };
-    let s = score(model, &local, &fine, config.refine.fine_distance, &visible);
+    let s = score(model, local, &fine, config.refine.fine_distance, &visible);
     tracing::debug!(
         self_visible = self_visible.len(),
         occluded = rays.iter().filter(|&&r| r == RayCheck::Occluded).count(),
@@ -1498,6 +1568,62 @@ fn refine_and_score(
         ransac_iterations,
         accepted,
     }
+}
+
+/// The fine ICP's table constraint (`refine.table_weight`, CAD surfaces on a table): the model's
+/// dense points kept above the table's level next to the part, with the penalty's total weight
+/// `table_weight` times that of the `correspondences` source points. A part cannot rest inside
+/// the table, yet point-to-plane ICP sinks one whose visible faces leave its height weakly
+/// determined (the D415 x sweep: its lowest point ends 0.8 mm below the table next to it).
+fn table_penalty<'m>(
+    model: &'m Model,
+    model_tree: &KdTree,
+    scene: &Scene,
+    config: &LocateConfig,
+    local: &LocalScene,
+    pose: &Isometry3,
+    correspondences: usize,
+) -> Option<partloc_registration::HalfSpacePenalty<'m>> {
+    let weight = config.refine.table_weight;
+    if weight <= 0.0 || model.kind != ModelKind::Surface || model.dense_points.is_empty() {
+        return None;
+    }
+    let (n, d) = scene.plane?;
+    // The table next to the part, not the part's own points within the table band.
+    let in_shell = shell_test(model, model_tree, pose);
+    let level = local_table_level(scene, &local.around, |p| !in_shell(p))?;
+    Some(partloc_registration::HalfSpacePenalty {
+        points: &model.dense_points,
+        normal: n,
+        offset: d - level,
+        weight: weight * correspondences as f64 / model.dense_points.len() as f64,
+    })
+}
+
+/// The table's level (signed distance along the plane normal from the fitted plane, metres) next
+/// to the part: the median over the points of `around` (the scene near the part) that pass
+/// `off_part` and lie within the table band. The fitted plane holds the whole table; next to
+/// the part the table may sit a millimetre or two off it (a tilted table, the depth error
+/// across the image). `None` without a table or with under 20 table points near the part.
+fn local_table_level(
+    scene: &Scene,
+    around: &[Point3f],
+    off_part: impl Fn(&Point3f) -> bool,
+) -> Option<f64> {
+    let (n, d) = scene.plane?;
+    let band = scene.plane_band;
+    let mut h: Vec<f64> = around
+        .iter()
+        .filter(|p| off_part(p))
+        .map(|p| n.dot(&p.coords.cast::<f64>()) + d)
+        .filter(|h| h.abs() <= band)
+        .collect();
+    if h.len() < 20 {
+        return None;
+    }
+    let mid = h.len() / 2;
+    h.select_nth_unstable_by(mid, f64::total_cmp);
+    Some(h[mid])
 }
 
 /// The fraction of `points` (model frame) that `scene_from_model` puts below the table plane by

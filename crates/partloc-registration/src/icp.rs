@@ -34,6 +34,15 @@ pub enum IcpMethod {
     /// its normal (`eps` along it, 1 across). Needs source AND target normals; the most
     /// accurate when both clouds are noisy samples of a surface.
     GeneralizedIcp,
+    /// `r = (R n_s) . (T s - t)` with the SOURCE normal `n_s` carried by the pose (the model's
+    /// planes instead of the scan's). Needs source normals; suits an exact source (a CAD mesh,
+    /// whose normals are exact up to its edges) against a noisy target whose normals are poor
+    /// at edges and depth discontinuities.
+    PointToSourcePlane,
+    /// `r = (R n_s + n_t) . (T s - t)`: Rusinkiewicz's symmetric objective (2019, "A symmetric
+    /// objective function for ICP", eq. 6, linearised here without the half-rotation), exact
+    /// for pairs on a common circle rather than a common plane. Needs both normals.
+    Symmetric,
 }
 
 /// Robust kernel, applied as iteratively reweighted least squares: each correspondence gets the
@@ -274,6 +283,56 @@ impl<T: NormalField + ?Sized> ResidualTerm<1> for PointToPlaneTerm<'_, T> {
     }
 }
 
+/// `r = m . (q - t)` with the carried source normal `m = R n_s`. Under the left perturbation
+/// both `q` and `m` turn with `omega`, so `dr/d omega = q x m + m x (q - t) = t x m` and
+/// `J = [(t x m)^T  m^T]`.
+#[derive(Debug, Clone, Copy)]
+pub struct PointToSourcePlaneTerm<'a> {
+    /// Unit normals of the source points (source frame).
+    pub source_normals: &'a [Vector3f],
+}
+
+impl ResidualTerm<1> for PointToSourcePlaneTerm<'_> {
+    #[inline]
+    fn linearize(&self, pair: &Pair) -> Option<(SVector<f64, 1>, SMatrix<f64, 1, 6>)> {
+        let m = pair.rotation * unit(&self.source_normals[pair.source_index])?;
+        let c = pair.target.cross(&m);
+        let j = SMatrix::<f64, 1, 6>::from_row_slice(&[c.x, c.y, c.z, m.x, m.y, m.z]);
+        Some((
+            SVector::<f64, 1>::new(m.dot(&(pair.transformed_source - pair.target))),
+            j,
+        ))
+    }
+}
+
+/// `r = (m + n) . (q - t)` with the carried source normal `m = R n_s` and the target normal `n`
+/// (Rusinkiewicz 2019): `J = [(q x n + t x m)^T  (m + n)^T]` (the target normal is fixed, the
+/// source normal turns with the pose as in [`PointToSourcePlaneTerm`]). Normals that point
+/// apart (a pair across a thin wall) carry no common surface: the pair is skipped.
+#[derive(Debug, Clone, Copy)]
+pub struct SymmetricTerm<'a, T: NormalField + ?Sized = [Vector3f]> {
+    /// Unit normals of the source points (source frame).
+    pub source_normals: &'a [Vector3f],
+    /// Unit normals of the target points.
+    pub target_normals: &'a T,
+}
+
+impl<T: NormalField + ?Sized> ResidualTerm<1> for SymmetricTerm<'_, T> {
+    #[inline]
+    fn linearize(&self, pair: &Pair) -> Option<(SVector<f64, 1>, SMatrix<f64, 1, 6>)> {
+        let m = pair.rotation * unit(&self.source_normals[pair.source_index])?;
+        let n = unit(&self.target_normals.normal(pair.target_index))?;
+        if m.dot(&n) <= 0.0 {
+            return None;
+        }
+        let q = pair.transformed_source;
+        let s = m + n;
+        let c = q.cross(&n) + pair.target.cross(&m);
+        let j = SMatrix::<f64, 1, 6>::from_row_slice(&[c.x, c.y, c.z, s.x, s.y, s.z]);
+        Some((SVector::<f64, 1>::new(s.dot(&(q - pair.target))), j))
+    }
+}
+
 /// Plane-to-plane GICP (Segal et al. 2009, eq. 2 with the covariances of §III-B).
 ///
 /// Each point's covariance is `C(n) = eps n n^T + (I - n n^T)` (a disc across the normal). The
@@ -317,6 +376,129 @@ impl<T: NormalField + ?Sized> ResidualTerm<3> for PlaneToPlaneTerm<'_, T> {
     }
 }
 
+/// A one-sided plane constraint on the source: the points `points` (source frame), carried by
+/// the pose, should stay on the positive side of the target-frame plane `n . x + offset = 0`
+/// (for example a part's hull on the table it rests on). Each point on the wrong side adds the
+/// residual `sqrt(w) (n . q + offset)`, linearised as point-to-plane against the constraint plane
+/// (`J = sqrt(w) [(q x n)^T  n^T]`, Low 2004 eq. 7-8), to the SAME normal equations as the
+/// correspondences; points on the right side add nothing. This is the exterior penalty method for
+/// the inequality `n . (T s) + offset >= 0` (Nocedal & Wright 2006, §17.1): the larger `w`,
+/// the smaller the violation that remains where the scan pulls the other way.
+#[derive(Debug, Clone, Copy)]
+pub struct HalfSpacePenalty<'a> {
+    /// Constrained points, source frame (e.g. the vertices of the model's convex hull: the lowest
+    /// point of a rigid body over a plane is always one of them).
+    pub points: &'a [Point3f],
+    /// Unit normal of the plane, target frame, pointing into the allowed side.
+    pub normal: Vector3<f64>,
+    /// Plane offset: a target point `x` is allowed where `normal . x + offset >= 0`.
+    pub offset: f64,
+    /// Weight of one violating point relative to one correspondence (> 0).
+    pub weight: f64,
+}
+
+impl HalfSpacePenalty<'_> {
+    /// Signed distance of target-frame point `q` from the plane (negative: violating).
+    #[inline]
+    pub fn signed_distance(&self, q: &Vector3<f64>) -> f64 {
+        self.normal.dot(q) + self.offset
+    }
+
+    /// Residual and Jacobian (left perturbation, see [`ResidualTerm`]) of source point `s` at
+    /// pose `t`, or `None` when it is on the allowed side.
+    pub fn linearize(&self, t: &Isometry3, s: &Point3f) -> Option<(f64, SMatrix<f64, 1, 6>)> {
+        let q = transform_point(t, s)?.coords;
+        let r = self.signed_distance(&q);
+        if r >= 0.0 {
+            return None;
+        }
+        let sw = self.weight.sqrt();
+        let n = self.normal;
+        let c = q.cross(&n);
+        let j = SMatrix::<f64, 1, 6>::from_row_slice(&[c.x, c.y, c.z, n.x, n.y, n.z]) * sw;
+        Some((sw * r, j))
+    }
+
+    /// The largest violation over the points at pose `t` (metres; 0 when none violates).
+    pub fn max_violation(&self, t: &Isometry3) -> f64 {
+        self.points
+            .iter()
+            .filter_map(|s| transform_point(t, s))
+            .map(|q| -self.signed_distance(&q.coords))
+            .fold(0.0, f64::max)
+    }
+
+    fn validate(&self) -> Result<(), RegistrationError> {
+        check_positive("half_space.weight", self.weight)?;
+        let len = self.normal.norm();
+        if !(len.is_finite() && (len - 1.0).abs() < 1e-6) {
+            return Err(RegistrationError::InvalidConfig {
+                field: "half_space.normal",
+                value: format!("{:?} (length {len})", self.normal.as_slice()),
+                reason: "must be a unit vector",
+            });
+        }
+        if !self.offset.is_finite() {
+            return Err(RegistrationError::InvalidConfig {
+                field: "half_space.offset",
+                value: self.offset.to_string(),
+                reason: "must be finite",
+            });
+        }
+        Ok(())
+    }
+
+    /// Adds the violating points' `J^T J` and `J^T r` to `h`, `g` (sequentially, in point
+    /// order: the set is small, and the order keeps the sums deterministic).
+    fn accumulate(&self, t: &Isometry3, h: &mut Matrix6<f64>, g: &mut Vector6<f64>) {
+        for s in self.points {
+            if let Some((r, j)) = self.linearize(t, s) {
+                let jt = j.transpose();
+                *h += jt * j;
+                *g += jt * r;
+            }
+        }
+    }
+}
+
+/// Rejects the pairs whose normals disagree: the source normal carried by the current rotation
+/// and the target normal more than `max_angle` apart (the surface-normal rejector of Rusinkiewicz
+/// & Levoy 2001, §3.3), before the inner term sees them. A face of the model that meets another
+/// surface at an edge (a part's side next to the table it stands on) then does not pair with
+/// that other surface's points within the correspondence distance.
+#[derive(Debug, Clone, Copy)]
+struct NormalCompatible<'a, F, T: NormalField + ?Sized> {
+    inner: F,
+    source_normals: &'a [Vector3f],
+    target_normals: &'a T,
+    min_cos: f64,
+}
+
+impl<const R: usize, F: ResidualTerm<R>, T: NormalField + ?Sized> ResidualTerm<R>
+    for NormalCompatible<'_, F, T>
+{
+    #[inline]
+    fn linearize(&self, pair: &Pair) -> Option<(SVector<f64, R>, SMatrix<f64, R, 6>)> {
+        let ns = pair.rotation * unit(&self.source_normals[pair.source_index])?;
+        let nt = unit(&self.target_normals.normal(pair.target_index))?;
+        if ns.dot(&nt) < self.min_cos {
+            return None;
+        }
+        self.inner.linearize(pair)
+    }
+}
+
+/// Optional additions to [`icp`]'s problem (see [`icp_with_options`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct IcpOptions<'a> {
+    /// A one-sided plane constraint added to the normal equations.
+    pub half_space: Option<HalfSpacePenalty<'a>>,
+    /// Pairs whose source normal (rotated by the current pose) and target normal are more than
+    /// this apart (radians) are not used by the residual term (they still count in the score).
+    /// Needs source and target normals.
+    pub max_normal_angle: Option<f64>,
+}
+
 /// Normal equations and score of one linearisation.
 #[derive(Debug, Clone, Copy)]
 struct Linearization {
@@ -351,6 +533,7 @@ struct Problem<'a, N> {
     target_points: &'a [Point3f],
     target_index: &'a N,
     config: &'a IcpConfig,
+    half_space: Option<&'a HalfSpacePenalty<'a>>,
 }
 
 impl<N: NearestNeighbors> Problem<'_, N> {
@@ -363,7 +546,7 @@ impl<N: NearestNeighbors> Problem<'_, N> {
         let max_d = self.config.max_correspondence_distance;
         let max_d2 = max_d * max_d;
         let kernel = self.config.robust_kernel;
-        chunked_reduce(
+        let mut lin = chunked_reduce(
             self.source_points.len(),
             Linearization::zero(),
             |range| {
@@ -400,7 +583,11 @@ impl<N: NearestNeighbors> Problem<'_, N> {
                 acc
             },
             Linearization::add,
-        )
+        );
+        if let Some(c) = self.half_space {
+            c.accumulate(t, &mut lin.h, &mut lin.g);
+        }
+        lin
     }
 
     fn run<const R: usize, F: ResidualTerm<R>>(&self, term: &F, initial: &Isometry3) -> IcpResult {
@@ -496,7 +683,38 @@ pub fn icp_with_normal_field<N: NearestNeighbors, T: NormalField + ?Sized>(
     initial_target_from_source: &Isometry3,
     config: &IcpConfig,
 ) -> Result<IcpResult, RegistrationError> {
+    icp_with_options(
+        source_points,
+        source_normals,
+        target_points,
+        target_normals,
+        target_index,
+        initial_target_from_source,
+        config,
+        &IcpOptions::default(),
+    )
+}
+
+/// [`icp_with_normal_field`] with [`IcpOptions`]: a one-sided plane constraint in the same
+/// Gauss–Newton system, and the rejection of pairs whose normals disagree.
+#[allow(clippy::too_many_arguments)]
+pub fn icp_with_options<N: NearestNeighbors, T: NormalField + ?Sized>(
+    source_points: &[Point3f],
+    source_normals: Option<&[Vector3f]>,
+    target_points: &[Point3f],
+    target_normals: Option<&T>,
+    target_index: &N,
+    initial_target_from_source: &Isometry3,
+    config: &IcpConfig,
+    options: &IcpOptions,
+) -> Result<IcpResult, RegistrationError> {
     config.validate()?;
+    if let Some(c) = &options.half_space {
+        c.validate()?;
+    }
+    if let Some(a) = options.max_normal_angle {
+        check_positive("max_normal_angle", a)?;
+    }
     if source_points.is_empty() {
         return Err(RegistrationError::Empty("source_points"));
     }
@@ -520,32 +738,94 @@ pub fn icp_with_normal_field<N: NearestNeighbors, T: NormalField + ?Sized>(
         target_points,
         target_index,
         config,
+        half_space: options.half_space.as_ref(),
     };
-    Ok(match config.method {
-        IcpMethod::PointToPoint => problem.run(&PointToPointTerm, initial_target_from_source),
+    let min_cos = options.max_normal_angle.map(f64::cos);
+    let run = |method: &'static str| Dispatch {
+        problem: &problem,
+        source_normals,
+        target_normals,
+        min_cos,
+        initial: initial_target_from_source,
+        method,
+    };
+    match config.method {
+        IcpMethod::PointToPoint => run("point-to-point ICP").run(PointToPointTerm),
         IcpMethod::PointToPlane => {
-            let target_normals = target_normals.ok_or(RegistrationError::MissingNormals {
-                method: "point-to-plane ICP",
-                what: "target_normals",
-            })?;
-            problem.run(
-                &PointToPlaneTerm { target_normals },
-                initial_target_from_source,
-            )
+            let d = run("point-to-plane ICP");
+            let target_normals = d.target_normals()?;
+            d.run(PointToPlaneTerm { target_normals })
         }
         IcpMethod::GeneralizedIcp => {
-            let missing = |what| RegistrationError::MissingNormals {
-                method: "generalized ICP",
-                what,
-            };
+            let d = run("generalized ICP");
             let term = PlaneToPlaneTerm {
-                source_normals: source_normals.ok_or(missing("source_normals"))?,
-                target_normals: target_normals.ok_or(missing("target_normals"))?,
+                source_normals: d.source_normals()?,
+                target_normals: d.target_normals()?,
                 epsilon: GICP_EPSILON,
             };
-            problem.run(&term, initial_target_from_source)
+            d.run(term)
         }
-    })
+        IcpMethod::PointToSourcePlane => {
+            let d = run("point-to-plane ICP on the source normals");
+            let source_normals = d.source_normals()?;
+            d.run(PointToSourcePlaneTerm { source_normals })
+        }
+        IcpMethod::Symmetric => {
+            let d = run("symmetric ICP");
+            let term = SymmetricTerm {
+                source_normals: d.source_normals()?,
+                target_normals: d.target_normals()?,
+            };
+            d.run(term)
+        }
+    }
+}
+
+/// One run of [`Problem::run`] with a term, wrapped in [`NormalCompatible`] when a normal
+/// rejection is asked for.
+struct Dispatch<'a, N, T: ?Sized> {
+    problem: &'a Problem<'a, N>,
+    source_normals: Option<&'a [Vector3f]>,
+    target_normals: Option<&'a T>,
+    min_cos: Option<f64>,
+    initial: &'a Isometry3,
+    method: &'static str,
+}
+
+impl<'a, N: NearestNeighbors, T: NormalField + ?Sized> Dispatch<'a, N, T> {
+    fn source_normals(&self) -> Result<&'a [Vector3f], RegistrationError> {
+        self.source_normals
+            .ok_or(RegistrationError::MissingNormals {
+                method: self.method,
+                what: "source_normals",
+            })
+    }
+
+    fn target_normals(&self) -> Result<&'a T, RegistrationError> {
+        self.target_normals
+            .ok_or(RegistrationError::MissingNormals {
+                method: self.method,
+                what: "target_normals",
+            })
+    }
+
+    fn run<const R: usize, F: ResidualTerm<R>>(
+        &self,
+        term: F,
+    ) -> Result<IcpResult, RegistrationError> {
+        Ok(match self.min_cos {
+            None => self.problem.run(&term, self.initial),
+            Some(min_cos) => self.problem.run(
+                &NormalCompatible {
+                    inner: term,
+                    source_normals: self.source_normals()?,
+                    target_normals: self.target_normals()?,
+                    min_cos,
+                },
+                self.initial,
+            ),
+        })
+    }
 }
 
 /// [`icp`] on two [`PointCloud`]s, using their normals when present (`target_index` built over
@@ -643,5 +923,347 @@ mod tests {
                 "point-to-plane column {k}"
             );
         }
+    }
+
+    /// Central differences of `f(exp(xi) q)` at `xi = 0`, one column per coordinate of `xi`.
+    fn numeric_jacobian(f: impl Fn(&Isometry3) -> f64) -> [f64; 6] {
+        let h = 1e-7;
+        let mut out = [0.0; 6];
+        for (k, o) in out.iter_mut().enumerate() {
+            let mut xi = Vector6::zeros();
+            xi[k] = h;
+            let plus = f(&exp_se3(&xi));
+            xi[k] = -h;
+            let minus = f(&exp_se3(&xi));
+            *o = (plus - minus) / (2.0 * h);
+        }
+        out
+    }
+
+    #[test]
+    fn source_plane_symmetric_and_half_space_jacobians_match_finite_differences() {
+        // A source point s with normal n_s at a pose T; the residuals are re-evaluated at
+        // exp(xi) T, where both the point and the carried normal turn.
+        let pose = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.05, -0.02, 0.3),
+            UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -0.2, 0.5)),
+        );
+        let s = Point3f::new(0.02, 0.04, -0.01);
+        let src_n = [Vector3f::new(0.2, -0.4, 0.9).normalize()];
+        let tgt_n = [Vector3f::new(0.3, -0.5, 0.8).normalize()];
+        let target = Vector3::new(0.08, 0.01, 0.31);
+        let pair_at = |t: &Isometry3| Pair {
+            source_index: 0,
+            target_index: 0,
+            transformed_source: (t * s.cast::<f64>()).coords,
+            target,
+            rotation: t.rotation,
+        };
+        let src_plane = PointToSourcePlaneTerm {
+            source_normals: &src_n,
+        };
+        let sym = SymmetricTerm {
+            source_normals: &src_n,
+            target_normals: &tgt_n[..],
+        };
+        let check = |name: &str, j: [f64; 6], num: [f64; 6]| {
+            for k in 0..6 {
+                assert!(
+                    (j[k] - num[k]).abs() < 1e-6,
+                    "{name} column {k}: {j:?} vs {num:?}"
+                );
+            }
+        };
+        let row = |m: SMatrix<f64, 1, 6>| std::array::from_fn(|k| m[k]);
+        let (_, j) = src_plane.linearize(&pair_at(&pose)).unwrap();
+        check(
+            "source plane",
+            row(j),
+            numeric_jacobian(|d| src_plane.linearize(&pair_at(&(d * pose))).unwrap().0[0]),
+        );
+        let (_, j) = sym.linearize(&pair_at(&pose)).unwrap();
+        check(
+            "symmetric",
+            row(j),
+            numeric_jacobian(|d| sym.linearize(&pair_at(&(d * pose))).unwrap().0[0]),
+        );
+        // The half-space residual where the point violates the plane (the plane is put 1 cm
+        // above it).
+        let n = Vector3::new(0.1, 0.2, 1.0).normalize();
+        let q = (pose * s.cast::<f64>()).coords;
+        let points = [s];
+        let hs = HalfSpacePenalty {
+            points: &points,
+            normal: n,
+            offset: -n.dot(&q) + 0.01,
+            weight: 4.0,
+        };
+        let (r, j) = hs.linearize(&pose, &s).unwrap();
+        assert!((r - 2.0 * -0.01).abs() < 1e-12, "{r}");
+        check(
+            "half space",
+            row(j),
+            numeric_jacobian(|d| hs.linearize(&(d * pose), &s).unwrap().0),
+        );
+        assert!((hs.max_violation(&pose) - 0.01).abs() < 1e-12);
+        // On the allowed side it contributes nothing.
+        let above = HalfSpacePenalty {
+            offset: -n.dot(&q) - 0.01,
+            ..hs
+        };
+        assert!(above.linearize(&pose, &s).is_none());
+        assert_eq!(above.max_violation(&pose), 0.0);
+    }
+
+    #[test]
+    fn normal_rejection_skips_pairs_whose_normals_disagree() {
+        let src_n = [Vector3f::z()];
+        let tgt_n = [
+            Vector3f::new(0.0, 0.5f32.sin(), 0.5f32.cos()),
+            Vector3f::new(0.0, 1.0, 0.0),
+        ];
+        let term = NormalCompatible {
+            inner: PointToPlaneTerm {
+                target_normals: &tgt_n[..],
+            },
+            source_normals: &src_n,
+            target_normals: &tgt_n[..],
+            min_cos: 45f64.to_radians().cos(),
+        };
+        let pair = |target_index| Pair {
+            source_index: 0,
+            target_index,
+            transformed_source: Vector3::new(0.0, 0.0, 0.001),
+            target: Vector3::zeros(),
+            rotation: UnitQuaternion::identity(),
+        };
+        // 0.5 rad (28.6 deg) apart: kept; 90 deg apart: skipped.
+        assert!(term.linearize(&pair(0)).is_some());
+        assert!(term.linearize(&pair(1)).is_none());
+        // The carried rotation counts: turned by 90 deg about x, the source normal meets the
+        // second target normal.
+        let turned = Pair {
+            rotation: UnitQuaternion::from_axis_angle(
+                &Vector3::x_axis(),
+                -std::f64::consts::FRAC_PI_2,
+            ),
+            ..pair(1)
+        };
+        assert!(term.linearize(&turned).is_some());
+    }
+
+    /// A 40 x 30 x 20 mm box standing on the table `z = 0`: its top (z = 20 mm) and two side
+    /// faces, sampled on a grid of `step` (offset by `phase` to give source and target
+    /// different samples), with outward normals; the top face raised by `top_bias` (a depth
+    /// error of the scan).
+    fn box_scan(step: f32, phase: f32, top_bias: f32) -> (Vec<Point3f>, Vec<Vector3f>) {
+        let (a, b, c) = (0.04f32, 0.03f32, 0.02f32);
+        let mut pts = Vec::new();
+        let mut nrm = Vec::new();
+        let grid = |len: f32| {
+            let n = ((len - phase) / step).floor() as usize;
+            (0..=n).map(move |i| phase + i as f32 * step)
+        };
+        for x in grid(a) {
+            for y in grid(b) {
+                pts.push(Point3f::new(x, y, c + top_bias));
+                nrm.push(Vector3f::z());
+            }
+            for z in grid(c) {
+                pts.push(Point3f::new(x, 0.0, z));
+                nrm.push(-Vector3f::y());
+            }
+        }
+        for y in grid(b) {
+            for z in grid(c) {
+                pts.push(Point3f::new(a, y, z));
+                nrm.push(Vector3f::x());
+            }
+        }
+        (pts, nrm)
+    }
+
+    /// The box's bottom corners and a grid on its bottom face: the points the table holds.
+    fn box_bottom() -> Vec<Point3f> {
+        let mut pts = Vec::new();
+        for i in 0..=8 {
+            for j in 0..=6 {
+                pts.push(Point3f::new(i as f32 * 0.005, j as f32 * 0.005, 0.0));
+            }
+        }
+        pts
+    }
+
+    fn run_box(top_bias: f32, options: &IcpOptions) -> IcpResult {
+        let (src, src_n) = box_scan(0.002, 0.0005, 0.0);
+        let (tgt, tgt_n) = box_scan(0.0015, 0.0, top_bias);
+        let index = partloc_core::knn::BruteForce::new(&tgt);
+        let config = IcpConfig {
+            max_correspondence_distance: 0.005,
+            max_iterations: 50,
+            ..IcpConfig::default()
+        };
+        icp_with_options(
+            &src,
+            Some(&src_n),
+            &tgt,
+            Some(&tgt_n[..]),
+            &index,
+            &Isometry3::identity(),
+            &config,
+            options,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn half_space_penalty_keeps_a_box_on_the_table_that_the_scan_pulls_into_it() {
+        // The scan's top face is 2 mm low (the walls say nothing about the height): plain
+        // point-to-plane ICP follows it and sinks the box 2 mm into the table.
+        let bottom = box_bottom();
+        let table = |weight| HalfSpacePenalty {
+            points: &bottom,
+            normal: Vector3::z(),
+            offset: 0.0,
+            weight,
+        };
+        let plain = run_box(-0.002, &IcpOptions::default());
+        let sunk = table(1.0).max_violation(&plain.target_from_source);
+        assert!((sunk - 0.002).abs() < 2e-4, "plain ICP sank it by {sunk}");
+        // With the table as a one-sided constraint whose total weight is 100 times the top
+        // face's pull, the box stays on the table: the balance of the two quadratic terms
+        // leaves 2 mm * n_top / (n_top + 100 n_top) ~ 0.02 mm. 0.1 mm allows for the walls' and
+        // the edges' share of the pairs.
+        let n_src = box_scan(0.002, 0.0005, 0.0).0.len() as f64;
+        let weight = 100.0 * n_src / bottom.len() as f64;
+        let options = IcpOptions {
+            half_space: Some(table(weight)),
+            ..IcpOptions::default()
+        };
+        let held = run_box(-0.002, &options);
+        let left = table(1.0).max_violation(&held.target_from_source);
+        assert!(left < 1e-4, "the penalty left {left} m in the table");
+        // And it does not tilt or shift the box along the table.
+        let (dr, _) =
+            partloc_core::transform::pose_error(&held.target_from_source, &Isometry3::identity());
+        let shift = held.target_from_source.translation.vector.xy().norm();
+        assert!(
+            dr < 0.2f64.to_radians() && shift < 1e-4,
+            "{dr} rad, {shift} m"
+        );
+        // A scan that lifts the part leaves the constraint inactive: the same pose as without it.
+        let lifted_plain = run_box(0.002, &IcpOptions::default());
+        let lifted_held = run_box(0.002, &options);
+        assert_eq!(
+            lifted_plain.target_from_source,
+            lifted_held.target_from_source
+        );
+    }
+
+    #[test]
+    fn source_plane_and_symmetric_icp_converge_on_the_box() {
+        // From 3 degrees and 2 mm off, on exact but differently sampled surfaces: the pose is
+        // recovered to well under the sampling step (the walls and the top fix all six
+        // degrees of freedom).
+        let (src, src_n) = box_scan(0.002, 0.0005, 0.0);
+        let (tgt, tgt_n) = box_scan(0.0015, 0.0, 0.0);
+        let index = partloc_core::knn::BruteForce::new(&tgt);
+        let start = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.0015, -0.001, 0.001),
+            UnitQuaternion::from_scaled_axis(Vector3::new(0.02, -0.03, 0.04)),
+        );
+        for method in [IcpMethod::PointToSourcePlane, IcpMethod::Symmetric] {
+            let config = IcpConfig {
+                method,
+                max_correspondence_distance: 0.008,
+                max_iterations: 60,
+                ..IcpConfig::default()
+            };
+            let r = icp(
+                &src,
+                Some(&src_n),
+                &tgt,
+                Some(&tgt_n),
+                &index,
+                &start,
+                &config,
+            )
+            .unwrap();
+            let (dr, dt) =
+                partloc_core::transform::pose_error(&r.target_from_source, &Isometry3::identity());
+            assert!(
+                dr < 0.1f64.to_radians() && dt < 2e-4,
+                "{method:?}: {:.3} deg, {:.3} mm",
+                dr.to_degrees(),
+                dt * 1e3
+            );
+        }
+        // Both need source normals.
+        let config = IcpConfig {
+            method: IcpMethod::PointToSourcePlane,
+            ..IcpConfig::default()
+        };
+        assert!(matches!(
+            icp(&src, None, &tgt, Some(&tgt_n), &index, &start, &config),
+            Err(RegistrationError::MissingNormals { .. })
+        ));
+    }
+
+    #[test]
+    fn invalid_half_space_and_normal_angle_are_errors() {
+        let (src, src_n) = box_scan(0.004, 0.0, 0.0);
+        let index = partloc_core::knn::BruteForce::new(&src);
+        let bottom = box_bottom();
+        let go = |options: IcpOptions| {
+            icp_with_options(
+                &src,
+                Some(&src_n),
+                &src,
+                Some(&src_n[..]),
+                &index,
+                &Isometry3::identity(),
+                &IcpConfig::default(),
+                &options,
+            )
+        };
+        let hs = HalfSpacePenalty {
+            points: &bottom,
+            normal: Vector3::z(),
+            offset: 0.0,
+            weight: 1.0,
+        };
+        for bad in [
+            HalfSpacePenalty { weight: 0.0, ..hs },
+            HalfSpacePenalty {
+                normal: Vector3::new(0.0, 0.0, 2.0),
+                ..hs
+            },
+            HalfSpacePenalty {
+                offset: f64::NAN,
+                ..hs
+            },
+        ] {
+            assert!(
+                go(IcpOptions {
+                    half_space: Some(bad),
+                    ..IcpOptions::default()
+                })
+                .is_err()
+            );
+        }
+        assert!(
+            go(IcpOptions {
+                max_normal_angle: Some(-1.0),
+                ..IcpOptions::default()
+            })
+            .is_err()
+        );
+        assert!(
+            go(IcpOptions {
+                half_space: Some(hs),
+                max_normal_angle: Some(0.5),
+            })
+            .is_ok()
+        );
     }
 }

@@ -61,8 +61,8 @@ pub mod se3;
 pub use error::RegistrationError;
 pub use features::{Correspondence, FeatureMatchConfig, match_features};
 pub use icp::{
-    IcpConfig, IcpMethod, IcpResult, NormalField, RobustKernel, icp, icp_clouds,
-    icp_with_normal_field,
+    HalfSpacePenalty, IcpConfig, IcpMethod, IcpOptions, IcpResult, NormalField, RobustKernel, icp,
+    icp_clouds, icp_with_normal_field, icp_with_options,
 };
 pub use kabsch::rigid_from_correspondences;
 pub use ppf::{PpfConfig, PpfHypothesis, PpfModel, PpfParts, ppf_match, ppf_match_top};
