@@ -347,3 +347,75 @@ fn relay_on_its_end_leans_on_its_shoulder() {
     );
     assert!((top - 0.0875).abs() < 0.003, "{top}");
 }
+
+/// The relay's CAD mesh finds the relay standing on its narrow end in scene_13 (no template
+/// shows that placement), in a pose that stands as the part can: leaning on its shoulder (long
+/// axis 32.2 degrees from the table normal, see `relay_on_its_end_leans_on_its_shoulder`), its
+/// top as high above the table as the scan's (87.5 mm), the scan's points on its surface.
+/// Measured when written: fitness 0.960 (the pose before the fine ICP, which lowers it to
+/// 0.843), tilt 29.6 degrees, top 86.1 mm, 91.9 % of the scan's 2339 part points within 4 mm of
+/// the model. Tolerances: 5 degrees on the tilt and 4 mm on the top (what a millimetre-level fit
+/// of a 92 mm part on a table of 2.3 mm RMS leaves), 80 % of the scan (the 8 cm disc around the
+/// part also holds a few points of the paper board and stray pixels).
+#[test]
+fn cad_mesh_finds_the_relay_on_its_end() {
+    let Some(data) = data_dir() else { return };
+    let config = LocateConfig::default();
+    let model = relay_cad(&data, &config);
+    let cloud = scene_cloud(&data, "d415_multi_template/scene_13_base_link.pcd");
+    let scene = Scene::prepare(&cloud, model.voxel, &config).unwrap();
+    let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();
+    let c = r.found.clone().unwrap_or_else(|| {
+        panic!(
+            "scene_13: the CAD mesh was not found (best fitness {:?})",
+            r.best().map(|b| b.fitness)
+        )
+    });
+    let (n, d) = scene.plane.unwrap();
+    let pose = c.scene_from_model;
+    let tilt = (pose.rotation * Vector3::y())
+        .dot(&n)
+        .abs()
+        .acos()
+        .to_degrees();
+    let heights: Vec<f64> = model
+        .dense_points
+        .iter()
+        .map(|p| n.dot(&(pose * p.cast::<f64>()).coords) + d)
+        .collect();
+    let top = heights.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    // The scan's part: off-table points within 8 cm (horizontally) of where it stands.
+    let part: Vec<_> = scene
+        .dense_points
+        .iter()
+        .filter(|p| (p.x - 0.486).hypot(p.y - 0.039) < 0.08)
+        .filter(|p| n.dot(&p.coords.cast::<f64>()) + d > scene.plane_band)
+        .collect();
+    // The scan's part is explained: its points lie on the model's surface at the pose.
+    let model_tree = partloc_cloud::KdTree::new(&model.dense_points).unwrap();
+    let model_from_scene = pose.inverse().cast::<f32>();
+    let on_model = part
+        .iter()
+        .filter(|p| {
+            use partloc_core::knn::NearestNeighbors;
+            model_tree
+                .nearest(&(model_from_scene * **p))
+                .is_some_and(|nb| nb.dist2 <= 0.004f32 * 0.004)
+        })
+        .count() as f64
+        / part.len() as f64;
+    eprintln!(
+        "scene_13 CAD: fitness {:.3}, tilt {tilt:.1} deg, top {:.1} mm, {:.1} % of the scan's {} part points within 4 mm of the model",
+        c.fitness,
+        top * 1e3,
+        on_model * 100.0,
+        part.len()
+    );
+    assert!((tilt - 32.2).abs() < 5.0, "tilt {tilt:.1} deg");
+    assert!((top - 0.0875).abs() < 0.004, "top {:.1} mm", top * 1e3);
+    assert!(
+        on_model > 0.8,
+        "{:.1} % of the scan on the model",
+        on_model * 100.0
+    );
+}

@@ -950,7 +950,9 @@ mod tests {
         );
         let s = Point3f::new(0.02, 0.04, -0.01);
         let src_n = [Vector3f::new(0.2, -0.4, 0.9).normalize()];
-        let tgt_n = [Vector3f::new(0.3, -0.5, 0.8).normalize()];
+        // The target normal 0.1-0.2 rad from the carried source normal (a plausible pair).
+        let carried = (pose.rotation * src_n[0].cast::<f64>()).cast::<f32>();
+        let tgt_n = [(carried + Vector3f::new(0.1, -0.15, 0.05)).normalize()];
         let target = Vector3::new(0.08, 0.01, 0.31);
         let pair_at = |t: &Isometry3| Pair {
             source_index: 0,
@@ -988,14 +990,14 @@ mod tests {
             numeric_jacobian(|d| sym.linearize(&pair_at(&(d * pose))).unwrap().0[0]),
         );
         // The half-space residual where the point violates the plane (the plane is put 1 cm
-        // above it).
+        // above it): sqrt(4) x (-1 cm).
         let n = Vector3::new(0.1, 0.2, 1.0).normalize();
         let q = (pose * s.cast::<f64>()).coords;
         let points = [s];
         let hs = HalfSpacePenalty {
             points: &points,
             normal: n,
-            offset: -n.dot(&q) + 0.01,
+            offset: -n.dot(&q) - 0.01,
             weight: 4.0,
         };
         let (r, j) = hs.linearize(&pose, &s).unwrap();
@@ -1008,7 +1010,7 @@ mod tests {
         assert!((hs.max_violation(&pose) - 0.01).abs() < 1e-12);
         // On the allowed side it contributes nothing.
         let above = HalfSpacePenalty {
-            offset: -n.dot(&q) - 0.01,
+            offset: -n.dot(&q) + 0.01,
             ..hs
         };
         assert!(above.linearize(&pose, &s).is_none());
@@ -1054,9 +1056,9 @@ mod tests {
 
     /// A 40 x 30 x 20 mm box standing on the table `z = 0`: its top (z = 20 mm) and two side
     /// faces, sampled on a grid of `step` (offset by `phase` to give source and target
-    /// different samples), with outward normals; the top face raised by `top_bias` (a depth
-    /// error of the scan).
-    fn box_scan(step: f32, phase: f32, top_bias: f32) -> (Vec<Point3f>, Vec<Vector3f>) {
+    /// different samples), with outward normals, all raised by `bias` (a depth error of the
+    /// scan along the table normal).
+    fn box_scan(step: f32, phase: f32, bias: f32) -> (Vec<Point3f>, Vec<Vector3f>) {
         let (a, b, c) = (0.04f32, 0.03f32, 0.02f32);
         let mut pts = Vec::new();
         let mut nrm = Vec::new();
@@ -1066,17 +1068,17 @@ mod tests {
         };
         for x in grid(a) {
             for y in grid(b) {
-                pts.push(Point3f::new(x, y, c + top_bias));
+                pts.push(Point3f::new(x, y, c + bias));
                 nrm.push(Vector3f::z());
             }
             for z in grid(c) {
-                pts.push(Point3f::new(x, 0.0, z));
+                pts.push(Point3f::new(x, 0.0, z + bias));
                 nrm.push(-Vector3f::y());
             }
         }
         for y in grid(b) {
             for z in grid(c) {
-                pts.push(Point3f::new(a, y, z));
+                pts.push(Point3f::new(a, y, z + bias));
                 nrm.push(Vector3f::x());
             }
         }
@@ -1094,9 +1096,9 @@ mod tests {
         pts
     }
 
-    fn run_box(top_bias: f32, options: &IcpOptions) -> IcpResult {
+    fn run_box(bias: f32, options: &IcpOptions) -> IcpResult {
         let (src, src_n) = box_scan(0.002, 0.0005, 0.0);
-        let (tgt, tgt_n) = box_scan(0.0015, 0.0, top_bias);
+        let (tgt, tgt_n) = box_scan(0.0015, 0.0, bias);
         let index = partloc_core::knn::BruteForce::new(&tgt);
         let config = IcpConfig {
             max_correspondence_distance: 0.005,
@@ -1118,8 +1120,8 @@ mod tests {
 
     #[test]
     fn half_space_penalty_keeps_a_box_on_the_table_that_the_scan_pulls_into_it() {
-        // The scan's top face is 2 mm low (the walls say nothing about the height): plain
-        // point-to-plane ICP follows it and sinks the box 2 mm into the table.
+        // The scan is 2 mm low: plain point-to-plane ICP follows it and sinks the box 2 mm into
+        // the table.
         let bottom = box_bottom();
         let table = |weight| HalfSpacePenalty {
             points: &bottom,
@@ -1130,10 +1132,10 @@ mod tests {
         let plain = run_box(-0.002, &IcpOptions::default());
         let sunk = table(1.0).max_violation(&plain.target_from_source);
         assert!((sunk - 0.002).abs() < 2e-4, "plain ICP sank it by {sunk}");
-        // With the table as a one-sided constraint whose total weight is 100 times the top
-        // face's pull, the box stays on the table: the balance of the two quadratic terms
-        // leaves 2 mm * n_top / (n_top + 100 n_top) ~ 0.02 mm. 0.1 mm allows for the walls' and
-        // the edges' share of the pairs.
+        // With the table as a one-sided constraint whose total weight is 100 times the
+        // correspondences', the box stays on the table: the balance of the two quadratic terms
+        // along the normal leaves at most 2 mm * n_top / (n_top + 100 n_src) < 0.02 mm (only the
+        // top face pulls down). 0.1 mm allows for the pairs that the move changes.
         let n_src = box_scan(0.002, 0.0005, 0.0).0.len() as f64;
         let weight = 100.0 * n_src / bottom.len() as f64;
         let options = IcpOptions {
@@ -1143,13 +1145,17 @@ mod tests {
         let held = run_box(-0.002, &options);
         let left = table(1.0).max_violation(&held.target_from_source);
         assert!(left < 1e-4, "the penalty left {left} m in the table");
-        // And it does not tilt or shift the box along the table.
+        // And it moves the box along the table no more than plain ICP does (the two samplings
+        // of the walls, 2 and 1.5 mm apart, pair with a lateral bias of a fraction of a step),
+        // nor tilts it.
         let (dr, _) =
             partloc_core::transform::pose_error(&held.target_from_source, &Isometry3::identity());
-        let shift = held.target_from_source.translation.vector.xy().norm();
+        let shift = |r: &IcpResult| r.target_from_source.translation.vector.xy().norm();
         assert!(
-            dr < 0.2f64.to_radians() && shift < 1e-4,
-            "{dr} rad, {shift} m"
+            dr < 0.2f64.to_radians() && shift(&held) < shift(&plain) + 1e-4,
+            "{dr} rad, shift {} m (plain {} m)",
+            shift(&held),
+            shift(&plain)
         );
         // A scan that lifts the part leaves the constraint inactive: the same pose as without it.
         let lifted_plain = run_box(0.002, &IcpOptions::default());
