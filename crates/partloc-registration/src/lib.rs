@@ -12,9 +12,13 @@
 //!   [`RansacResult`]).
 //! - [`match_features`]: exact nearest-descriptor correspondences, top-k and mutual filter
 //!   ([`FeatureMatchConfig`]; [`features::nearest_descriptors`] for raw neighbours).
-//! - [`icp()`]: point-to-point, point-to-plane or plane-to-plane GICP refinement with robust
-//!   kernels ([`IcpConfig`], [`IcpMethod`], [`RobustKernel`], [`IcpResult`]); [`icp_clouds`]
-//!   takes two `PointCloud`s.
+//! - [`icp()`]: point-to-point, point-to-plane (on the target's or the source's normals),
+//!   symmetric or plane-to-plane GICP refinement with robust kernels ([`IcpConfig`],
+//!   [`IcpMethod`], [`RobustKernel`], [`IcpResult`]); [`icp_clouds`] takes two `PointCloud`s,
+//!   [`icp_with_normal_field`] target normals computed on demand ([`NormalField`]).
+//! - [`icp_with_options`]: the same with [`IcpOptions`]: a one-sided plane constraint on the
+//!   source in the same Gauss–Newton system ([`HalfSpacePenalty`], e.g. a part kept out of the
+//!   table it rests on) and the rejection of pairs whose normals disagree.
 //! - [`ppf_match`] (and [`ppf_match_top`], with a chosen number of pose clusters): global
 //!   alignment by point pair feature voting (Drost 2010) against a
 //!   [`PpfModel`] table ([`PpfConfig`], [`PpfHypothesis`]); needs only oriented points, so a CAD
