@@ -1789,4 +1789,32 @@ mod tests {
         assert!(under_table(&plate, &scene, 0.0, &sunk) > 0.2);
         assert_eq!(under_table(&plate, &scene, 0.004, &sunk), 0.0);
     }
+
+    /// The table's level next to a part: the median height of the table points around it,
+    /// leaving out the part's own points within the table band (the lower millimetres of a part
+    /// standing on the table) and everything beyond the band.
+    #[test]
+    fn table_level_next_to_the_part_leaves_the_part_out() {
+        let scene = table_scene();
+        let band = scene.plane_band;
+        assert!(band >= 0.001, "{band}");
+        let mut around = Vec::new();
+        // The table next to the part 0.4 band below the fitted plane, a part (x > 0.05) with
+        // points from 0.8 band up, and a point far above the band.
+        for i in 0..30 {
+            let x = i as f32 * 0.001;
+            around.push(Point3f::new(x, 0.0, (-0.4 * band) as f32));
+            around.push(Point3f::new(0.06 + x, 0.0, (0.8 * band) as f32));
+            around.push(Point3f::new(0.06 + x, 0.01, (0.9 * band) as f32));
+        }
+        around.push(Point3f::new(0.0, 0.0, 0.05));
+        let off_part = |p: &Point3f| p.x < 0.05;
+        let level = local_table_level(&scene, &around, off_part).unwrap();
+        assert!((level + 0.4 * band).abs() < 1e-6, "{level}");
+        // With the part's points counted, its 60 points within the band outvote the table's 30.
+        let biased = local_table_level(&scene, &around, |_| true).unwrap();
+        assert!(biased > 0.5 * band, "{biased}");
+        // Too few table points next to the part: no level.
+        assert!(local_table_level(&scene, &around[..30], off_part).is_none());
+    }
 }
