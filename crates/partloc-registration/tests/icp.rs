@@ -134,11 +134,11 @@ fn point_to_plane_recovers_15_degrees_2_cm() {
 }
 
 #[test]
-fn plane_to_point_recovers_15_degrees_2_cm_forward_and_inverse() {
+fn point_to_source_plane_recovers_15_degrees_2_cm_forward_and_inverse() {
     for seed in 0..3 {
         let c = case(50 + seed, 30.0, 0.1);
         let init = perturbed(&c, 500 + seed, 15.0, 0.02);
-        let r = coarse_to_fine(&c, &init, IcpMethod::PlaneToPoint);
+        let r = coarse_to_fine(&c, &init, IcpMethod::PointToSourcePlane);
         let (ang, dist) = pose_error(&r.target_from_source, &c.truth);
         assert!(r.converged, "seed {seed}: {r:?}");
         assert!(
@@ -154,7 +154,7 @@ fn plane_to_point_recovers_15_degrees_2_cm_forward_and_inverse() {
             truth: c.truth.inverse(),
         };
         let init_back = perturbed(&back, 600 + seed, 15.0, 0.02);
-        let rb = coarse_to_fine(&back, &init_back, IcpMethod::PlaneToPoint);
+        let rb = coarse_to_fine(&back, &init_back, IcpMethod::PointToSourcePlane);
         let (ang, dist) = pose_error(
             &(r.target_from_source * rb.target_from_source),
             &Isometry3::identity(),
@@ -164,7 +164,7 @@ fn plane_to_point_recovers_15_degrees_2_cm_forward_and_inverse() {
             "seed {seed} inverse: {ang} rad, {dist} m"
         );
     }
-    // Plane-to-point needs the source normals, not the target's.
+    // Point-to-source-plane needs the source normals, not the target's.
     let c = case(53, 0.0, 0.0);
     let no_source = icp(
         &c.source.points,
@@ -173,7 +173,7 @@ fn plane_to_point_recovers_15_degrees_2_cm_forward_and_inverse() {
         Some(&c.target.normals),
         &c.target_index,
         &Isometry3::identity(),
-        &coarse(IcpMethod::PlaneToPoint),
+        &coarse(IcpMethod::PointToSourcePlane),
     );
     assert!(matches!(
         no_source,
@@ -189,7 +189,7 @@ fn plane_to_point_recovers_15_degrees_2_cm_forward_and_inverse() {
         None,
         &c.target_index,
         &Isometry3::identity(),
-        &coarse(IcpMethod::PlaneToPoint),
+        &coarse(IcpMethod::PointToSourcePlane),
     );
     assert!(no_target.is_ok(), "{no_target:?}");
 }
