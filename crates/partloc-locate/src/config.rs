@@ -320,6 +320,10 @@ pub struct DecisionConfig {
     /// The thickness every object is assumed to have behind its visible surface (metres): a
     /// model point closer than this behind a foreign surface is inside that object.
     pub embedded_depth: f64,
+    /// CAD meshes: a pose is ambiguous (reported not found) when another accepted pose, not the
+    /// same pose of the part, explains the scene within this fraction of its chamfer cost (a
+    /// box-like part seen on its narrow side, turned end for end).
+    pub ambiguity_margin: f64,
     /// Stop searching further clusters once an accepted pose reaches this fitness.
     pub early_accept_fitness: f64,
 }
@@ -336,6 +340,7 @@ impl Default for DecisionConfig {
             max_under_table: 0.05,
             max_embedded: 0.04,
             embedded_depth: 0.04,
+            ambiguity_margin: 0.10,
             early_accept_fitness: 0.95,
         }
     }
@@ -415,6 +420,9 @@ impl LocateConfig {
         }
         pos("decision.max_rmse", self.decision.max_rmse)?;
         pos("decision.embedded_depth", self.decision.embedded_depth)?;
+        if self.decision.ambiguity_margin.is_nan() || self.decision.ambiguity_margin < 0.0 {
+            return Err("decision.ambiguity_margin must be >= 0".into());
+        }
         if self.decision.max_embedded.is_nan() || self.decision.max_embedded < 0.0 {
             return Err("decision.max_embedded must be >= 0".into());
         }

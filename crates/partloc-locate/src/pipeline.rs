@@ -571,17 +571,19 @@ fn align_model(
 }
 
 /// Among refined CAD candidates: the accepted one that best explains the scene by the
-/// [`ChamferCost`]. Two candidates are compared over the scene around both (a pose that leaves
-/// part of the scene unexplained pays for it even where that part lies outside its own reach).
+/// [`ChamferCost`]. Two candidates on the same object are compared over the scene around both (a
+/// pose that leaves part of the scene unexplained pays for it even where that part lies outside
+/// its own reach); candidates on different objects each over its own neighbourhood.
 /// When another accepted candidate at a different pose (over 10 degrees or two voxels away, and
 /// not a rotation about the model's symmetry axis, which is the same pose for the part) explains
-/// the scene within 5 % of the chosen one's cost, the scan cannot tell them apart (a box-like part
-/// seen on its narrow side, turned end for end): the choice is marked ambiguous and not accepted.
-/// `None` when no candidate is accepted.
+/// the scene within `decision.ambiguity_margin` (10 %) of the chosen one's cost, the scan cannot
+/// tell them apart (a box-like part seen on its narrow side, turned end for end): the choice is
+/// marked ambiguous and not accepted. `None` when no candidate is accepted.
 fn choose_by_chamfer(
     model: &Model,
     chamfer: &ChamferCost,
     pool: &[(Candidate, f64)],
+    config: &LocateConfig,
 ) -> Option<Candidate> {
     let mut accepted: Vec<&(Candidate, f64)> = pool.iter().filter(|(c, _)| c.accepted).collect();
     // Each candidate's own cost (over the scene near itself) orders the tournament.
@@ -643,7 +645,7 @@ fn choose_by_chamfer(
     let rival = (0..accepted.len()).any(|c| {
         !same_part_pose(&accepted[c].0.scene_from_model, &best.scene_from_model) && {
             let (k_best, k_c) = pair(best_i, c);
-            k_c <= k_best * 1.05
+            k_c <= k_best * (1.0 + config.decision.ambiguity_margin)
         }
     });
     if rival {
@@ -779,7 +781,7 @@ fn best_refined(
     }
     if surface
         && let Some(ch) = chamfer
-        && let Some(chosen) = choose_by_chamfer(model, ch, &pool)
+        && let Some(chosen) = choose_by_chamfer(model, ch, &pool, config)
     {
         best = Some(chosen);
     }
