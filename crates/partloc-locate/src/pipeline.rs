@@ -997,7 +997,7 @@ fn ppf_coarse(
         .into_iter()
         .chain(&resting)
         .collect();
-    let mut coarse: Vec<Coarse> = top
+    let coarse: Vec<Coarse> = top
         .par_iter()
         .map(|pose| {
             // A CAD model's hidden side would pair with the front surface of a thin part (a
@@ -1045,6 +1045,10 @@ fn ppf_coarse(
         .into_iter()
         .flatten()
         .collect();
+    // Hypotheses of one basin converge to one pose (within a fraction of a millimetre): the
+    // refinement takes one of them anyway (see `best_refined`), so only the best by fitness of
+    // each is ranked by the chamfer cost.
+    let mut coarse = distinct_by_fitness(coarse, model.voxel);
     timings.push("coarse_icp", sw.lap());
     // Refinement order by the chamfer cost, which (unlike the fitness of the model side alone)
     // tells a box-like part from the same part turned end for end.
@@ -1068,6 +1072,33 @@ fn ppf_coarse(
     }
     timings.push("chamfer_order", sw.lap());
     Ok(coarse)
+}
+
+/// `coarse` without near-duplicates (within 5 degrees and `voxel` of a kept one, the same test
+/// as [`best_refined`]'s), the higher coarse fitness kept (ties: the earlier), in their order.
+fn distinct_by_fitness(coarse: Vec<Coarse>, voxel: f64) -> Vec<Coarse> {
+    let mut order: Vec<usize> = (0..coarse.len()).collect();
+    order.sort_by(|&a, &b| coarse[b].fitness.total_cmp(&coarse[a].fitness));
+    let mut kept: Vec<usize> = Vec::new();
+    for i in order {
+        let dup = kept.iter().any(|&k| {
+            let (dr, dt) = partloc_core::transform::pose_error(&coarse[i].pose, &coarse[k].pose);
+            dr < 5f64.to_radians() && dt < voxel
+        });
+        if !dup {
+            kept.push(i);
+        }
+    }
+    kept.sort_unstable();
+    let mut keep = vec![false; coarse.len()];
+    for k in kept {
+        keep[k] = true;
+    }
+    coarse
+        .into_iter()
+        .zip(keep)
+        .filter_map(|(c, k)| k.then_some(c))
+        .collect()
 }
 
 /// The hypotheses that go on to the coarse ICP, from `ranked` (score, search target, pose; best
@@ -1862,6 +1893,36 @@ mod tests {
         assert_eq!(coarse_selection(&one, 2).len(), 6);
         // Fewer hypotheses than places: all of them.
         assert_eq!(coarse_selection(&ranked[..3], 2).len(), 3);
+    }
+
+    #[test]
+    fn distinct_by_fitness_keeps_the_fittest_of_each_basin_in_order() {
+        let c = |x: f64, yaw_deg: f64, fitness: f64| Coarse {
+            pose: Isometry3::new(
+                nalgebra::Vector3::new(x, 0.0, 0.0),
+                nalgebra::Vector3::z() * yaw_deg.to_radians(),
+            ),
+            fitness,
+            rmse: 0.001,
+            iterations: 0,
+            rank: fitness,
+        };
+        let voxel = 0.004;
+        let kept = distinct_by_fitness(
+            vec![
+                c(0.0, 0.0, 0.90),
+                c(0.001, 1.0, 0.95), // same basin as the first, fitter: kept instead
+                c(0.05, 0.0, 0.80),  // another place
+                c(0.0, 90.0, 0.70),  // same place, turned
+                c(0.0005, 0.5, 0.95), // tie with the second: the earlier stays
+            ],
+            voxel,
+        );
+        let got: Vec<(f64, f64)> = kept
+            .iter()
+            .map(|k| (k.pose.translation.x, k.fitness))
+            .collect();
+        assert_eq!(got, vec![(0.001, 0.95), (0.05, 0.80), (0.0, 0.70)]);
     }
 
     /// The L-bracket of parts_single_v1 was reported found with its plate fitted onto the table
