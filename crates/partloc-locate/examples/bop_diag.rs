@@ -6,7 +6,9 @@
 use partloc_cloud::KdTree;
 use partloc_core::Isometry3;
 use partloc_core::knn::NearestNeighbors;
-use partloc_locate::{LocateConfig, Model, Scene, locate};
+use partloc_locate::{LocateConfig, locate};
+
+mod common;
 
 fn err(a: &Isometry3, b: &Isometry3) -> (f64, f64) {
     let (r, t) = partloc_core::transform::pose_error(a, b);
@@ -21,10 +23,7 @@ fn main() {
         .init();
     let args: Vec<String> = std::env::args().collect();
     let ds = partloc_io::bop::BopDataset::open(&args[1], "test").unwrap();
-    let mut config = LocateConfig::default();
-    if let Some(t) = args.get(5) {
-        config = LocateConfig::from_toml(&std::fs::read_to_string(t).unwrap()).unwrap();
-    }
+    let config = common::config_arg(args.get(5));
     if args[2] == "all" {
         let verbose = args[3] == "v";
         for s in &ds.scenes {
@@ -53,8 +52,7 @@ fn diag(
     verbose: bool,
 ) {
     let config = config.clone();
-    let mesh = ds.read_model_m(oid).unwrap();
-    let model = Model::from_mesh("m", &mesh, &config).unwrap();
+    let model = common::cad_model(ds, oid, &config);
     let image = ds
         .scene(sid)
         .unwrap()
@@ -69,11 +67,7 @@ fn diag(
         .find(|g| g.obj_id == oid)
         .unwrap()
         .camera_from_model;
-    let depth = image.read_depth().unwrap();
-    let cloud =
-        partloc_io::depth::depth_to_cloud(&depth, &image.camera, image.depth_scale_mm * 1e-3, None)
-            .unwrap();
-    let scene = Scene::prepare(&cloud, model.voxel, &config).unwrap();
+    let scene = common::scene_of(&image, model.voxel, &config).unwrap();
     let mut summary = format!("s{sid} im{iid} obj{oid}:");
     if verbose {
         println!(

@@ -7,32 +7,22 @@
 //! `cargo run --release -p partloc-locate --example bop_scores -- DATASET OBJ [cfg.toml]`
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use partloc_locate::{LocateConfig, Model, Scene, locate};
+mod common;
+
+use partloc_locate::locate;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let ds = partloc_io::bop::BopDataset::open(&args[1], "test").unwrap();
     let oid: u32 = args[2].parse().unwrap();
-    let config = match args.get(3) {
-        Some(t) => LocateConfig::from_toml(&std::fs::read_to_string(t).unwrap()).unwrap(),
-        None => LocateConfig::default(),
-    };
-    let mesh = ds.read_model_m(oid).unwrap();
-    let model = Model::from_mesh("m", &mesh, &config).unwrap();
+    let config = common::config_arg(args.get(3));
+    let model = common::cad_model(&ds, oid, &config);
     println!(
         "scene im found fitness fit_all rmse_mm see_through continuation under_table visible err_deg err_mm"
     );
     for s in &ds.scenes {
         for im in &s.images {
-            let depth = im.read_depth().unwrap();
-            let cloud = partloc_io::depth::depth_to_cloud(
-                &depth,
-                &im.camera,
-                im.depth_scale_mm * 1e-3,
-                None,
-            )
-            .unwrap();
-            let Ok(scene) = Scene::prepare(&cloud, model.voxel, &config) else {
+            let Ok(scene) = common::scene_of(im, model.voxel, &config) else {
                 continue;
             };
             let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();

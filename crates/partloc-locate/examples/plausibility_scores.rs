@@ -20,18 +20,16 @@
 use partloc_cloud::KdTree;
 use partloc_core::knn::NearestNeighbors;
 use partloc_core::{Point3f, Vector3f};
-use partloc_locate::{LocateConfig, Model, Scene, locate};
+use partloc_locate::{Model, Scene, locate};
+
+mod common;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let ds = partloc_io::bop::BopDataset::open(&args[1], "test").unwrap();
     let oid: u32 = args[2].parse().unwrap();
-    let config = match args.get(3) {
-        Some(t) => LocateConfig::from_toml(&std::fs::read_to_string(t).unwrap()).unwrap(),
-        None => LocateConfig::default(),
-    };
-    let mesh = ds.read_model_m(oid).unwrap();
-    let model = Model::from_mesh("m", &mesh, &config).unwrap();
+    let config = common::config_arg(args.get(3));
+    let model = common::cad_model(&ds, oid, &config);
     println!(
         "scene im found err_deg err_mm hmin_mm vis e10 e20 e40 e10v e20v e40v support_mm cont concave"
     );
@@ -40,15 +38,7 @@ fn main() {
             if !im.gt.is_empty() && !im.gt.iter().any(|g| g.obj_id == oid) {
                 continue;
             }
-            let depth = im.read_depth().unwrap();
-            let cloud = partloc_io::depth::depth_to_cloud(
-                &depth,
-                &im.camera,
-                im.depth_scale_mm * 1e-3,
-                None,
-            )
-            .unwrap();
-            let Ok(scene) = Scene::prepare(&cloud, model.voxel, &config) else {
+            let Ok(scene) = common::scene_of(im, model.voxel, &config) else {
                 continue;
             };
             let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();

@@ -8,31 +8,25 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use partloc_core::Point3f;
+use partloc_locate::locate;
 use partloc_locate::visibility::{RayCheck, ray_check, visible_points};
-use partloc_locate::{LocateConfig, Model, Scene, locate};
+
+mod common;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let ds = partloc_io::bop::BopDataset::open(&args[1], "test").unwrap();
     let oid: u32 = args[2].parse().unwrap();
     let iid: u32 = args[3].parse().unwrap();
-    let config = match args.get(5) {
-        Some(t) => LocateConfig::from_toml(&std::fs::read_to_string(t).unwrap()).unwrap(),
-        None => LocateConfig::default(),
-    };
-    let mesh = ds.read_model_m(oid).unwrap();
-    let model = Model::from_mesh("m", &mesh, &config).unwrap();
+    let config = common::config_arg(args.get(5));
+    let model = common::cad_model(&ds, oid, &config);
     let im = ds.scenes[0]
         .images
         .iter()
         .find(|i| i.im_id == iid)
         .unwrap()
         .clone();
-    let depth = im.read_depth().unwrap();
-    let cloud =
-        partloc_io::depth::depth_to_cloud(&depth, &im.camera, im.depth_scale_mm * 1e-3, None)
-            .unwrap();
-    let scene = Scene::prepare(&cloud, model.voxel, &config).unwrap();
+    let scene = common::scene_of(&im, model.voxel, &config).unwrap();
     let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();
     let c = r.found.as_ref().or_else(|| r.best()).unwrap();
     println!("{c:#?}");

@@ -496,10 +496,9 @@ fn align_model(
                 continue;
             }
             // Runs often return the same pose: refine each distinct one once.
-            let seen = raw.iter().any(|p| {
-                let (dr, dt) = partloc_core::transform::pose_error(&global.target_from_source, p);
-                dr < 5f64.to_radians() && dt < voxel
-            });
+            let seen = raw
+                .iter()
+                .any(|p| near_duplicate(&global.target_from_source, p, voxel));
             if seen {
                 continue;
             }
@@ -678,11 +677,10 @@ fn best_refined(
     coarse.sort_by(|a, b| b.rank.total_cmp(&a.rank).then(a.rmse.total_cmp(&b.rmse)));
     let mut distinct: Vec<Coarse> = Vec::new();
     for c in coarse {
-        let dup = distinct.iter().any(|d| {
-            let (dr, dt) = partloc_core::transform::pose_error(&c.pose, &d.pose);
-            dr < 5f64.to_radians() && dt < voxel
-        });
-        if !dup {
+        if !distinct
+            .iter()
+            .any(|d| near_duplicate(&c.pose, &d.pose, voxel))
+        {
             distinct.push(c);
         }
     }
@@ -1074,25 +1072,27 @@ fn ppf_coarse(
     Ok(coarse)
 }
 
-/// `coarse` without near-duplicates (within 5 degrees and `voxel` of a kept one, the same test
-/// as [`best_refined`]'s), the higher coarse fitness kept (ties: the earlier), in their order.
+/// Two hypotheses of one pose: within 5 degrees and `voxel` of each other.
+fn near_duplicate(a: &Isometry3, b: &Isometry3, voxel: f64) -> bool {
+    let (dr, dt) = partloc_core::transform::pose_error(a, b);
+    dr < 5f64.to_radians() && dt < voxel
+}
+
+/// `coarse` without [`near_duplicate`]s, the higher coarse fitness kept (ties: the earlier), in
+/// their order.
 fn distinct_by_fitness(coarse: Vec<Coarse>, voxel: f64) -> Vec<Coarse> {
     let mut order: Vec<usize> = (0..coarse.len()).collect();
     order.sort_by(|&a, &b| coarse[b].fitness.total_cmp(&coarse[a].fitness));
+    let mut keep = vec![false; coarse.len()];
     let mut kept: Vec<usize> = Vec::new();
     for i in order {
-        let dup = kept.iter().any(|&k| {
-            let (dr, dt) = partloc_core::transform::pose_error(&coarse[i].pose, &coarse[k].pose);
-            dr < 5f64.to_radians() && dt < voxel
-        });
-        if !dup {
+        if !kept
+            .iter()
+            .any(|&k| near_duplicate(&coarse[i].pose, &coarse[k].pose, voxel))
+        {
+            keep[i] = true;
             kept.push(i);
         }
-    }
-    kept.sort_unstable();
-    let mut keep = vec![false; coarse.len()];
-    for k in kept {
-        keep[k] = true;
     }
     coarse
         .into_iter()
