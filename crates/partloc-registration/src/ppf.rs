@@ -672,16 +672,17 @@ pub fn ppf_match_top<N: NearestNeighbors>(
                     vec![0u32; model.len() * n_rot],
                     Vec::<Neighbor>::new(),
                     Vec::<u32>::new(),
-                    Vec::<u32>::new(),
+                    vec![0u32; model.len() * n_rot],
+                    0usize,
                 )
             },
-            |(acc, neighbours, keys, touched), &r| {
+            |(acc, neighbours, keys, touched, n_touched), &r| {
                 // Only the cells voted for are non-zero: reset those (the accumulator is
                 // model points x rotation bins, mostly untouched by one reference).
-                for &cell in touched.iter() {
+                for &cell in &touched[..*n_touched] {
                     acc[cell as usize] = 0;
                 }
-                touched.clear();
+                *n_touched = 0;
                 let sr = &scene_points[r];
                 let nr = &scene_normals[r];
                 if !(sr.coords.iter().all(|v| v.is_finite()) && nr.iter().all(|v| v.is_finite())) {
@@ -710,14 +711,19 @@ pub fn ppf_match_top<N: NearestNeighbors>(
                             let turn = alpha_s.wrapping_sub(packed & 0xFFFF) & 0xFFFF;
                             let bin = (turn * n_rot_u) >> 16;
                             let cell = ((packed >> 16) * n_rot_u + bin) as usize;
-                            if acc[cell] == 0 {
-                                touched.push(cell as u32);
-                            }
-                            acc[cell] += 1;
+                            // A cell's first vote appends it to `touched` without a branch
+                            // (whether a cell is new is unpredictable: 20-25 % of the voting's
+                            // time went to that branch): the slot after the list is always
+                            // written, and kept only for a new cell. `touched` has a slot per
+                            // cell, and each cell enters it once.
+                            let before = acc[cell];
+                            touched[*n_touched] = cell as u32;
+                            *n_touched += usize::from(before == 0);
+                            acc[cell] = before + 1;
                         }
                     }
                 }
-                top_peaks(acc, touched, config.peaks_per_reference)
+                top_peaks(acc, &touched[..*n_touched], config.peaks_per_reference)
                     .into_iter()
                     .map(|(cell, votes)| Peak {
                         scene_ref: r,
