@@ -12,8 +12,9 @@ peers="$(realpath -m ../shared/peers)"
 py="${PEERS_PY:-$HOME/peers-venv/bin/python}"
 cargo build --release --quiet
 bin=target/release/partloc
-# Model preparation is cached on both sides: partloc reads a prepared .model file (what a robot
-# cell loads), Open3D's script prepares its model once before the timed runs.
+# Model preparation stays outside the timed runs on both sides, as a robot cell does it once:
+# Open3D's script reads and prepares its template before its timed loop, partloc loads the
+# prepared .model file before its own (`bench --prepared`).
 models="${TMPDIR:-/tmp}/partloc-bench-models"
 mkdir -p "$models"
 printf '%-40s %12s %12s %12s %8s %8s\n' "scene (template)" "partloc ms" "+crop ms" "open3d ms" "ratio" "+crop"
@@ -26,9 +27,9 @@ for pair in \
   ply="$data/clouds/d415_templates/${pair##*:}.ply"
   model="$models/${pair##*:}.model"
   [ -f "$model" ] || "$bin" model prepare "$ply" --out "$model" >/dev/null 2>&1
-  ours=$("$bin" bench --model "$model" --scene "$scene" --runs "$runs" 2>/dev/null |
+  ours=$("$bin" bench --prepared --model "$model" --scene "$scene" --runs "$runs" 2>/dev/null |
     awk '$1 == "total" {print $3}')
-  crop=$("$bin" bench --config config/d415_thesis_cell.toml --model "$model" --scene "$scene" \
+  crop=$("$bin" bench --prepared --config config/d415_thesis_cell.toml --model "$model" --scene "$scene" \
     --runs "$runs" 2>/dev/null | awk '$1 == "total" {print $3}')
   theirs=$("$py" "$peers/o3d_baseline.py" pair --scene "$scene" --model "$ply" \
     --pass x 0.30 0.70 --pass y -0.10 0.35 --repeat "$runs" 2>/dev/null |
@@ -39,6 +40,6 @@ for pair in \
   printf '%-40s %12s %12s %12s %7sx %7sx\n' "${pair%%:*} (${pair##*:})" "$ours" "$crop" \
     "$theirs_ms" "$ratio" "$ratio_crop"
 done
-echo "partloc: whole locate from the loaded scene cloud, template from its prepared .model file;"
+echo "partloc: whole locate from the loaded scene cloud, template loaded once from its prepared .model file;"
 echo "  first column without a crop box, +crop with the thesis work area (config/d415_thesis_cell.toml);"
 echo "open3d: thesis pipeline (o3d_baseline.py pair, thesis preset) with the thesis pass-through crop, model preparation cached."
