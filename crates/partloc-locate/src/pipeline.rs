@@ -641,14 +641,26 @@ fn choose_by_chamfer(
         })
     };
     let mut chosen = best.clone();
-    let rival = (0..accepted.len()).any(|c| {
+    let rival = (0..accepted.len()).find(|&c| {
         !same_part_pose(&accepted[c].0.scene_from_model, &best.scene_from_model) && {
             let (k_best, k_c) = pair(best_i, c);
             k_c <= k_best * (1.0 + config.decision.ambiguity_margin)
         }
     });
-    if rival {
-        tracing::debug!(model = %model.name, "ambiguous: two poses explain the scene");
+    if let Some(c) = rival {
+        let (k_best, k_c) = pair(best_i, c);
+        let (dr, dt) = partloc_core::transform::pose_error(
+            &accepted[c].0.scene_from_model,
+            &best.scene_from_model,
+        );
+        tracing::debug!(
+            model = %model.name,
+            best = k_best,
+            rival = k_c,
+            rival_deg = dr.to_degrees(),
+            rival_mm = dt * 1e3,
+            "ambiguous: two poses explain the scene"
+        );
         chosen.accepted = false;
         chosen.ambiguous = true;
     }
@@ -1413,7 +1425,16 @@ fn refine_and_score(
             ),
             &options,
         )
-        .map(|r| r.target_from_source)
+        .map(|r| {
+            tracing::debug!(
+                pass,
+                iterations = r.iterations,
+                src = src.len(),
+                shell = local.points.len(),
+                "fine icp"
+            );
+            r.target_from_source
+        })
         .unwrap_or(fine);
         let (dr, dt) = partloc_core::transform::pose_error(&next, &fine);
         fine = next;
