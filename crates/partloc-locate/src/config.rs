@@ -324,6 +324,12 @@ pub struct DecisionConfig {
     /// same pose of the part, explains the scene within this fraction of its chamfer cost (a
     /// box-like part seen on its narrow side, turned end for end).
     pub ambiguity_margin: f64,
+    /// CAD meshes: Gauss–Newton steps that move each accepted pose to the nearest minimum of the
+    /// chamfer cost (both sides: the model's visible points to the scene and the scene near the
+    /// pose to the model) before the poses are compared by it (0 = off). The comparison and the
+    /// ambiguity test see each pose at its best; the reported pose stays the fine ICP's. Not run
+    /// for a model with a symmetry axis (the rotation about it is unobservable).
+    pub polish_iterations: usize,
     /// Stop searching further clusters once an accepted pose reaches this fitness.
     pub early_accept_fitness: f64,
 }
@@ -341,6 +347,7 @@ impl Default for DecisionConfig {
             max_embedded: 0.04,
             embedded_depth: 0.04,
             ambiguity_margin: 0.10,
+            polish_iterations: 30,
             early_accept_fitness: 0.95,
         }
     }

@@ -584,19 +584,40 @@ fn choose_by_chamfer(
     pool: &[(Candidate, f64)],
     config: &LocateConfig,
 ) -> Option<Candidate> {
-    let mut accepted: Vec<&(Candidate, f64)> = pool.iter().filter(|(c, _)| c.accepted).collect();
+    let polish_iterations = if model.symmetry_axis.is_some() {
+        0
+    } else {
+        config.decision.polish_iterations
+    };
+    let polished: Vec<(&Candidate, f64, Isometry3)> = pool
+        .par_iter()
+        .filter(|(c, _)| c.accepted)
+        .map(|(c, cost)| {
+            if polish_iterations == 0 {
+                return (c, *cost, c.scene_from_model);
+            }
+            let region = chamfer.region(&[&c.scene_from_model]);
+            let p = chamfer.polish(&c.scene_from_model, &region, polish_iterations);
+            let region_p = chamfer.region(&[&p]);
+            let cost_p = chamfer.cost_over(&p, &region_p);
+            tracing::debug!(before = *cost, after = cost_p, "chamfer polish");
+            if cost_p < *cost {
+                (c, cost_p, p)
+            } else {
+                (c, *cost, c.scene_from_model)
+            }
+        })
+        .collect();
+    let mut accepted: Vec<&(&Candidate, f64, Isometry3)> = polished.iter().collect();
     // Each candidate's own cost (over the scene near itself) orders the tournament.
     accepted.sort_by(|a, b| a.1.total_cmp(&b.1));
     // The model side does not depend on the region: once per candidate.
     let model_sides: Vec<f64> = accepted
         .par_iter()
-        .map(|(c, _)| chamfer.model_side(&c.scene_from_model).0)
+        .map(|(_, _, pose)| chamfer.model_side(pose).0)
         .collect();
     let pair = |a: usize, b: usize| {
-        let (pa, pb) = (
-            &accepted[a].0.scene_from_model,
-            &accepted[b].0.scene_from_model,
-        );
+        let (pa, pb) = (&accepted[a].2, &accepted[b].2);
         // Poses on different objects (centres over half a diameter apart: a distractor, another
         // part) are compared each over its own neighbourhood. Over a shared one, the pose that
         // covers a face of the larger object would win by leaving fewer of the union's points
@@ -618,11 +639,13 @@ fn choose_by_chamfer(
     let mut best_i = 0;
     for c in 1..accepted.len() {
         let (k_best, k_c) = pair(best_i, c);
+        tracing::debug!(best_i, c, k_best, k_c, "chamfer comparison");
         if k_c < k_best {
             best_i = c;
         }
     }
-    let best = &accepted[best_i].0;
+    let best: &Candidate = accepted[best_i].0;
+    let best_pose = &accepted[best_i].2;
     let same_part_pose = |a: &Isometry3, b: &Isometry3| {
         let (dr, dt) = partloc_core::transform::pose_error(a, b);
         if dr < 10f64.to_radians() && dt < 2.0 * model.voxel {
@@ -642,17 +665,14 @@ fn choose_by_chamfer(
     };
     let mut chosen = best.clone();
     let rival = (0..accepted.len()).find(|&c| {
-        !same_part_pose(&accepted[c].0.scene_from_model, &best.scene_from_model) && {
+        !same_part_pose(&accepted[c].2, best_pose) && {
             let (k_best, k_c) = pair(best_i, c);
             k_c <= k_best * (1.0 + config.decision.ambiguity_margin)
         }
     });
     if let Some(c) = rival {
         let (k_best, k_c) = pair(best_i, c);
-        let (dr, dt) = partloc_core::transform::pose_error(
-            &accepted[c].0.scene_from_model,
-            &best.scene_from_model,
-        );
+        let (dr, dt) = partloc_core::transform::pose_error(&accepted[c].2, best_pose);
         tracing::debug!(
             model = %model.name,
             best = k_best,
@@ -1301,6 +1321,84 @@ impl<'a> ChamferCost<'a> {
             .map_or(self.tau2, |n| n.dist2) as f64
     }
 
+    /// `pose` moved to a local minimum of [`ChamferCost::cost_over`] by Gauss–Newton on both of
+    /// its sides at once (point-to-point: the cost's own squared distances), at most
+    /// `iterations` steps; each step's pairs are the nearest points within the truncation
+    /// distance, as in the cost. The fine ICP pairs only the model with the scene: where few
+    /// model points show and they lie on nearly one face, it stops degrees away from the pose
+    /// that also covers the scene's points beyond them (a relay showing 260 points, 4.8 deg
+    /// off), and a pose turned end for end may then explain the scene better than it.
+    fn polish(&self, pose: &Isometry3, region: &[usize], iterations: usize) -> Isometry3 {
+        use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+        // The rows of one pair: `q` the moving point (scene frame), `r = q - target`;
+        // `J = [-[q]_x  I]` (left perturbation, see partloc_registration::se3).
+        fn add_pair(
+            h: &mut Matrix6<f64>,
+            g: &mut Vector6<f64>,
+            q: &Vector3<f64>,
+            r: &Vector3<f64>,
+        ) {
+            let qx = Matrix3::new(0.0, -q.z, q.y, q.z, 0.0, -q.x, -q.y, q.x, 0.0);
+            let mut j = nalgebra::SMatrix::<f64, 3, 6>::zeros();
+            j.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-qx));
+            j.fixed_view_mut::<3, 3>(0, 3)
+                .copy_from(&Matrix3::identity());
+            let jt = j.transpose();
+            *h += jt * j;
+            *g += jt * r;
+        }
+        let mut t = *pose;
+        for _ in 0..iterations {
+            let mut h = Matrix6::<f64>::zeros();
+            let mut g = Vector6::<f64>::zeros();
+            let mut pairs = 0usize;
+            let tf = t.cast::<f32>();
+            // Model side: the expected-visible sample to its nearest dense scene point.
+            let m = self.model;
+            let visible = visible_points(
+                &self.side_points,
+                &self.side_normals,
+                &t,
+                &self.viewpoint,
+                m.voxel / 2.0,
+            );
+            for &i in &visible {
+                let q = tf * self.side_points[i];
+                if let Some(nb) = self.scene_index.nearest_within(&q, self.tau2) {
+                    let q = q.coords.cast::<f64>();
+                    let r = q - self.dense[nb.index].coords.cast::<f64>();
+                    add_pair(&mut h, &mut g, &q, &r);
+                    pairs += 1;
+                }
+            }
+            // Scene side: each region point to its nearest model point (moving with the pose).
+            let inv = t.inverse().cast::<f32>();
+            for &i in region {
+                let o = self.object[i];
+                if let Some(nb) = self.model_index.nearest_within(&(inv * o), self.tau2) {
+                    let q = (tf * m.dense_points[nb.index]).coords.cast::<f64>();
+                    let r = q - o.coords.cast::<f64>();
+                    add_pair(&mut h, &mut g, &q, &r);
+                    pairs += 1;
+                }
+            }
+            if pairs < 6 {
+                break;
+            }
+            let Some(xi) = h.cholesky().map(|c| -c.solve(&g)) else {
+                break;
+            };
+            if !xi.iter().all(|v| v.is_finite()) {
+                break;
+            }
+            t = partloc_registration::se3::exp_se3(&xi) * t;
+            if xi.fixed_rows::<3>(0).norm() < 1e-5 && xi.fixed_rows::<3>(3).norm() < 1e-6 {
+                break;
+            }
+        }
+        t
+    }
+
     /// The mean truncated squared distance from the `region` points to the model at `pose`.
     fn scene_side(&self, pose: &Isometry3, region: &[usize]) -> f64 {
         let inv = pose.inverse().cast::<f32>();
@@ -1891,6 +1989,63 @@ mod tests {
             }
         }
         pts
+    }
+
+    /// The chamfer polish's Gauss–Newton (both sides, left perturbation) brings a pose turned
+    /// 2 deg and shifted 1.6 mm back onto a scene made of the model's own surface, lowering the
+    /// cost; from the truth it stays near it.
+    #[test]
+    fn chamfer_polish_returns_a_perturbed_pose_to_the_scene() {
+        let config = LocateConfig::default();
+        let mesh = partloc_core::shapes::demo_part();
+        let model = Model::from_mesh("demo", &mesh, &config).unwrap();
+        let truth = Isometry3::new(
+            nalgebra::Vector3::new(0.02, -0.01, 0.55),
+            nalgebra::Vector3::new(0.4, -0.3, 0.2),
+        );
+        let pts: Vec<Point3f> = model
+            .dense_points
+            .iter()
+            .map(|p| truth.cast::<f32>() * p)
+            .collect();
+        let mut scene_config = config.clone();
+        scene_config.scene.viewpoint = Some([0.0, 0.0, 0.0]);
+        scene_config.plane.enabled = false;
+        let scene = Scene::prepare(
+            &partloc_core::PointCloud::from_points(pts),
+            model.voxel,
+            &scene_config,
+        )
+        .unwrap();
+        let centre = truth.cast::<f32>() * Point3f::origin();
+        let chamfer = ChamferCost::new(&model, &scene, &[centre]).unwrap();
+        // Turned about a point of the part (the model origin), then shifted.
+        let off = truth
+            * Isometry3::new(
+                nalgebra::Vector3::new(0.0015, 0.0, -0.0005),
+                nalgebra::Vector3::new(0.0, 2f64.to_radians(), 0.0),
+            );
+        let region = chamfer.region(&[&off]);
+        let polished = chamfer.polish(&off, &region, 30);
+        let (dr, dt) = partloc_core::transform::pose_error(&polished, &truth);
+        assert!(
+            dr.to_degrees() < 0.3 && dt < 3e-4,
+            "{} deg {} mm",
+            dr.to_degrees(),
+            dt * 1e3
+        );
+        assert!(chamfer.cost_over(&polished, &region) < chamfer.cost_over(&off, &region));
+        let region = chamfer.region(&[&truth]);
+        let (dr, dt) =
+            partloc_core::transform::pose_error(&chamfer.polish(&truth, &region, 30), &truth);
+        // Its minimum is near the truth but not at it: the scene side's voxel centroids lie a
+        // little inside the part's edges (0.15 deg, 0.1 mm here).
+        assert!(
+            dr.to_degrees() < 0.3 && dt < 3e-4,
+            "{} deg {} mm",
+            dr.to_degrees(),
+            dt * 1e3
+        );
     }
 
     /// Distractors of the part's size fitted at the coarse level took every place of the coarse
