@@ -274,6 +274,26 @@ pub struct RefineConfig {
     /// CAD surfaces: when the fine ICP leaves a pose below `decision.min_fitness_cad`, the pose
     /// before it is scored too, and the better of the two (by the decision's ranking) is kept.
     pub keep_better_coarse: bool,
+    /// CAD surfaces: the residual the fine ICP minimises (recorded views always use
+    /// point-to-plane). See [`FineObjective`].
+    pub cad_fine_objective: FineObjective,
+}
+
+/// The residual of the fine ICP for CAD surfaces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum FineObjective {
+    /// `n_scene . (T m - s)`: the scan's normal alone (PCA of 12 scan points, noisy, and
+    /// bent at the part's edges).
+    PointToPlane,
+    /// `(R n_model + n_scene) . (T m - s)`: Rusinkiewicz's symmetric objective (2019, "A
+    /// symmetric objective function for ICP", eq. 6), the CAD mesh's exact normal with the
+    /// scan's. Against point-to-plane: median rotation error on relay_single_v1 0.12 -> 0.04
+    /// deg, parts_single_v1 0.35 -> 0.24 deg, D415-noise relay sets 0.36 -> 0.21 and 0.29 -> 0.23
+    /// deg, no set with fewer found or right poses; in the D415 x sweep the CAD pose within
+    /// 0.5-1.8 deg of the template pose (point-to-plane 1.0-2.3).
+    #[default]
+    Symmetric,
 }
 
 impl Default for RefineConfig {
@@ -285,6 +305,7 @@ impl Default for RefineConfig {
             fine_candidates: 2,
             table_weight: 0.0,
             keep_better_coarse: true,
+            cad_fine_objective: FineObjective::Symmetric,
         }
     }
 }

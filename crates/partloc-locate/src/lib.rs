@@ -25,7 +25,8 @@
 //!    the fitness of the points expected to be visible.
 //! 6. Point-to-plane ICP: coarse on the voxel clouds (CAD: the expected-visible points), fine on
 //!    the full-resolution model against the full-resolution scene around the pose (a second pass
-//!    when the first moved it).
+//!    when the first moved it); CAD meshes' fine ICP with the symmetric objective (their exact
+//!    normals with the scan's, [`FineObjective`]).
 //! 7. CAD meshes: candidates compared by a truncated chamfer cost over the scene around them;
 //!    near-symmetric alternatives (turns about a symmetry axis, half and quarter turns about the
 //!    principal axes) tried; two different poses that explain the scene equally well are reported
@@ -54,8 +55,8 @@ pub mod symmetry;
 pub mod visibility;
 
 pub use config::{
-    AutoLength, DecisionConfig, FeatureConfig, GlobalConfig, GlobalMethod, LocateConfig,
-    PlaneConfig, RefineConfig, RestingConfig, SceneConfig,
+    AutoLength, DecisionConfig, FeatureConfig, FineObjective, GlobalConfig, GlobalMethod,
+    LocateConfig, PlaneConfig, RefineConfig, RestingConfig, SceneConfig,
 };
 pub use model::{Model, ModelKind};
 pub use model_file::{MODEL_FILE_MAGIC, MODEL_FILE_VERSION};

@@ -1400,6 +1400,17 @@ fn refine_and_score(
             half_space: table_penalty(model, model_tree, scene, config, local, &fine, src.len()),
             ..Default::default()
         };
+        let mut fine_icp = icp_config(
+            config.refine.fine_distance * 1.5,
+            config.refine.max_iterations,
+        );
+        // A CAD mesh's normals are exact where the scan's (PCA of a dozen noisy points) are
+        // not, and bend at the part's edges: the symmetric objective uses both.
+        if model.kind == ModelKind::Surface
+            && config.refine.cad_fine_objective == crate::FineObjective::Symmetric
+        {
+            fine_icp.method = partloc_registration::IcpMethod::Symmetric;
+        }
         let next = partloc_registration::icp_with_options(
             &src,
             Some(&src_n),
@@ -1407,10 +1418,7 @@ fn refine_and_score(
             Some(local),
             local_index,
             &fine,
-            &icp_config(
-                config.refine.fine_distance * 1.5,
-                config.refine.max_iterations,
-            ),
+            &fine_icp,
             &options,
         )
         .map(|r| r.target_from_source)

@@ -264,8 +264,11 @@ fn cad_mesh_reproduces_the_x_sweep() {
 
 /// The CAD mesh's poses agree with template1's through the template frame: the template-to-CAD
 /// transform measured in template1's own scene predicts the CAD pose in every x-sweep scene from
-/// the template pose there. Measured when written: the part's centre within 0.7-1.3 mm, the
-/// rotation within 0.75-2.5 degrees (the issue asks for 3 mm and 2 degrees; scene_0 is at 2.5).
+/// the template pose there, within the issue's 3 mm and 2 degrees. Measured when written (CAD
+/// fine ICP with the symmetric objective): the part's centre within 0.52-0.61 mm, the rotation
+/// within 1.83, 0.81, 0.98 and 0.53 degrees (point-to-plane: 1.36 / 0.67 / 0.79 / 0.89 mm, 2.28
+/// / 0.99 / 1.32 / 0.98 degrees). What is left of scene_0's 1.8 degrees is a turn about the
+/// relay's 18 mm axis, which its large side face (most of what the sensor sees) does not fix.
 #[test]
 fn cad_and_template_poses_agree_through_the_template_frame() {
     let Some(data) = data_dir() else { return };
@@ -296,7 +299,7 @@ fn cad_and_template_poses_agree_through_the_template_frame() {
             dt * 1e3
         );
         assert!(dt < 0.003, "scene {i}: centres {:.2} mm apart", dt * 1e3);
-        assert!(dr < 3.0, "scene {i}: rotations {dr:.2} deg apart");
+        assert!(dr < 2.0, "scene {i}: rotations {dr:.2} deg apart");
     }
 }
 
