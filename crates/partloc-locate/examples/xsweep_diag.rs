@@ -9,7 +9,9 @@
 //!   template pose's (the same scan plane in template1's scene carried by the pose), and its pitch
 //!   against the table;
 //! - `tilt`: the model's up axis (z) about base x (roll) and base y (pitch) against the fitted
-//!   table normal, for the CAD pose and the template pose carried to the CAD frame; the table
+//!   table normal, for the CAD pose and the template pose carried to the CAD frame, and the same
+//!   for a plane fitted to the scan's points on the relay's top face (z = 64.4 mm, 18 x 45 mm,
+//!   seen at a grazing angle), with the angle from it to each pose's top face normal; the table
 //!   next to the part against the fitted plane;
 //! - `resid`: signed point-to-plane residuals (scan minus model along the model normal, mm) of the
 //!   CAD model's expected-visible points at the CAD pose, by model face (side +x, top +z, other)
@@ -62,7 +64,7 @@ fn roll_pitch(u: &Vector3<f64>) -> (f64, f64) {
 /// the relay's profile, so the rectangle's empty corners hold no point near the plane), then
 /// twice refitted to the points within 2.5 RMS of the fitted plane. Oriented along +x of the
 /// pose.
-fn side_face(pose: &Isometry3<f64>, dense: &[Point3f]) -> (Vector3<f64>, usize) {
+fn side_face(pose: &Isometry3<f64>, dense: &[Point3f]) -> (Vector3<f64>, Vec<Vector3<f64>>) {
     face_fit(pose, dense, &Vector3::x(), |q| {
         (q.x - 0.018).abs() < 0.003 && q.y > 0.004 && q.y < 0.088 && q.z > 0.004 && q.z < 0.060
     })
@@ -70,7 +72,7 @@ fn side_face(pose: &Isometry3<f64>, dense: &[Point3f]) -> (Vector3<f64>, usize) 
 
 /// The relay's top face z = 64.4 mm (x 0..18 mm, y 23.7..68.3 mm) as [`side_face`]: scan points
 /// within 3 mm of it, over 3 mm inside it.
-fn top_face(pose: &Isometry3<f64>, dense: &[Point3f]) -> (Vector3<f64>, usize) {
+fn top_face(pose: &Isometry3<f64>, dense: &[Point3f]) -> (Vector3<f64>, Vec<Vector3<f64>>) {
     face_fit(pose, dense, &Vector3::z(), |q| {
         (q.z - 0.0644).abs() < 0.003 && q.x > 0.003 && q.x < 0.015 && q.y > 0.027 && q.y < 0.065
     })
@@ -83,7 +85,7 @@ fn face_fit(
     dense: &[Point3f],
     normal: &Vector3<f64>,
     select: impl Fn(&Point3<f64>) -> bool,
-) -> (Vector3<f64>, usize) {
+) -> (Vector3<f64>, Vec<Vector3<f64>>) {
     let inv = pose.inverse();
     let mut pts: Vec<Vector3<f64>> = dense
         .iter()
@@ -99,7 +101,7 @@ fn face_fit(
         let c = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
         pts.retain(|p| (p - c).dot(&n).abs() < 2.5 * rms.max(0.0005));
     }
-    (n, pts.len())
+    (n, pts)
 }
 
 /// See the module doc (`resid`).
@@ -206,8 +208,10 @@ fn main() {
         let t = pose_of(&tpl, &s_tpl, &config);
         let (n, d) = s_cad.plane.unwrap();
         let (n, d) = if n.z < 0.0 { (-n, -d) } else { (n, d) };
-        let (side, side_points) = side_face(&c, &s_cad.dense_points);
-        let (top, top_points) = top_face(&c, &s_cad.dense_points);
+        let (side, side_pts) = side_face(&c, &s_cad.dense_points);
+        let side_points = side_pts.len();
+        let (top, top_pts) = top_face(&c, &s_cad.dense_points);
+        let top_points = top_pts.len();
         // The table next to the part: table-band points within 12 cm (horizontally) of its
         // centre, over 15 mm outside its footprint.
         let inv = c.inverse();
