@@ -288,10 +288,12 @@ pub enum FineObjective {
     PointToPlane,
     /// `(R n_model + n_scene) . (T m - s)`: Rusinkiewicz's symmetric objective (2019, "A
     /// symmetric objective function for ICP", eq. 6), the CAD mesh's exact normal with the
-    /// scan's. Against point-to-plane: median rotation error on relay_single_v1 0.12 -> 0.04
-    /// deg, parts_single_v1 0.35 -> 0.24 deg, D415-noise relay sets 0.36 -> 0.21 and 0.29 -> 0.23
-    /// deg, no set with fewer found or right poses; in the D415 x sweep the CAD pose within
-    /// 0.5-1.8 deg of the template pose (point-to-plane 1.0-2.3).
+    /// scan's. Against point-to-plane: median rotation error relay_single_v1 0.12 -> 0.04 deg,
+    /// parts_single_v1 0.35 -> 0.24, relay_noisy_s102 0.36 -> 0.21, relay99 0.29 -> 0.23; on
+    /// twelve synthetic sets no fewer right poses (5 deg / 5 mm) on any, three more in all; on
+    /// three relay sets (relay_noisy_s102, relay_noisy_s104, relay99) over four seeds 218 right
+    /// poses against 209, two wrong ones reported against two. In the D415 x sweep the CAD pose
+    /// within 0.5-1.8 deg of the template pose (point-to-plane 1.0-2.3).
     #[default]
     Symmetric,
 }
