@@ -13,6 +13,9 @@
 //!   for a plane fitted to the scan's points on the relay's top face (z = 64.4 mm, 18 x 45 mm,
 //!   seen at a grazing angle), with the angle from it to each pose's top face normal; the table
 //!   next to the part against the fitted plane;
+//! - `levers`: how well the CAD model's expected-visible surface fixes each rotation (see
+//!   `rotation_levers`): the weakest is the turn about the relay's 18 mm axis (base x), which
+//!   leaves the large side face in its plane;
 //! - `resid`: signed point-to-plane residuals (scan minus model along the model normal, mm) of the
 //!   CAD model's expected-visible points at the CAD pose, by model face (side +x, top +z, other)
 //!   and inside / on the one-voxel silhouette band.
@@ -161,6 +164,52 @@ fn residuals(
     out
 }
 
+/// How well the expected-visible surface of the CAD model at `pose` fixes each rotation: the
+/// point-to-plane information matrix of those points (rows `[(p - c) x n, n]`, `c` the part's
+/// centre), translation marginalised out (Schur complement), its eigenvalues as an effective lever
+/// arm `sqrt(lambda / N)` (mm) with the eigenvector in base_link. A small lever is a turn
+/// that moves few points along their normals: residual biases of the same size turn the pose
+/// about it the most.
+fn rotation_levers(model: &Model, scene: &Scene, pose: &Isometry3<f64>) -> String {
+    let vis = partloc_locate::visibility::visible_points(
+        &model.dense_points,
+        &model.dense_normals,
+        pose,
+        &scene.viewpoint,
+        model.voxel / 3.0,
+    );
+    let c = pose * Point3::new(0.009, 0.046, 0.032);
+    let mut h = nalgebra::Matrix6::<f64>::zeros();
+    for &i in &vis {
+        let p = pose * model.dense_points[i].cast::<f64>();
+        let n = pose.rotation * model.dense_normals[i].cast::<f64>();
+        let a = (p - c).cross(&n);
+        let j = nalgebra::Vector6::new(a.x, a.y, a.z, n.x, n.y, n.z);
+        h += j * j.transpose();
+    }
+    let hrr = h.fixed_view::<3, 3>(0, 0).into_owned();
+    let hrt = h.fixed_view::<3, 3>(0, 3).into_owned();
+    let htt = h.fixed_view::<3, 3>(3, 3).into_owned();
+    let schur = hrr - hrt * htt.try_inverse().unwrap() * hrt.transpose();
+    let e = schur.symmetric_eigen();
+    let mut order: Vec<usize> = (0..3).collect();
+    order.sort_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]));
+    let mut out = String::new();
+    for k in order {
+        // Signed so that its largest component is positive.
+        let v = e.eigenvectors.column(k).into_owned();
+        let v = if v[v.iamax()] < 0.0 { -v } else { v };
+        out += &format!(
+            " {:.1} mm about [{:.2} {:.2} {:.2}];",
+            (e.eigenvalues[k] / vis.len() as f64).sqrt() * 1e3,
+            v.x,
+            v.y,
+            v.z
+        );
+    }
+    out
+}
+
 fn pose_of(model: &Model, scene: &Scene, config: &LocateConfig) -> Isometry3<f64> {
     let r = locate(scene, std::slice::from_ref(model), config).unwrap();
     r.found
@@ -234,10 +283,11 @@ fn main() {
         let ((gr, gp), (lr, lp)) = (roll_pitch(&n), roll_pitch(&ln));
         let tree = partloc_cloud::KdTree::new(&s_cad.dense_points).unwrap();
         println!(
-            "{name}: side face {side_points} scan points, top face {top_points}; table next to the part [roll {:.2} pitch {:.2}] deg off the fitted plane\n  resid:{}",
+            "{name}: side face {side_points} scan points, top face {top_points}; table next to the part [roll {:.2} pitch {:.2}] deg off the fitted plane\n  resid:{}\n  levers:{}",
             lr - gr,
             lp - gp,
-            residuals(&cad, &s_cad, &tree, &c)
+            residuals(&cad, &s_cad, &tree, &c),
+            rotation_levers(&cad, &s_cad, &c)
         );
         rows.push(Row {
             name,
