@@ -238,22 +238,38 @@ fn locate_bop(root: &Path, extra: &[&str]) -> Vec<partloc_io::bop::BopResult> {
 }
 
 /// The three parametric parts of `parts_single_v1` (an L-bracket, a relay-like box with pins, a
-/// flanged bushing with a tab), CAD meshes only: at least 56 of the 60 targets right within
-/// 5 deg / 5 mm (57 when written: 59 reported found, one bracket seen edge-on not found), and the
-/// only poses off by more are the bushing's, turned about its own axis (translation within
-/// 2 mm; its tab is small: both within the symmetric MSSD bound when written).
+/// flanged bushing with a tab), CAD meshes only, judged as the issue judges them: at least 57 of
+/// the 60 targets (0.95) right within 5 deg / 5 mm, the bushing by MSSD < 0.1 d (a turn about its
+/// own axis moves only its small tab), and at most one pose reported that is not right (60 of
+/// 60 right when the symmetric fine ICP came in; the bushing of image 2/3 turned 50 deg about
+/// its axis, 2.9 mm off, had failed the former 2 mm bound on a bushing's translation).
 #[test]
 fn locate_bop_finds_the_three_parametric_parts() {
     let Some(bench) = bench_dir() else { return };
     let root = bench.join("parts_single_v1");
     let results = locate_bop(&root, &[]);
-    let (right, wrong) = split_by_truth(&root, &results);
+    // The issue's bounds: 5 deg and 5 mm, the bushing (object 3, symmetric about its axis, a
+    // turn about it unobservable) by MSSD < 0.1 d instead.
+    let dataset = partloc_io::bop::BopDataset::open(&root, "test").unwrap();
+    let report =
+        partloc_eval::evaluate(&dataset, &results, &partloc_eval::EvalOptions::default()).unwrap();
+    let (mut right, mut wrong) = (0, Vec::new());
+    for t in &report.per_target {
+        let e = &t.errors;
+        let ok = if t.obj_id == 3 {
+            e.mssd_mm < 0.1 * t.diameter_mm
+        } else {
+            e.rot_deg < 5.0 && e.trans_mm < 5.0
+        };
+        if ok {
+            right += 1;
+        } else {
+            wrong.push((t.obj_id, t.im_id, e.rot_deg, e.trans_mm, e.mssd_mm));
+        }
+    }
     eprintln!("{right} of 60 right; wrong: {wrong:?}");
-    assert!(right >= 56, "only {right} of 60 right");
-    assert!(
-        wrong.len() <= 2 && wrong.iter().all(|w| w.0 == 3 && w.3 < 2.0),
-        "wrong poses reported as found: {wrong:?}"
-    );
+    assert!(right >= 57, "only {right} of 60 right");
+    assert!(wrong.len() <= 1, "wrong poses reported as found: {wrong:?}");
 }
 
 /// No part, only distractor primitives on the table (100 images rendered by `partloc synth
