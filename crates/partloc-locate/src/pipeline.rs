@@ -589,9 +589,19 @@ fn choose_by_chamfer(
     } else {
         config.decision.polish_iterations
     };
+    // The candidates that fit the scan: the accepted ones, and those refused only by the tests
+    // that look beyond the fit (see-through, continuation, embedded, outline). Only accepted ones
+    // can be chosen; the others can still be a rival on the same object (below).
+    let d = &config.decision;
+    let fits = |c: &Candidate| {
+        c.accepted
+            || (c.fitness >= d.min_fitness_cad
+                && c.rmse <= d.max_rmse
+                && c.under_table <= d.max_under_table)
+    };
     let polished: Vec<(&Candidate, f64, Isometry3)> = pool
         .par_iter()
-        .filter(|(c, _)| c.accepted)
+        .filter(|(c, _)| fits(c))
         .map(|(c, cost)| {
             if polish_iterations == 0 {
                 return (c, *cost, c.scene_from_model);
@@ -633,11 +643,11 @@ fn choose_by_chamfer(
             model_sides[b] + chamfer.scene_side(pb, &region),
         )
     };
-    if accepted.is_empty() {
-        return None;
-    }
-    let mut best_i = 0;
-    for c in 1..accepted.len() {
+    let mut best_i = accepted.iter().position(|a| a.0.accepted)?;
+    for c in best_i + 1..accepted.len() {
+        if !accepted[c].0.accepted {
+            continue;
+        }
         let (k_best, k_c) = pair(best_i, c);
         tracing::debug!(best_i, c, k_best, k_c, "chamfer comparison");
         if k_c < k_best {
@@ -664,11 +674,24 @@ fn choose_by_chamfer(
         })
     };
     let mut chosen = best.clone();
+    // A rival: another accepted pose, or a refused one that fits the scan on the same object
+    // (centres within half a diameter): the part turned end for end on the object it lies on.
+    // The tests beyond the fit judge the part's surroundings, which its two ends share: a right
+    // pose of a noisy relay was refused at embedded 0.042 (threshold 0.04) and its end-for-end
+    // twin, alone accepted, was reported (generator seed 102, image 5).
+    let best_centre = best_pose.cast::<f32>() * chamfer.model_centre;
     let rival = (0..accepted.len()).find(|&c| {
-        !same_part_pose(&accepted[c].2, best_pose) && {
-            let (k_best, k_c) = pair(best_i, c);
-            k_c <= k_best * (1.0 + config.decision.ambiguity_margin)
-        }
+        let near = || {
+            let centre = accepted[c].2.cast::<f32>() * chamfer.model_centre;
+            f64::from((centre - best_centre).norm()) < 0.5 * model.diameter
+        };
+        c != best_i
+            && (accepted[c].0.accepted || near())
+            && !same_part_pose(&accepted[c].2, best_pose)
+            && {
+                let (k_best, k_c) = pair(best_i, c);
+                k_c <= k_best * (1.0 + config.decision.ambiguity_margin)
+            }
     });
     if let Some(c) = rival {
         let (k_best, k_c) = pair(best_i, c);
