@@ -599,6 +599,9 @@ fn choose_by_chamfer(
                 && c.rmse <= d.max_rmse
                 && c.under_table <= d.max_under_table)
     };
+    let fitting = pool.iter().filter(|(c, _)| fits(c)).count();
+    // Polishing only matters where poses are compared: with one, there is nothing to compare.
+    let polish_iterations = if fitting < 2 { 0 } else { polish_iterations };
     let polished: Vec<(&Candidate, f64, Isometry3)> = pool
         .par_iter()
         .filter(|(c, _)| fits(c))
