@@ -2,7 +2,7 @@
 //! positives: the model's dense points expected visible, coloured by what the sensor saw along
 //! their rays (green: consistent, red: occluded by another surface, yellow: seen through, blue:
 //! no data), the hidden ones dark grey; the crop around the model, 4x. Prints the pose's scores
-//! and heights above the table. Reads the dataset's first scene (absent-part sets have one).
+//! and heights above the table. `IM`: an image of the dataset's first scene (absent-part sets have one), or `SCENE:IM`.
 //!
 //! `cargo run --release -p partloc-locate --example pose_overlay -- DATASET OBJ IM OUT.png [cfg]`
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -17,10 +17,18 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let ds = partloc_io::bop::BopDataset::open(&args[1], "test").unwrap();
     let oid: u32 = args[2].parse().unwrap();
-    let iid: u32 = args[3].parse().unwrap();
+    // `IM` or `SCENE:IM` (the cross-object sets hold one scene per part).
+    let (sid, iid): (u32, u32) = match args[3].split_once(':') {
+        Some((s, i)) => (s.parse().unwrap(), i.parse().unwrap()),
+        None => (ds.scenes[0].scene_id, args[3].parse().unwrap()),
+    };
     let config = common::config_arg(args.get(5));
     let model = common::cad_model(&ds, oid, &config);
-    let im = ds.scenes[0]
+    let im = ds
+        .scenes
+        .iter()
+        .find(|s| s.scene_id == sid)
+        .unwrap()
         .images
         .iter()
         .find(|i| i.im_id == iid)

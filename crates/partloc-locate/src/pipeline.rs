@@ -1510,7 +1510,31 @@ fn score_candidate(
     );
     timings.push("refine_rays", sw.lap());
     use crate::visibility::RayCheck;
-    let see_through = rays.iter().filter(|&&r| r == RayCheck::SeeThrough).count() as f64
+    // CAD surfaces: the rays without data in the local crop followed through the whole scan; a
+    // surface far behind a model point was seen through it just as well (see
+    // `plausibility::far_ray_check`).
+    let far_see_through = if model.kind == ModelKind::Surface {
+        let empty: Vec<Point3f> = world
+            .iter()
+            .zip(&rays)
+            .filter(|(_, r)| **r == RayCheck::Unknown)
+            .map(|(p, _)| *p)
+            .collect();
+        crate::plausibility::far_ray_check(
+            &empty,
+            &scene.dense_points,
+            &scene.viewpoint,
+            (model.voxel / 2.0 / dist) as f32,
+            (3.0 * config.refine.fine_distance) as f32,
+        )
+        .iter()
+        .filter(|&&r| r == RayCheck::SeeThrough)
+        .count()
+    } else {
+        0
+    };
+    let see_through = (rays.iter().filter(|&&r| r == RayCheck::SeeThrough).count()
+        + far_see_through) as f64
         / rays.len().max(1) as f64;
     let visible: Vec<usize> = self_visible
         .iter()

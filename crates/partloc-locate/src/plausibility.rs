@@ -12,9 +12,17 @@
 //! model point a few millimetres to a few centimetres behind a foreign surface (one the model
 //! does not explain) lies inside the object that surface belongs to, for every object at least
 //! that thick. [`embedded_fraction`] counts such points.
+//!
+//! A pose can also put model points where the sensor saw through them to a surface far behind:
+//! the box part's pins and raised step fitted over a plain distractor box with the table 5 to
+//! 20 cm behind them, a box fitted onto one plate of the L-bracket with the rest of it
+//! hanging in front of the table. The decision's see-through test looks at the scene within the
+//! pose's bounding ball, where those rays carry no data; [`far_ray_check`] follows them through
+//! the whole scan.
 
-use crate::visibility::ViewFrame;
-use partloc_core::Point3f;
+use crate::visibility::{RayCheck, ViewFrame, ray_check};
+use partloc_core::{Point3f, Vector3f};
+use rayon::prelude::*;
 
 /// Settings of [`embedded_fraction`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,6 +82,51 @@ pub fn embedded_count(
         }
     }
     count
+}
+
+/// [`ray_check`] of `points` against the whole scan `scene`, cheaply: only the scene points
+/// whose viewing rays lie within the angular footprint of `points` (a cone from `viewpoint`
+/// around their mean direction, widened by two cells) are binned. For the rays that a check
+/// against a local crop of the scene left without data (a surface far behind the crop: seen
+/// through; one far in front: occluded; none: a dropped pixel).
+pub fn far_ray_check(
+    points: &[Point3f],
+    scene: &[Point3f],
+    viewpoint: &nalgebra::Point3<f64>,
+    cell_rad: f32,
+    tolerance: f32,
+) -> Vec<RayCheck> {
+    let vp = viewpoint.cast::<f32>();
+    let dirs: Vec<Vector3f> = points
+        .iter()
+        .filter_map(|p| (p - vp).try_normalize(1e-9))
+        .collect();
+    let axis = dirs
+        .iter()
+        .fold(Vector3f::zeros(), |a, d| a + d)
+        .try_normalize(1e-9);
+    let Some(axis) = axis else {
+        return vec![RayCheck::Unknown; points.len()];
+    };
+    let widest = dirs
+        .iter()
+        .map(|d| d.dot(&axis).clamp(-1.0, 1.0).acos())
+        .fold(0.0f32, f32::max);
+    let cos_cone = (widest + 2.0 * cell_rad)
+        .min(std::f32::consts::FRAC_PI_2)
+        .cos();
+    // In parallel; rayon's collect keeps the scene's order, so the binning below is the same on
+    // any thread count.
+    let cone: Vec<Point3f> = scene
+        .par_iter()
+        .filter(|q| {
+            let d = *q - vp;
+            let r = d.norm();
+            r > 0.0 && d.dot(&axis) >= cos_cone * r
+        })
+        .copied()
+        .collect();
+    ray_check(points, &cone, viewpoint, cell_rad, tolerance)
 }
 
 #[cfg(test)]
@@ -194,6 +247,52 @@ mod tests {
             embedded_count(&deeper, &[], &viewpoint, &settings(), |_| false),
             0
         );
+    }
+
+    /// Points on a horizontal square of half size `h` at height `z`, `step` apart.
+    fn square(h: f32, z: f32, step: f32) -> Vec<Point3f> {
+        let n = (2.0 * h / step).round() as i32;
+        (0..=n)
+            .flat_map(|i| {
+                (0..=n).map(move |j| Point3f::new(-h + i as f32 * step, -h + j as f32 * step, z))
+            })
+            .collect()
+    }
+
+    /// A small sheet 0.5 m from the sensor over a table 1 m away: a crop of the scene around the
+    /// sheet holds no data on its rays, the whole scan shows the table behind it (seen
+    /// through). The same sheet under a wall 0.3 m away is occluded, and one on the table is
+    /// consistent; rays off the scan stay unknown.
+    #[test]
+    fn far_ray_check_finds_the_surface_behind_the_crop() {
+        let viewpoint = nalgebra::Point3::origin();
+        let table = square(0.3, 1.0, 0.002);
+        let sheet = square(0.01, 0.5, 0.002);
+        let cell = 0.002 / 0.5;
+        let crop: Vec<Point3f> = table
+            .iter()
+            .filter(|p| (**p - Point3f::new(0.0, 0.0, 0.5)).norm() < 0.1)
+            .copied()
+            .collect();
+        assert!(crop.is_empty());
+        let local = ray_check(&sheet, &crop, &viewpoint, cell, 0.009);
+        assert!(local.iter().all(|r| *r == RayCheck::Unknown));
+        let far = far_ray_check(&sheet, &table, &viewpoint, cell, 0.009);
+        assert!(far.iter().all(|r| *r == RayCheck::SeeThrough), "{far:?}");
+        let mut with_wall = table.clone();
+        with_wall.extend(square(0.05, 0.3, 0.001));
+        let far = far_ray_check(&sheet, &with_wall, &viewpoint, cell, 0.009);
+        assert!(far.iter().all(|r| *r == RayCheck::Occluded));
+        let on_table = square(0.01, 1.0, 0.002);
+        let far = far_ray_check(&on_table, &table, &viewpoint, cell, 0.009);
+        assert!(far.iter().all(|r| *r == RayCheck::Consistent));
+        // Beyond the table's edge: no data.
+        let off: Vec<Point3f> = sheet
+            .iter()
+            .map(|p| p + Vector3f::new(0.4, 0.0, 0.0))
+            .collect();
+        let far = far_ray_check(&off, &table, &viewpoint, cell, 0.009);
+        assert!(far.iter().all(|r| *r == RayCheck::Unknown));
     }
 
     /// Surface samples of a flanged bushing (flange radius 30 mm, 6 mm thick; hub radius 16 mm,

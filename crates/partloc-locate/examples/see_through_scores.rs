@@ -1,0 +1,92 @@
+//! Free space along the rays of the found pose of every image of a BOP dataset for one object
+//! (every image searched, `--find`-style), with the pose error where the image shows it: the
+//! expected-visible model points whose viewing ray meets the scene only behind them (the sensor
+//! saw through them), against the whole scene (the decision's `see_through` looks only within
+//! the pose's bounding ball), split into the silhouette band and the interior.
+//!
+//! `cargo run --release -p partloc-locate --example see_through_scores -- DATASET OBJ [cfg]`
+//! Columns: scene im err_deg err_mm see_through(pipeline) visible st_all st_band st_interior
+//! band_points.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use partloc_core::Point3f;
+use partloc_locate::locate;
+use partloc_locate::visibility::{RayCheck, interior_of_silhouette, ray_check, visible_points};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let ds = partloc_io::bop::BopDataset::open(&args[1], "test").unwrap();
+    let oid: u32 = args[2].parse().unwrap();
+    let config = common::config_arg(args.get(3));
+    let model = common::cad_model(&ds, oid, &config);
+    for s in &ds.scenes {
+        for im in &s.images {
+            let Ok(scene) = common::scene_of(im, model.voxel, &config) else {
+                continue;
+            };
+            let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();
+            let Some(c) = r.found.as_ref() else {
+                continue;
+            };
+            let err =
+                im.gt
+                    .iter()
+                    .find(|g| g.obj_id == oid)
+                    .map_or("absent absent".to_string(), |g| {
+                        let (dr, dt) = partloc_core::transform::pose_error(
+                            &g.camera_from_model,
+                            &c.scene_from_model,
+                        );
+                        format!("{:.2} {:.2}", dr.to_degrees(), dt * 1e3)
+                    });
+            let pose = c.scene_from_model;
+            let t = pose.cast::<f32>();
+            let vis = visible_points(
+                &model.dense_points,
+                &model.dense_normals,
+                &pose,
+                &scene.viewpoint,
+                model.voxel / 3.0,
+            );
+            let world: Vec<Point3f> = vis.iter().map(|&i| t * model.dense_points[i]).collect();
+            let dist = (pose.translation.vector - scene.viewpoint.coords)
+                .norm()
+                .max(0.05);
+            let rays = ray_check(
+                &world,
+                &scene.dense_points,
+                &scene.viewpoint,
+                (model.voxel / 2.0 / dist) as f32,
+                (3.0 * config.refine.fine_distance) as f32,
+            );
+            let interior =
+                interior_of_silhouette(&world, &scene.viewpoint, (model.voxel / dist) as f32);
+            let st = |want_interior: Option<bool>| {
+                let sel: Vec<&RayCheck> = rays
+                    .iter()
+                    .zip(&interior)
+                    .filter(|(_, i)| want_interior.is_none_or(|w| w == **i))
+                    .map(|(r, _)| r)
+                    .collect();
+                let n = sel.iter().filter(|r| ***r == RayCheck::SeeThrough).count();
+                (n as f64 / sel.len().max(1) as f64, sel.len())
+            };
+            let (all, _) = st(None);
+            let (band, nb) = st(Some(false));
+            let (inner, _) = st(Some(true));
+            println!(
+                "{} {} {err} {:.4} {} {:.4} {:.4} {:.4} {}",
+                s.scene_id,
+                im.im_id,
+                c.see_through,
+                vis.len(),
+                all,
+                band,
+                inner,
+                nb
+            );
+        }
+    }
+}

@@ -1,0 +1,49 @@
+//! A confident "not found" where the part is absent: poses fitted onto another object that put
+//! model points where the sensor saw through them to a surface far behind (beyond the pose's
+//! bounding ball, where the decision's see-through test used to look), and the part that is
+//! there still found.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use partloc_core::transform::pose_error;
+use partloc_io::bop::{BopDataset, BopImage};
+use partloc_locate::{LocateConfig, LocateResult, Model, Scene, locate};
+
+fn cad_model(ds: &BopDataset, oid: u32, config: &LocateConfig) -> Model {
+    let mesh = ds.read_model_m(oid).unwrap();
+    Model::from_mesh(&format!("obj_{oid}"), &mesh, config).unwrap()
+}
+
+fn locate_in(im: &BopImage, model: &Model, config: &LocateConfig) -> LocateResult {
+    let depth = im.read_depth().unwrap();
+    let cloud =
+        partloc_io::depth::depth_to_cloud(&depth, &im.camera, im.depth_scale_mm * 1e-3, None)
+            .unwrap();
+    let scene = Scene::prepare(&cloud, model.voxel, config).unwrap();
+    locate(&scene, std::slice::from_ref(model), config).unwrap()
+}
+
+/// Regression: parts_single_v1 scene 0 image 9 shows the L-bracket standing on the table; the
+/// relay-like box (obj 2) was reported found there (fitness 0.964, see-through 0.001), its
+/// front and top faces fitted onto the bracket's plates and the rest of it hanging over the
+/// table. Along 12.7 % of its expected-visible rays the sensor saw the table 5 to 10 cm behind
+/// it. Not found now; the bracket itself still is.
+#[test]
+fn regression_box_fitted_onto_the_bracket_plates_hangs_over_the_table() {
+    let Some(bench) = partloc_testdata::bench_dir() else {
+        return;
+    };
+    let ds = BopDataset::open(bench.join("parts_single_v1"), "test").unwrap();
+    let im = ds.scenes[0].images.iter().find(|i| i.im_id == 9).unwrap();
+    let config = LocateConfig::default();
+    let r = locate_in(im, &cad_model(&ds, 2, &config), &config);
+    assert!(
+        r.found.is_none(),
+        "box reported on the bracket: {:?}",
+        r.found
+    );
+    let bracket = locate_in(im, &cad_model(&ds, 1, &config), &config);
+    let gt = im.gt.iter().find(|g| g.obj_id == 1).unwrap();
+    let found = bracket.found.expect("the bracket is there");
+    let (dr, dt) = pose_error(&found.scene_from_model, &gt.camera_from_model);
+    assert!(dr.to_degrees() < 5.0 && dt < 0.005, "{dr} rad {dt} m");
+}
