@@ -73,11 +73,33 @@ fn main() {
                 let n = sel.iter().filter(|r| ***r == RayCheck::SeeThrough).count();
                 (n as f64 / sel.len().max(1) as f64, sel.len())
             };
+            // Per cell of a model-frame grid of two voxels: the most seen-through points of one
+            // cell, and the largest seen-through fraction of a cell with 5 visible points.
+            let cell = 2.0 * model.voxel as f32;
+            let mut cells: std::collections::BTreeMap<(i32, i32, i32), (usize, usize)> =
+                Default::default();
+            for (&i, r) in vis.iter().zip(&rays) {
+                let p = model.dense_points[i];
+                let k = (
+                    (p.x / cell).floor() as i32,
+                    (p.y / cell).floor() as i32,
+                    (p.z / cell).floor() as i32,
+                );
+                let e = cells.entry(k).or_default();
+                e.0 += 1;
+                e.1 += usize::from(*r == RayCheck::SeeThrough);
+            }
+            let max_count = cells.values().map(|c| c.1).max().unwrap_or(0);
+            let max_frac = cells
+                .values()
+                .filter(|c| c.0 >= 5)
+                .map(|c| c.1 as f64 / c.0 as f64)
+                .fold(0.0, f64::max);
             let (all, _) = st(None);
             let (band, nb) = st(Some(false));
             let (inner, _) = st(Some(true));
             println!(
-                "{} {} {err} {:.4} {} {:.4} {:.4} {:.4} {}",
+                "{} {} {err} {:.4} {} {:.4} {:.4} {:.4} {} {max_count} {max_frac:.3}",
                 s.scene_id,
                 im.im_id,
                 c.see_through,

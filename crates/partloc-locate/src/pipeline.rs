@@ -77,7 +77,9 @@ pub struct Candidate {
     /// Number of model points.
     pub model_points: usize,
     /// Fraction of the expected-visible model points that lie in space the sensor saw through
-    /// (free-space violations).
+    /// (free-space violations): a scene surface behind them on their ray, anywhere in the scan
+    /// for CAD meshes (see [`crate::plausibility::far_ray_check`]), within the pose's bounding
+    /// ball for recorded views.
     pub see_through: f64,
     /// Fraction of the model's outline where the scene continues at its depth (computed for
     /// candidates that pass the other thresholds; 0 for the others).
