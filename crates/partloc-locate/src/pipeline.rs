@@ -77,9 +77,9 @@ pub struct Candidate {
     /// Number of model points.
     pub model_points: usize,
     /// Fraction of the expected-visible model points that lie in space the sensor saw through
-    /// (free-space violations): a scene surface behind them on their ray, anywhere in the scan
-    /// for CAD meshes (see [`crate::plausibility::far_ray_check`]), within the pose's bounding
-    /// ball for recorded views.
+    /// (free-space violations): a scene surface behind them on their ray within the pose's
+    /// bounding ball; for CAD candidates that pass the other thresholds, anywhere in the scan
+    /// (see [`crate::plausibility::far_see_through`]).
     pub see_through: f64,
     /// Fraction of the model's outline where the scene continues at its depth (computed for
     /// candidates that pass the other thresholds; 0 for the others).
@@ -1512,31 +1512,7 @@ fn score_candidate(
     );
     timings.push("refine_rays", sw.lap());
     use crate::visibility::RayCheck;
-    // CAD surfaces: the rays without data in the local crop followed through the whole scan; a
-    // surface far behind a model point was seen through it just as well (see
-    // `plausibility::far_ray_check`).
-    let far_see_through = if model.kind == ModelKind::Surface {
-        let empty: Vec<Point3f> = world
-            .iter()
-            .zip(&rays)
-            .filter(|(_, r)| **r == RayCheck::Unknown)
-            .map(|(p, _)| *p)
-            .collect();
-        crate::plausibility::far_ray_check(
-            &empty,
-            &scene.dense_points,
-            &scene.viewpoint,
-            (model.voxel / 2.0 / dist) as f32,
-            (3.0 * config.refine.fine_distance) as f32,
-        )
-        .iter()
-        .filter(|&&r| r == RayCheck::SeeThrough)
-        .count()
-    } else {
-        0
-    };
-    let see_through = (rays.iter().filter(|&&r| r == RayCheck::SeeThrough).count()
-        + far_see_through) as f64
+    let see_through = rays.iter().filter(|&&r| r == RayCheck::SeeThrough).count() as f64
         / rays.len().max(1) as f64;
     let visible: Vec<usize> = self_visible
         .iter()
@@ -1616,6 +1592,31 @@ fn score_candidate(
         && see_through <= config.decision.max_see_through
         && unoccluded >= config.decision.min_unoccluded
         && under <= config.decision.max_under_table;
+    // CAD surfaces that pass: the rays without data in the local crop followed through the whole
+    // scan; a surface far behind a model point was seen through it just as well, where the
+    // neighbouring rays (half a voxel away at the part) see through too (see
+    // `plausibility::far_see_through`).
+    let mut see_through = see_through;
+    if accepted && model.kind == ModelKind::Surface {
+        let empty: Vec<Point3f> = world
+            .iter()
+            .zip(&rays)
+            .filter(|(_, r)| **r == RayCheck::Unknown)
+            .map(|(p, _)| *p)
+            .collect();
+        let far = crate::plausibility::far_see_through(
+            &empty,
+            &scene.dense_points,
+            &scene.viewpoint,
+            (model.voxel / 2.0 / dist) as f32,
+            (3.0 * config.refine.fine_distance) as f32,
+            1,
+        );
+        see_through += far.iter().filter(|&&b| b).count() as f64 / rays.len().max(1) as f64;
+        tracing::debug!(see_through, "see-through with the whole scan");
+        accepted = see_through <= config.decision.max_see_through;
+    }
+    timings.push("refine_far_rays", sw.lap());
     let mut continuation = 0.0;
     // CAD surfaces only: a recorded view carries the bits of table and clutter its segmentation
     // left around the part, which continue the scene at its outline by construction.

@@ -17,10 +17,11 @@
 //! the box part's pins and raised step fitted over a plain distractor box with the table 5 to
 //! 20 cm behind them, a box fitted onto one plate of the L-bracket with the rest of it
 //! hanging in front of the table. The decision's see-through test looks at the scene within the
-//! pose's bounding ball, where those rays carry no data; [`far_ray_check`] follows them through
-//! the whole scan.
+//! pose's bounding ball, where those rays carry no data; [`far_see_through`] follows them
+//! through the whole scan, where a
+//! shift of the pose by a voxel would not undo it.
 
-use crate::visibility::{RayCheck, ViewFrame, ray_check};
+use crate::visibility::ViewFrame;
 use partloc_core::{Point3f, Vector3f};
 use rayon::prelude::*;
 
@@ -84,49 +85,78 @@ pub fn embedded_count(
     count
 }
 
-/// [`ray_check`] of `points` against the whole scan `scene`, cheaply: only the scene points
-/// whose viewing rays lie within the angular footprint of `points` (a cone from `viewpoint`
-/// around their mean direction, widened by two cells) are binned. For the rays that a check
-/// against a local crop of the scene left without data (a surface far behind the crop: seen
-/// through; one far in front: occluded; none: a dropped pixel).
-pub fn far_ray_check(
+/// For each of `points` (a model's expected-visible points, scene frame), whether the sensor
+/// saw through it to a surface behind it, anywhere in the whole scan `scene`, robustly to a
+/// small error of the pose: binned on an angular grid of `cell_rad` from `viewpoint` (nearest
+/// scene range per cell), the point's own cell holds data and every cell within `margin` cells
+/// of it that holds data lies more than `tolerance` behind the point. A point on a face seen
+/// at a grazing angle or next to the part's outline, which a pose a voxel off moves off the
+/// scene's silhouette, has the part's own surface in a neighbouring cell and does not count.
+/// Only the scene points whose rays lie within the angular footprint of `points` (a cone
+/// around their mean direction, widened by the margin) are binned. For the rays that a check
+/// against a local crop of the scene left without data (a surface far behind the crop).
+pub fn far_see_through(
     points: &[Point3f],
     scene: &[Point3f],
     viewpoint: &nalgebra::Point3<f64>,
     cell_rad: f32,
     tolerance: f32,
-) -> Vec<RayCheck> {
+    margin: i64,
+) -> Vec<bool> {
+    let Some(frame) = ViewFrame::new(points, viewpoint, cell_rad) else {
+        return vec![false; points.len()];
+    };
     let vp = viewpoint.cast::<f32>();
     let dirs: Vec<Vector3f> = points
         .iter()
         .filter_map(|p| (p - vp).try_normalize(1e-9))
         .collect();
-    let axis = dirs
+    let Some(axis) = dirs
         .iter()
         .fold(Vector3f::zeros(), |a, d| a + d)
-        .try_normalize(1e-9);
-    let Some(axis) = axis else {
-        return vec![RayCheck::Unknown; points.len()];
+        .try_normalize(1e-9)
+    else {
+        return vec![false; points.len()];
     };
     let widest = dirs
         .iter()
         .map(|d| d.dot(&axis).clamp(-1.0, 1.0).acos())
         .fold(0.0f32, f32::max);
-    let cos_cone = (widest + 2.0 * cell_rad)
-        .min(std::f32::consts::FRAC_PI_2)
-        .cos();
-    // In parallel; rayon's collect keeps the scene's order, so the binning below is the same on
-    // any thread count.
-    let cone: Vec<Point3f> = scene
+    let cone = (widest + (margin + 2) as f32 * cell_rad).min(std::f32::consts::FRAC_PI_2);
+    let cos2 = cone.cos() * cone.cos();
+    // In parallel; rayon's collect keeps the scene's order, and the per-cell minimum below
+    // does not depend on it.
+    let mut cells: Vec<((i64, i64), f32)> = scene
         .par_iter()
         .filter(|q| {
+            // Within the cone: cos(angle) >= cos_cone, squared (no root per point).
             let d = *q - vp;
-            let r = d.norm();
-            r > 0.0 && d.dot(&axis) >= cos_cone * r
+            let along = d.dot(&axis);
+            along > 0.0 && along * along >= cos2 * d.norm_squared()
         })
-        .copied()
+        .filter_map(|q| frame.project(q).map(|(u, v, r)| ((u, v), r)))
         .collect();
-    ray_check(points, &cone, viewpoint, cell_rad, tolerance)
+    cells.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    cells.dedup_by(|b, a| a.0 == b.0);
+    let range = |u: i64, v: i64| {
+        cells
+            .binary_search_by(|c| c.0.cmp(&(u, v)))
+            .ok()
+            .map(|k| cells[k].1)
+    };
+    points
+        .iter()
+        .map(|p| {
+            let Some((u, v, r)) = frame.project(p) else {
+                return false;
+            };
+            range(u, v).is_some()
+                && (-margin..=margin).all(|du| {
+                    (-margin..=margin)
+                        .all(|dv| range(u + du, v + dv).is_none_or(|s| s > r + tolerance))
+                })
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -261,10 +291,11 @@ mod tests {
 
     /// A small sheet 0.5 m from the sensor over a table 1 m away: a crop of the scene around the
     /// sheet holds no data on its rays, the whole scan shows the table behind it (seen
-    /// through). The same sheet under a wall 0.3 m away is occluded, and one on the table is
-    /// consistent; rays off the scan stay unknown.
+    /// through), except next to another surface at its own depth. The same sheet under a wall 0.3 m away is occluded, one on the table is not seen
+    /// through, and rays off the scan say nothing.
     #[test]
-    fn far_ray_check_finds_the_surface_behind_the_crop() {
+    fn far_see_through_finds_the_surface_behind_the_crop() {
+        use crate::visibility::{RayCheck, ray_check};
         let viewpoint = nalgebra::Point3::origin();
         let table = square(0.3, 1.0, 0.002);
         let sheet = square(0.01, 0.5, 0.002);
@@ -277,22 +308,46 @@ mod tests {
         assert!(crop.is_empty());
         let local = ray_check(&sheet, &crop, &viewpoint, cell, 0.009);
         assert!(local.iter().all(|r| *r == RayCheck::Unknown));
-        let far = far_ray_check(&sheet, &table, &viewpoint, cell, 0.009);
-        assert!(far.iter().all(|r| *r == RayCheck::SeeThrough), "{far:?}");
+        let far = far_see_through(&sheet, &table, &viewpoint, cell, 0.009, 2);
+        assert!(far.iter().all(|&b| b), "{far:?}");
         let mut with_wall = table.clone();
         with_wall.extend(square(0.05, 0.3, 0.001));
-        let far = far_ray_check(&sheet, &with_wall, &viewpoint, cell, 0.009);
-        assert!(far.iter().all(|r| *r == RayCheck::Occluded));
+        assert!(
+            far_see_through(&sheet, &with_wall, &viewpoint, cell, 0.009, 2)
+                .iter()
+                .all(|&b| !b)
+        );
         let on_table = square(0.01, 1.0, 0.002);
-        let far = far_ray_check(&on_table, &table, &viewpoint, cell, 0.009);
-        assert!(far.iter().all(|r| *r == RayCheck::Consistent));
+        assert!(
+            far_see_through(&on_table, &table, &viewpoint, cell, 0.009, 2)
+                .iter()
+                .all(|&b| !b)
+        );
         // Beyond the table's edge: no data.
         let off: Vec<Point3f> = sheet
             .iter()
             .map(|p| p + Vector3f::new(0.4, 0.0, 0.0))
             .collect();
-        let far = far_ray_check(&off, &table, &viewpoint, cell, 0.009);
-        assert!(far.iter().all(|r| *r == RayCheck::Unknown));
+        assert!(
+            far_see_through(&off, &table, &viewpoint, cell, 0.009, 2)
+                .iter()
+                .all(|&b| !b)
+        );
+        // Another surface at the sheet's depth just beside it (2 mm gap): the sheet's points
+        // within the margin of it (two cells, 4 mm at the sheet) do not count, the rest do.
+        let mut beside = table.clone();
+        beside.extend(
+            square(0.02, 0.5, 0.001)
+                .into_iter()
+                .map(|p| p + Vector3f::new(0.032, 0.0, 0.0)),
+        );
+        let far = far_see_through(&sheet, &beside, &viewpoint, cell, 0.009, 2);
+        let counted = far.iter().filter(|&&b| b).count();
+        assert!(
+            counted > sheet.len() / 3 && counted < sheet.len() * 9 / 10,
+            "{counted} of {}",
+            sheet.len()
+        );
     }
 
     /// Surface samples of a flanged bushing (flange radius 30 mm, 6 mm thick; hub radius 16 mm,

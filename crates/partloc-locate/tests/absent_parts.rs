@@ -1,7 +1,7 @@
 //! A confident "not found" where the part is absent: poses fitted onto another object that put
 //! model points where the sensor saw through them to a surface far behind (beyond the pose's
-//! bounding ball, where the decision's see-through test used to look), and the part that is
-//! there still found.
+//! bounding ball, where the decision's see-through test used to stop looking), and the part
+//! that is there still found.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use partloc_core::transform::pose_error;
@@ -25,8 +25,10 @@ fn locate_in(im: &BopImage, model: &Model, config: &LocateConfig) -> LocateResul
 /// Regression: parts_single_v1 scene 0 image 9 shows the L-bracket standing on the table; the
 /// relay-like box (obj 2) was reported found there (fitness 0.964, see-through 0.001), its
 /// front and top faces fitted onto the bracket's plates and the rest of it hanging over the
-/// table. Along 12.7 % of its expected-visible rays the sensor saw the table 5 to 10 cm behind
-/// it. Not found now; the bracket itself still is.
+/// table: along 12.7 % of its expected-visible rays the sensor saw the table 5 to 10 cm behind
+/// it, outside the pose's bounding ball. Counted where the neighbouring rays see through too,
+/// the best box pose now has 5.6 % (over `max_see_through`, 5 %) and is not reported; the
+/// bracket itself still is found.
 #[test]
 fn regression_box_fitted_onto_the_bracket_plates_hangs_over_the_table() {
     let Some(bench) = partloc_testdata::bench_dir() else {
@@ -51,7 +53,8 @@ fn regression_box_fitted_onto_the_bracket_plates_hangs_over_the_table() {
 /// Regression: image 26 of `partloc synth --mode absent --seed 5` (distractors only) had the
 /// L-bracket reported found (fitness 0.956) over a distractor box, its upper plate on the
 /// box's top and its other plate hanging down past the box's side in front of the table: 15 %
-/// of its expected-visible rays see the table behind it. Rendered here with the same seed.
+/// of its expected-visible rays see the table behind it (7.5 % where the neighbouring rays do
+/// too). Rendered here with the same seed.
 #[test]
 fn regression_bracket_over_a_distractor_box_in_an_absent_scene() {
     let Some(bench) = partloc_testdata::bench_dir() else {
