@@ -8,6 +8,11 @@ use partloc_locate::locate;
 mod common;
 
 fn main() {
+    // Debug detail from the pipeline with RUST_LOG=partloc_locate=debug.
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
     let args: Vec<String> = std::env::args().collect();
     let ds = partloc_io::bop::BopDataset::open(&args[1], "test").unwrap();
     let oid: u32 = args[2].parse().unwrap();

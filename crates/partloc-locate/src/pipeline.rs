@@ -95,6 +95,10 @@ pub struct Candidate {
     pub embedded: f64,
     /// Two different poses explain the scene equally well (CAD models): not accepted.
     pub ambiguous: bool,
+    /// Passed the fitness, RMSE, local see-through, occlusion and table checks and was refused
+    /// by the see-through along the whole scan (CAD models): it still explains the scan's
+    /// surface as well as its chamfer cost says, and counts as a rival in the ambiguity test.
+    pub seen_through_far: bool,
     /// RANSAC iterations used.
     pub ransac_iterations: usize,
     /// True when the scores pass the decision thresholds.
@@ -586,7 +590,14 @@ fn choose_by_chamfer(
     pool: &[(Candidate, f64)],
     config: &LocateConfig,
 ) -> Option<Candidate> {
-    let mut accepted: Vec<&(Candidate, f64)> = pool.iter().filter(|(c, _)| c.accepted).collect();
+    // The tournament is among the accepted candidates; the rivals of its winner are those and
+    // the ones refused only by the see-through along the whole scan. A pose that explains the
+    // scan's surface as well as the winner still tells that the surface does not fix the pose
+    // (the part absent, a plain box in its place, fitted both ways), however it was refused.
+    let mut accepted: Vec<&(Candidate, f64)> = pool
+        .iter()
+        .filter(|(c, _)| c.accepted || c.seen_through_far)
+        .collect();
     // Each candidate's own cost (over the scene near itself) orders the tournament.
     accepted.sort_by(|a, b| a.1.total_cmp(&b.1));
     // The model side does not depend on the region: once per candidate.
@@ -614,11 +625,13 @@ fn choose_by_chamfer(
             model_sides[b] + chamfer.scene_side(pb, &region),
         )
     };
-    if accepted.is_empty() {
+    let Some(mut best_i) = accepted.iter().position(|(c, _)| c.accepted) else {
         return None;
-    }
-    let mut best_i = 0;
-    for c in 1..accepted.len() {
+    };
+    for c in 0..accepted.len() {
+        if c == best_i || !accepted[c].0.accepted {
+            continue;
+        }
         let (k_best, k_c) = pair(best_i, c);
         if k_c < k_best {
             best_i = c;
@@ -1597,6 +1610,7 @@ fn score_candidate(
     // neighbouring rays (half a voxel away at the part) see through too (see
     // `plausibility::far_see_through`).
     let mut see_through = see_through;
+    let mut seen_through_far = false;
     if accepted && model.kind == ModelKind::Surface {
         let empty: Vec<Point3f> = world
             .iter()
@@ -1614,7 +1628,9 @@ fn score_candidate(
         );
         see_through += far.iter().filter(|&&b| b).count() as f64 / rays.len().max(1) as f64;
         tracing::debug!(see_through, "see-through with the whole scan");
-        accepted = see_through <= config.decision.max_see_through;
+        // Decided after the outline and embedded checks: a pose refused by this alone is still
+        // a rival in the ambiguity test (see `choose_by_chamfer`).
+        seen_through_far = see_through > config.decision.max_see_through;
     }
     timings.push("refine_far_rays", sw.lap());
     let mut continuation = 0.0;
@@ -1657,6 +1673,8 @@ fn score_candidate(
         accepted = embedded <= config.decision.max_embedded;
     }
     timings.push("refine_embedded", sw.lap());
+    let seen_through_far = accepted && seen_through_far;
+    let accepted = accepted && !seen_through_far;
     Candidate {
         model_index,
         model_name: model.name.clone(),
@@ -1672,6 +1690,7 @@ fn score_candidate(
         under_table: under,
         embedded,
         ambiguous: false,
+        seen_through_far,
         ransac_iterations,
         accepted,
     }

@@ -50,6 +50,27 @@ fn regression_box_fitted_onto_the_bracket_plates_hangs_over_the_table() {
     assert!(dr.to_degrees() < 5.0 && dt < 0.005, "{dr} rad {dt} m");
 }
 
+/// Image `im` of `partloc synth --mode absent --seed SEED` (the three parts' meshes), searched
+/// for object `oid` of parts_single_v1.
+fn absent_image_search(bench: &std::path::Path, seed: u64, im: u32, oid: u32) -> LocateResult {
+    let ds = BopDataset::open(bench.join("parts_single_v1"), "test").unwrap();
+    let meshes: Vec<_> = (1..=3).map(|o| ds.read_model_m(o).unwrap()).collect();
+    let params = partloc_synth::SynthParams {
+        mode: partloc_synth::SynthMode::Absent,
+        images: im as usize + 1,
+        ..partloc_synth::SynthParams::default()
+    };
+    let images = partloc_synth::synthesize(&params, &meshes, seed).unwrap();
+    let img = images.iter().find(|i| i.im_id == im).unwrap();
+    let config = LocateConfig::default();
+    let model = cad_model(&ds, oid, &config);
+    let cloud =
+        partloc_io::depth::depth_to_cloud(&img.depth, &img.camera, img.depth_scale_mm * 1e-3, None)
+            .unwrap();
+    let scene = Scene::prepare(&cloud, model.voxel, &config).unwrap();
+    locate(&scene, std::slice::from_ref(&model), &config).unwrap()
+}
+
 /// Regression: image 26 of `partloc synth --mode absent --seed 5` (distractors only) had the
 /// L-bracket reported found (fitness 0.956) over a distractor box, its upper plate on the
 /// box's top and its other plate hanging down past the box's side in front of the table: 15 %
@@ -60,21 +81,6 @@ fn regression_bracket_over_a_distractor_box_in_an_absent_scene() {
     let Some(bench) = partloc_testdata::bench_dir() else {
         return;
     };
-    let ds = BopDataset::open(bench.join("parts_single_v1"), "test").unwrap();
-    let meshes: Vec<_> = (1..=3).map(|o| ds.read_model_m(o).unwrap()).collect();
-    let params = partloc_synth::SynthParams {
-        mode: partloc_synth::SynthMode::Absent,
-        images: 27,
-        ..partloc_synth::SynthParams::default()
-    };
-    let images = partloc_synth::synthesize(&params, &meshes, 5).unwrap();
-    let img = images.iter().find(|i| i.im_id == 26).unwrap();
-    let config = LocateConfig::default();
-    let model = cad_model(&ds, 1, &config);
-    let cloud =
-        partloc_io::depth::depth_to_cloud(&img.depth, &img.camera, img.depth_scale_mm * 1e-3, None)
-            .unwrap();
-    let scene = Scene::prepare(&cloud, model.voxel, &config).unwrap();
-    let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();
+    let r = absent_image_search(&bench, 5, 26, 1);
     assert!(r.found.is_none(), "bracket reported: {:?}", r.found);
 }
