@@ -625,9 +625,7 @@ fn choose_by_chamfer(
             model_sides[b] + chamfer.scene_side(pb, &region),
         )
     };
-    let Some(mut best_i) = accepted.iter().position(|(c, _)| c.accepted) else {
-        return None;
-    };
+    let mut best_i = accepted.iter().position(|(c, _)| c.accepted)?;
     for c in 0..accepted.len() {
         if c == best_i || !accepted[c].0.accepted {
             continue;
