@@ -2,6 +2,12 @@
 //! up direction and the nearest stable resting pose's up direction, and the model's lowest point
 //! above the table (mm).
 //!
+//! Measured in session 6 on the benchmark's sets (parts_single_v1, parts_s2/s5, distractors,
+//! noise2x, relay sets): about half the ground-truth poses lie 16 to 60 degrees off every stable
+//! resting pose, one corner or edge on the table and nothing under the raised side (the
+//! generator does not simulate gravity), so a static-support test (centre of mass over the
+//! contacts) would refuse right poses there; only our own synth leans tilted parts on a block.
+//!
 //! `absent_gt_rest DATASET [cfg]`
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 

@@ -1,12 +1,19 @@
 //! Free space along the rays of the found pose of every image of a BOP dataset for one object
 //! (every image searched, `--find`-style), with the pose error where the image shows it: the
 //! expected-visible model points whose viewing ray meets the scene only behind them (the sensor
-//! saw through them), against the whole scene (the decision's `see_through` looks only within
-//! the pose's bounding ball), split into the silhouette band and the interior.
+//! saw through them), against the whole scene, cell by cell (no margin; the decision's
+//! `see_through` counts a far ray only where its neighbours see through too, see
+//! `plausibility::far_see_through`), split into the silhouette band and the interior.
 //!
 //! `cargo run --release -p partloc-locate --example see_through_scores -- DATASET OBJ [cfg]`
 //! Columns: scene im err_deg err_mm see_through(pipeline) visible st_all st_band st_interior
-//! band_points.
+//! band_points; the most seen-through points of one model-frame cell of two voxels, and the
+//! largest seen-through fraction of a cell.
+//!
+//! Measured in session 6 (main's decision, before the whole-scan see-through): st_all of right
+//! poses at most 0.025 (0.030 for a bushing 35 deg off about its axis) over 171 poses of
+//! parts_single_v1, parts_s2 and the distractor set; the false positives 0.004 to 0.155, 9 of
+//! 14 over 0.05. Per-cell counts do not separate (right poses reach 8 points, fraction 0.88).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
