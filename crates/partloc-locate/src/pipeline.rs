@@ -77,7 +77,9 @@ pub struct Candidate {
     /// Number of model points.
     pub model_points: usize,
     /// Fraction of the expected-visible model points that lie in space the sensor saw through
-    /// (free-space violations).
+    /// (free-space violations): a scene surface behind them on their ray within the pose's
+    /// bounding ball; for CAD candidates that pass the other thresholds, anywhere in the scan
+    /// (see [`crate::plausibility::far_see_through`]).
     pub see_through: f64,
     /// Fraction of the model's outline where the scene continues at its depth (computed for
     /// candidates that pass the other thresholds; 0 for the others).
@@ -93,6 +95,10 @@ pub struct Candidate {
     pub embedded: f64,
     /// Two different poses explain the scene equally well (CAD models): not accepted.
     pub ambiguous: bool,
+    /// Passed the fitness, RMSE, local see-through, occlusion and table checks and was refused
+    /// by the see-through along the whole scan (CAD models): it still explains the scan's
+    /// surface as well as its chamfer cost says, and counts as a rival in the ambiguity test.
+    pub seen_through_far: bool,
     /// RANSAC iterations used.
     pub ransac_iterations: usize,
     /// True when the scores pass the decision thresholds.
@@ -573,7 +579,8 @@ fn align_model(
 /// [`ChamferCost`]. Two candidates on the same object are compared over the scene around both (a
 /// pose that leaves part of the scene unexplained pays for it even where that part lies outside
 /// its own reach); candidates on different objects each over its own neighbourhood.
-/// When another accepted candidate at a different pose (over 10 degrees or two voxels away, and
+/// When another candidate (accepted, or refused but fitting the scan: see the rivals below), at
+/// a different pose (over 10 degrees or two voxels away, and
 /// not a rotation about the model's symmetry axis, which is the same pose for the part) explains
 /// the scene within `decision.ambiguity_margin` (10 %) of the chosen one's cost, the scan cannot
 /// tell them apart (a box-like part seen on its narrow side, turned end for end): the choice is
@@ -681,7 +688,10 @@ fn choose_by_chamfer(
     // (centres within half a diameter): the part turned end for end on the object it lies on.
     // The tests beyond the fit judge the part's surroundings, which its two ends share: a right
     // pose of a noisy relay was refused at embedded 0.042 (threshold 0.04) and its end-for-end
-    // twin, alone accepted, was reported (generator seed 102, image 5).
+    // twin, alone accepted, was reported (generator seed 102, image 5). A pose refused only by
+    // the see-through along the whole scan is a rival wherever it is: one that explains the
+    // scan's surface as well as the winner still says the surface does not fix the pose (the
+    // part absent, a plain box in its place fitted both ways: absent seed 6 image 20).
     let best_centre = best_pose.cast::<f32>() * chamfer.model_centre;
     let rival = (0..accepted.len()).find(|&c| {
         let near = || {
@@ -689,7 +699,7 @@ fn choose_by_chamfer(
             f64::from((centre - best_centre).norm()) < 0.5 * model.diameter
         };
         c != best_i
-            && (accepted[c].0.accepted || near())
+            && (accepted[c].0.accepted || accepted[c].0.seen_through_far || near())
             && !same_part_pose(&accepted[c].2, best_pose)
             && {
                 let (k_best, k_c) = pair(best_i, c);
@@ -1743,6 +1753,34 @@ fn score_candidate(
         && see_through <= config.decision.max_see_through
         && unoccluded >= config.decision.min_unoccluded
         && under <= config.decision.max_under_table;
+    // CAD surfaces that pass: the rays without data in the local crop followed through the whole
+    // scan; a surface far behind a model point was seen through it just as well, where the
+    // neighbouring rays (half a voxel away at the part) see through too (see
+    // `plausibility::far_see_through`).
+    let mut see_through = see_through;
+    let mut seen_through_far = false;
+    if accepted && model.kind == ModelKind::Surface {
+        let empty: Vec<Point3f> = world
+            .iter()
+            .zip(&rays)
+            .filter(|(_, r)| **r == RayCheck::Unknown)
+            .map(|(p, _)| *p)
+            .collect();
+        let far = crate::plausibility::far_see_through(
+            &empty,
+            &scene.dense_points,
+            &scene.viewpoint,
+            (model.voxel / 2.0 / dist) as f32,
+            (3.0 * config.refine.fine_distance) as f32,
+            1,
+        );
+        see_through += far.iter().filter(|&&b| b).count() as f64 / rays.len().max(1) as f64;
+        tracing::debug!(see_through, "see-through with the whole scan");
+        // Decided after the outline and embedded checks: a pose refused by this alone is still
+        // a rival in the ambiguity test (see `choose_by_chamfer`).
+        seen_through_far = see_through > config.decision.max_see_through;
+    }
+    timings.push("refine_far_rays", sw.lap());
     let mut continuation = 0.0;
     // CAD surfaces only: a recorded view carries the bits of table and clutter its segmentation
     // left around the part, which continue the scene at its outline by construction.
@@ -1783,6 +1821,8 @@ fn score_candidate(
         accepted = embedded <= config.decision.max_embedded;
     }
     timings.push("refine_embedded", sw.lap());
+    let seen_through_far = accepted && seen_through_far;
+    let accepted = accepted && !seen_through_far;
     Candidate {
         model_index,
         model_name: model.name.clone(),
@@ -1798,6 +1838,7 @@ fn score_candidate(
         under_table: under,
         embedded,
         ambiguous: false,
+        seen_through_far,
         ransac_iterations,
         accepted,
     }
