@@ -9,27 +9,13 @@ mod common;
 
 fn main() {
     // Debug detail from the pipeline with RUST_LOG=partloc_locate=debug.
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
-        .with_writer(std::io::stderr)
-        .init();
+    common::init_log();
     let args: Vec<String> = std::env::args().collect();
     let ds = partloc_io::bop::BopDataset::open(&args[1], "test").unwrap();
     let oid: u32 = args[2].parse().unwrap();
-    let (sid, iid) = args[3].split_once(':').unwrap();
-    let (sid, iid): (u32, u32) = (sid.parse().unwrap(), iid.parse().unwrap());
     let config = common::config_arg(args.get(4));
     let model = common::cad_model(&ds, oid, &config);
-    let im = ds
-        .scenes
-        .iter()
-        .find(|s| s.scene_id == sid)
-        .unwrap()
-        .images
-        .iter()
-        .find(|i| i.im_id == iid)
-        .unwrap()
-        .clone();
+    let im = common::image_arg(&ds, &args[3]);
     let scene = common::scene_of(&im, model.voxel, &config).unwrap();
     let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();
     let c = r.found.as_ref().or_else(|| r.best()).unwrap();

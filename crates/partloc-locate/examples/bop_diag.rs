@@ -17,10 +17,7 @@ fn err(a: &Isometry3, b: &Isometry3) -> (f64, f64) {
 
 fn main() {
     // Debug detail from the pipeline with RUST_LOG=partloc_locate=debug.
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
-        .with_writer(std::io::stderr)
-        .init();
+    common::init_log();
     let args: Vec<String> = std::env::args().collect();
     let ds = partloc_io::bop::BopDataset::open(&args[1], "test").unwrap();
     let config = common::config_arg(args.get(5));

@@ -17,23 +17,10 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let ds = partloc_io::bop::BopDataset::open(&args[1], "test").unwrap();
     let oid: u32 = args[2].parse().unwrap();
-    // `IM` or `SCENE:IM` (the cross-object sets hold one scene per part).
-    let (sid, iid): (u32, u32) = match args[3].split_once(':') {
-        Some((s, i)) => (s.parse().unwrap(), i.parse().unwrap()),
-        None => (ds.scenes[0].scene_id, args[3].parse().unwrap()),
-    };
     let config = common::config_arg(args.get(5));
     let model = common::cad_model(&ds, oid, &config);
-    let im = ds
-        .scenes
-        .iter()
-        .find(|s| s.scene_id == sid)
-        .unwrap()
-        .images
-        .iter()
-        .find(|i| i.im_id == iid)
-        .unwrap()
-        .clone();
+    // `IM` or `SCENE:IM` (the cross-object sets hold one scene per part).
+    let im = common::image_arg(&ds, &args[3]);
     let scene = common::scene_of(&im, model.voxel, &config).unwrap();
     let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();
     let c = r.found.as_ref().or_else(|| r.best()).unwrap();

@@ -591,11 +591,6 @@ fn choose_by_chamfer(
     pool: &[(Candidate, f64)],
     config: &LocateConfig,
 ) -> Option<Candidate> {
-    let polish_iterations = if model.symmetry_axis.is_some() {
-        0
-    } else {
-        config.decision.polish_iterations
-    };
     // The candidates that fit the scan: the accepted ones, and those refused only by the tests
     // that look beyond the fit (see-through, continuation, embedded, outline). Only accepted ones
     // can be chosen; the others can still be a rival on the same object (below).
@@ -606,9 +601,14 @@ fn choose_by_chamfer(
                 && c.rmse <= d.max_rmse
                 && c.under_table <= d.max_under_table)
     };
+    // Polishing only matters where poses are compared (with one, there is nothing to compare),
+    // and not about a symmetry axis, whose rotation the cost cannot see.
     let fitting = pool.iter().filter(|(c, _)| fits(c)).count();
-    // Polishing only matters where poses are compared: with one, there is nothing to compare.
-    let polish_iterations = if fitting < 2 { 0 } else { polish_iterations };
+    let polish_iterations = if fitting < 2 || model.symmetry_axis.is_some() {
+        0
+    } else {
+        d.polish_iterations
+    };
     let polished: Vec<(&Candidate, f64, Isometry3)> = pool
         .par_iter()
         .filter(|(c, _)| fits(c))
@@ -693,21 +693,21 @@ fn choose_by_chamfer(
     // scan's surface as well as the winner still says the surface does not fix the pose (the
     // part absent, a plain box in its place fitted both ways: absent seed 6 image 20).
     let best_centre = best_pose.cast::<f32>() * chamfer.model_centre;
-    let rival = (0..accepted.len()).find(|&c| {
+    let rival = (0..accepted.len()).find_map(|c| {
         let near = || {
             let centre = accepted[c].2.cast::<f32>() * chamfer.model_centre;
             f64::from((centre - best_centre).norm()) < 0.5 * model.diameter
         };
-        c != best_i
-            && (accepted[c].0.accepted || accepted[c].0.seen_through_far || near())
-            && !same_part_pose(&accepted[c].2, best_pose)
-            && {
-                let (k_best, k_c) = pair(best_i, c);
-                k_c <= k_best * (1.0 + config.decision.ambiguity_margin)
-            }
-    });
-    if let Some(c) = rival {
+        if c == best_i
+            || !(accepted[c].0.accepted || accepted[c].0.seen_through_far || near())
+            || same_part_pose(&accepted[c].2, best_pose)
+        {
+            return None;
+        }
         let (k_best, k_c) = pair(best_i, c);
+        (k_c <= k_best * (1.0 + d.ambiguity_margin)).then_some((c, k_best, k_c))
+    });
+    if let Some((c, k_best, k_c)) = rival {
         let (dr, dt) = partloc_core::transform::pose_error(&accepted[c].2, best_pose);
         tracing::debug!(
             model = %model.name,
@@ -1374,7 +1374,7 @@ impl<'a> ChamferCost<'a> {
             q: &Vector3<f64>,
             r: &Vector3<f64>,
         ) {
-            let qx = Matrix3::new(0.0, -q.z, q.y, q.z, 0.0, -q.x, -q.y, q.x, 0.0);
+            let qx = partloc_registration::se3::skew(q);
             let mut j = nalgebra::SMatrix::<f64, 3, 6>::zeros();
             j.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-qx));
             j.fixed_view_mut::<3, 3>(0, 3)

@@ -10,7 +10,7 @@ use nalgebra::{Matrix3, Translation3, UnitQuaternion, Vector3, Vector6};
 use partloc_core::Isometry3;
 
 /// Skew-symmetric matrix `[w]_x` with `[w]_x v = w x v`.
-pub(crate) fn skew(w: &Vector3<f64>) -> Matrix3<f64> {
+pub fn skew(w: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0)
 }
 

@@ -26,3 +26,28 @@ pub fn scene_of(im: &BopImage, voxel: f64, config: &LocateConfig) -> Result<Scen
             .unwrap();
     Scene::prepare(&cloud, voxel, config)
 }
+
+/// The image named by a `SCENE:IM` argument, or `IM` of the dataset's first scene.
+pub fn image_arg(ds: &BopDataset, arg: &str) -> BopImage {
+    let (sid, iid): (u32, u32) = match arg.split_once(':') {
+        Some((s, i)) => (s.parse().unwrap(), i.parse().unwrap()),
+        None => (ds.scenes[0].scene_id, arg.parse().unwrap()),
+    };
+    ds.scenes
+        .iter()
+        .find(|s| s.scene_id == sid)
+        .unwrap()
+        .images
+        .iter()
+        .find(|i| i.im_id == iid)
+        .unwrap()
+        .clone()
+}
+
+/// The pipeline's debug detail on stderr, filtered by `RUST_LOG` (e.g. `partloc_locate=debug`).
+pub fn init_log() {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
+}
