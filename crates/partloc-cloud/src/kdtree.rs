@@ -21,6 +21,7 @@
 //! Semantics match Open3D's `KDTreeFlann` (`SearchKNN`, `SearchRadius` with inclusive radius,
 //! `SearchHybrid`) and PCL's `KdTreeFLANN` except for the deterministic tie order.
 
+use rayon::prelude::*;
 use std::num::NonZeroUsize;
 use std::sync::OnceLock;
 
@@ -119,6 +120,20 @@ impl KdTree {
         })
     }
 
+    /// [`KdTree::new`] with the search tree built now, on rayon's threads (the nodes of one
+    /// level of the tree are split side by side; the same tree as a lazy build). For a tree
+    /// that is queried at all, and first from parallel loops: a lazy build runs serially
+    /// inside the first query while the loop's other threads wait for it.
+    ///
+    /// Not to be called from inside a `OnceLock` initializer (see [`KdTree::exact`]).
+    pub fn new_built(points: &[Point3f]) -> Result<KdTree, CloudError> {
+        let tree = KdTree::new(points)?;
+        let exact = ExactTree::build(&tree.points, tree.original.as_deref(), true);
+        // Freshly made: the cell is empty, so this cannot fail.
+        let _ = tree.exact.set(exact);
+        Ok(tree)
+    }
+
     /// The kiddo tree, built on first use; `None` without finite points. kiddo's immutable
     /// build fails only when the item indices overflow `u32`, which `new` rules out; should it
     /// fail anyway, the searches that use it scan all points instead (same results).
@@ -204,7 +219,7 @@ impl KdTree {
     /// caller's own parallel loop on the same thread, re-enter this `OnceLock` and deadlock.
     fn exact(&self) -> &ExactTree {
         self.exact
-            .get_or_init(|| ExactTree::new(&self.points, self.original.as_deref()))
+            .get_or_init(|| ExactTree::build(&self.points, self.original.as_deref(), false))
     }
 
     /// The at most `k` nearest points with `dist2 <= r2`, sorted (`r2` may be infinite).
@@ -432,6 +447,9 @@ impl NearestNeighbors for KdTree {
 /// Most points per leaf of [`ExactTree`].
 const EXACT_LEAF: usize = 16;
 
+/// Fewest points one task of a parallel build splits.
+const PARALLEL_SPLIT_ITEMS: usize = 8192;
+
 /// k-nearest searches with at most this many neighbours keep them in a sorted array; larger
 /// ones buffer candidates and select.
 const EXACT_KNN_MAX: usize = 32;
@@ -470,7 +488,8 @@ struct ExactTree {
 
 impl ExactTree {
     /// `points` are finite; `original` maps them to original indices (identity when `None`).
-    fn new(points: &[Point3f], original: Option<&[u32]>) -> ExactTree {
+    /// `parallel`: the nodes of each level are split on rayon's threads (same tree).
+    fn build(points: &[Point3f], original: Option<&[u32]>, parallel: bool) -> ExactTree {
         let n = points.len();
         let leaves = n.div_ceil(EXACT_LEAF).max(1).next_power_of_two();
         let depth = leaves.trailing_zeros();
@@ -493,18 +512,38 @@ impl ExactTree {
         ];
         // Level by level: the nodes of one level partition disjoint ranges of `items`.
         let mut level_first = 1usize; // first node of the level, = its number of nodes
+        let mut level_splits: Vec<Split> = Vec::new();
         while level_first < leaves {
             let per_node = leaves / level_first; // leaves under each node of this level
             let mut rest = &mut items[..];
             let mut start = 0usize;
+            let mut ranges: Vec<(&mut [BuildItem], usize)> = Vec::with_capacity(level_first);
             for j in 0..level_first {
                 let end = leaf_start((j + 1) * per_node, n, depth);
                 let (range, tail) = rest.split_at_mut(end - start);
                 let mid = leaf_start(j * per_node + per_node / 2, n, depth) - start;
-                splits[level_first + j] = split_at_median(range, mid);
+                ranges.push((range, mid));
                 rest = tail;
                 start = end;
             }
+            // Each task splits at least PARALLEL_SPLIT_ITEMS points: smaller ones cost more
+            // to hand over than to do.
+            let per_range = n / level_first;
+            if parallel && per_range * 2 >= PARALLEL_SPLIT_ITEMS {
+                ranges
+                    .par_iter_mut()
+                    .with_min_len(PARALLEL_SPLIT_ITEMS.div_ceil(per_range.max(1)))
+                    .map(|(range, mid)| split_at_median(range, *mid))
+                    .collect_into_vec(&mut level_splits);
+            } else {
+                level_splits.clear();
+                level_splits.extend(
+                    ranges
+                        .iter_mut()
+                        .map(|(range, mid)| split_at_median(range, *mid)),
+                );
+            }
+            splits[level_first..2 * level_first].copy_from_slice(&level_splits);
             level_first *= 2;
         }
         ExactTree {
@@ -1023,5 +1062,33 @@ mod tests {
             let d = dist2(p[0], p[1], p[2], &q);
             assert!(cell_bound(&off2) <= d, "{p:?} {q:?} {off2:?}");
         }
+    }
+
+    /// The parallel build (`new_built`) makes the very tree of the lazy serial one, with
+    /// duplicates and non-finite points, on a cloud large enough for its parallel levels.
+    #[test]
+    fn built_tree_equals_the_lazy_tree() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        let mut pts: Vec<Point3f> = (0..70_000)
+            .map(|_| {
+                // A coarse lattice: many equal coordinates and equal points.
+                let mut c = || (rng.random_range(0..400) as f32) * 1e-3;
+                Point3f::new(c(), c(), c())
+            })
+            .collect();
+        pts[17] = Point3f::new(f32::NAN, 0.0, 0.0);
+        let lazy = KdTree::new(&pts).unwrap();
+        let built = KdTree::new_built(&pts).unwrap();
+        let (a, b) = (lazy.exact(), built.exact());
+        assert_eq!(a.coords, b.coords);
+        assert_eq!(a.index, b.index);
+        assert_eq!((a.leaves, a.depth), (b.leaves, b.depth));
+        assert!(a.leaves * EXACT_LEAF >= 4 * PARALLEL_SPLIT_ITEMS);
+        for (x, y) in a.splits.iter().zip(&b.splits) {
+            assert_eq!((x.value.to_bits(), x.axis), (y.value.to_bits(), y.axis));
+        }
+        let q = Point3f::new(0.2, 0.1, 0.3);
+        assert_eq!(lazy.nearest(&q), built.nearest(&q));
     }
 }

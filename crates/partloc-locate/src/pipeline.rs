@@ -297,7 +297,7 @@ fn local_scene<'r>(
     // every point of the dense scan in the ball); enough for point-to-plane residuals.
     LocalScene {
         around,
-        index: KdTree::new(&points).ok(),
+        index: KdTree::new_built(&points).ok(),
         normals: ShellNormals::Own(
             (0..points.len())
                 .map(|_| std::sync::OnceLock::new())
@@ -348,7 +348,7 @@ fn local_scene_in_region<'r>(
     let points: Vec<Point3f> = shell_ids.iter().map(|&i| region.dense[i]).collect();
     LocalScene {
         around: ball.iter().map(|&i| region.dense[i]).collect(),
-        index: KdTree::new(&points).ok(),
+        index: KdTree::new_built(&points).ok(),
         points,
         normals: ShellNormals::Region {
             region,
@@ -402,23 +402,39 @@ fn align_model(
         let model_tree = model
             .points_index()
             .ok_or_else(|| LocateError::Other("model too large to index".into()))?;
-        let mut sw0 = Stopwatch::start();
         // The chamfer cost tells a CAD part from its near-symmetric turns; a recorded view is
-        // ranked by its fitness (it holds only what the sensor saw, table bits included).
-        let chamfer = (model.kind == ModelKind::Surface)
-            .then(|| ChamferCost::new(model, scene, &target_centres(model, scene, &targets)))
-            .flatten();
-        timings.push("chamfer_index", sw0.lap());
-        let coarse = ppf_coarse(
-            model,
-            chamfer.as_ref(),
-            ppf,
-            scene,
-            &targets,
-            config,
-            &coarse_cfg,
-            timings,
-        )?;
+        // ranked by its fitness (it holds only what the sensor saw, table bits included). Its
+        // index is built while the votes are counted: it is needed only to rank their poses.
+        let mut coarse_timings = Timings::default();
+        let (chamfer, coarse) = rayon::join(
+            || {
+                let mut sw0 = Stopwatch::start();
+                let chamfer = (model.kind == ModelKind::Surface)
+                    .then(|| {
+                        // The rays' coverage too: every refined CAD pose asks for it.
+                        let _ = scene.coverage();
+                        ChamferCost::new(model, scene, &target_centres(model, scene, &targets))
+                    })
+                    .flatten();
+                (chamfer, sw0.lap())
+            },
+            || {
+                ppf_coarse(
+                    model,
+                    ppf,
+                    scene,
+                    &targets,
+                    config,
+                    &coarse_cfg,
+                    &mut coarse_timings,
+                )
+            },
+        );
+        let (chamfer, chamfer_ms) = chamfer;
+        // Side by side with the voting: the stage times overlap.
+        timings.push("chamfer_index", chamfer_ms);
+        timings.extend(&coarse_timings);
+        let coarse = order_by_chamfer(model, chamfer.as_ref(), coarse?, timings);
         return best_refined(
             model_index,
             model,
@@ -452,7 +468,7 @@ fn align_model(
     for (ti, (_, target)) in targets.iter().enumerate() {
         let t_points: Vec<Point3f> = target.iter().map(|&i| scene.object_points[i]).collect();
         let t_normals: Vec<Vector3f> = target.iter().map(|&i| scene.object_normals[i]).collect();
-        let Ok(t_index) = KdTree::new(&t_points) else {
+        let Ok(t_index) = KdTree::new_built(&t_points) else {
             continue;
         };
         // Two correspondence sets: mutual nearest descriptors (few, mostly right) and every
@@ -760,29 +776,53 @@ fn best_refined(
     let chamfer_of =
         |c: &Candidate| chamfer.map_or(f64::INFINITY, |ch| ch.cost(&c.scene_from_model));
     let top_fitness = distinct.iter().map(|c| c.fitness).fold(0.0, f64::max);
-    for c in distinct.iter().take(config.refine.fine_candidates) {
-        // A hypothesis far behind the best one at the coarse level is not worth refining.
-        if c.fitness < 0.7 * top_fitness {
-            continue;
-        }
-        let cand = match refined.iter().find(|(p, _)| *p == c.pose) {
+    // A hypothesis far behind the best one at the coarse level is not worth refining.
+    let worth: Vec<&Coarse> = distinct
+        .iter()
+        .take(config.refine.fine_candidates)
+        .filter(|c| c.fitness >= 0.7 * top_fitness)
+        .collect();
+    let refine_one =
+        |c: &Coarse, timings: &mut Timings| match refined.iter().find(|(p, _)| *p == c.pose) {
             Some((_, done)) => done.clone(),
-            None => {
-                let cand = refine_and_score(
-                    model_index,
-                    model,
-                    model_tree,
-                    scene,
-                    chamfer,
-                    config,
-                    &c.pose,
-                    c.iterations,
-                    timings,
-                );
-                sw.lap();
+            None => refine_and_score(
+                model_index,
+                model,
+                model_tree,
+                scene,
+                chamfer,
+                config,
+                &c.pose,
+                c.iterations,
+                timings,
+            ),
+        };
+    // A CAD surface refines every hypothesis worth it, each on its own thread: one ICP's
+    // parallel loops are too short to keep two cores busy (its stage times here are summed
+    // over the hypotheses, so they may exceed the wall time). A recorded view stops at its
+    // first clear match, so its hypotheses are refined in turn.
+    let side_by_side: Vec<(Candidate, Timings)> = if surface {
+        worth
+            .par_iter()
+            .map(|c| {
+                let mut t = Timings::default();
+                let cand = refine_one(c, &mut t);
+                (cand, t)
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mut side_by_side = side_by_side.into_iter();
+    for c in &worth {
+        let cand = match side_by_side.next() {
+            Some((cand, t)) => {
+                timings.extend(&t);
                 cand
             }
+            None => refine_one(c, timings),
         };
+        sw.lap();
         tracing::debug!(
             model = %model.name,
             coarse_fitness = c.fitness,
@@ -990,7 +1030,6 @@ fn front_fitness(model: &Model, scene: &Scene, pose: &Isometry3, max_distance: f
 #[allow(clippy::too_many_arguments)]
 fn ppf_coarse(
     model: &Model,
-    chamfer: Option<&ChamferCost>,
     ppf: &partloc_registration::PpfModel,
     scene: &Scene,
     targets: &[(f64, Vec<usize>)],
@@ -1010,7 +1049,7 @@ fn ppf_coarse(
         }
         let pts: Vec<Point3f> = sub.iter().map(|&i| scene.object_points[i]).collect();
         let nrm: Vec<Vector3f> = sub.iter().map(|&i| scene.object_normals[i]).collect();
-        let index = KdTree::new(&pts).map_err(|e| LocateError::Other(e.to_string()))?;
+        let index = KdTree::new_built(&pts).map_err(|e| LocateError::Other(e.to_string()))?;
         // A small target (a part seen edge-on, or mostly hidden) has few pairs: every point
         // votes as a reference there, which costs little and finds poses the thinned set misses,
         // and three times the pose clusters are verified (the right one may collect fewer votes
@@ -1114,10 +1153,21 @@ fn ppf_coarse(
     // Hypotheses of one basin converge to one pose (within a fraction of a millimetre): the
     // refinement takes one of them anyway (see `best_refined`), so only the best by fitness of
     // each is ranked by the chamfer cost.
-    let mut coarse = distinct_by_fitness(coarse, model.voxel);
+    let coarse = distinct_by_fitness(coarse, model.voxel);
     timings.push("coarse_icp", sw.lap());
-    // Refinement order by the chamfer cost, which (unlike the fitness of the model side alone)
-    // tells a box-like part from the same part turned end for end.
+    Ok(coarse)
+}
+
+/// The refinement order of the coarse hypotheses: by the chamfer cost, which (unlike the fitness
+/// of the model side alone) tells a box-like part from the same part turned end for end; without
+/// a chamfer cost (a recorded view) the rank stays the coarse fitness.
+fn order_by_chamfer(
+    model: &Model,
+    chamfer: Option<&ChamferCost>,
+    mut coarse: Vec<Coarse>,
+    timings: &mut Timings,
+) -> Vec<Coarse> {
+    let mut sw = Stopwatch::start();
     let costs: Vec<f64> = coarse
         .par_iter()
         .map(|c| chamfer.map_or(f64::INFINITY, |ch| ch.cost(&c.pose)))
@@ -1131,13 +1181,12 @@ fn ppf_coarse(
             r = ?c.pose.rotation.scaled_axis().as_slice(),
             "coarse"
         );
-        // Without a chamfer cost (a recorded view) the rank stays the coarse fitness.
         if chamfer.is_some() {
             c.rank = -cost;
         }
     }
     timings.push("chamfer_order", sw.lap());
-    Ok(coarse)
+    coarse
 }
 
 /// Two hypotheses of one pose: within 5 degrees and `voxel` of each other.
@@ -1236,7 +1285,7 @@ impl<'a> ChamferCost<'a> {
             .filter(|p| centres.iter().any(|c| (*p - c).norm_squared() <= r2))
             .copied()
             .collect();
-        let scene_index = KdTree::new(&around).ok()?;
+        let scene_index = KdTree::new_built(&around).ok()?;
         let side = model.half_voxel_sample();
         Some(ChamferCost {
             model,

@@ -92,12 +92,19 @@ impl Scene {
     /// 2 mrad (about a pixel of a 640 px wide depth image with a 70 degree field of view;
     /// queries ask within half a voxel seen from the part, a few cells).
     /// Built from the dense points on first use (only CAD models ask).
+    ///
+    /// Built outside the cell, not in `get_or_init`: the build's parallel loops may, while they
+    /// wait, run other queued work of the caller's parallel loop on this thread, and that work
+    /// may ask for the coverage too (re-entering a `OnceLock`'s initializer from its own thread
+    /// deadlocks). Two threads asking at once may both build it; the results are equal.
     pub fn coverage(&self) -> Option<&crate::visibility::RayCoverage> {
-        self.coverage
-            .get_or_init(|| {
-                crate::visibility::RayCoverage::new(&self.dense_points, &self.viewpoint, 0.002)
-            })
-            .as_ref()
+        if self.coverage.get().is_none() {
+            let built =
+                crate::visibility::RayCoverage::new(&self.dense_points, &self.viewpoint, 0.002);
+            // Another thread's equal build may have landed first.
+            let _ = self.coverage.set(built);
+        }
+        self.coverage.get().and_then(|c| c.as_ref())
     }
 
     /// Prepares a scene cloud (metres) for matching at voxel size `voxel`.
@@ -230,7 +237,8 @@ impl Scene {
             plane = Some((n, d));
         }
         let points = grid.points;
-        let points_index = KdTree::new(&points).map_err(|e| LocateError::Other(e.to_string()))?;
+        let points_index =
+            KdTree::new_built(&points).map_err(|e| LocateError::Other(e.to_string()))?;
         let object_points = object_points.unwrap_or_else(|| points.clone());
         timings.push("plane", sw.lap());
         if object_points.len() < 10 {
@@ -257,7 +265,7 @@ impl Scene {
             Vec::new()
         };
         let object_index =
-            KdTree::new(&object_points).map_err(|e| LocateError::Other(e.to_string()))?;
+            KdTree::new_built(&object_points).map_err(|e| LocateError::Other(e.to_string()))?;
         timings.push("scene_fpfh", sw.lap());
         let clusters = crate::cluster::euclidean_clusters(
             &object_points,
