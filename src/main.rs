@@ -51,6 +51,7 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
+    keep_freed_memory();
     let cli = Cli::parse();
     let level = match cli.verbose {
         0 => "warn",
@@ -82,4 +83,16 @@ fn main() -> std::process::ExitCode {
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+/// Every image allocates and frees clouds of a few megabytes. glibc's malloc serves blocks above
+/// its mmap threshold by `mmap` and returns freed memory at the top of its heaps above twice that
+/// threshold to the kernel, so each image's buffers are fresh pages, zeroed by a page fault each
+/// (49 000 faults over the 20 relay images; 6 % of the CPU time, and the faults of two threads
+/// contend). Freeing one mmapped block raises both thresholds to its size (`mallopt(3)`, "dynamic
+/// mmap threshold"): after this 16 MiB block (the adjustment takes blocks up to 32 MiB) the
+/// buffers stay in the heap and are reused. Nothing is touched, so it costs no memory; other
+/// allocators ignore it.
+fn keep_freed_memory() {
+    drop(std::hint::black_box(Vec::<u8>::with_capacity(16 << 20)));
 }
