@@ -11,7 +11,8 @@
 //!   non-finite points are skipped; it also implements [`BatchNeighbors`] (a cell-list engine
 //!   for many radius / hybrid queries at once, same results); [`KdTree::radius_grid`] keeps
 //!   such a cell list for repeated batches ([`RadiusGrid::nearest_within`] for ICP
-//!   correspondences).
+//!   correspondences). [`KdTree::new_built`] builds the search tree at once, on rayon's
+//!   threads (the same tree), for a tree that parallel loops will query first.
 //! - [`filter::crop_box`]`(cloud, min, max) -> PointCloud` (inclusive limits; PCL
 //!   `PassThrough` on x, y, z) and [`filter::crop_box_indices`];
 //!   [`filter::remove_points_at`]`(cloud, p, tol)` (drops the D415 invalid points at the camera
