@@ -125,7 +125,8 @@ impl KdTree {
     /// that is queried at all, and first from parallel loops: a lazy build runs serially
     /// inside the first query while the loop's other threads wait for it.
     ///
-    /// Not to be called from inside a `OnceLock` initializer (see [`KdTree::exact`]).
+    /// Not to be called from inside a `OnceLock` initializer: while it waits for a stolen
+    /// half, its thread may run other queued work that re-enters that initializer.
     pub fn new_built(points: &[Point3f]) -> Result<KdTree, CloudError> {
         let tree = KdTree::new(points)?;
         let exact = ExactTree::build(&tree.points, tree.original.as_deref(), true);
