@@ -233,6 +233,32 @@ fn same_answer_on_one_and_two_threads() {
     assert_eq!(a.candidates, b.candidates);
 }
 
+/// The CAD path runs its hypotheses side by side and builds its indexes while the votes are
+/// counted: the same candidates (poses and scores, bit for bit) on one, two and three threads,
+/// on the scene where the relay stands on its end (the most hypotheses refined).
+#[test]
+fn cad_mesh_gives_the_same_answer_on_any_thread_count() {
+    let Some(data) = data_dir() else { return };
+    let config = LocateConfig::default();
+    let model = relay_cad(&data, &config);
+    let cloud = scene_cloud(&data, "d415_multi_template/scene_13_base_link.pcd");
+    let go = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let scene = Scene::prepare(&cloud, model.voxel, &config).unwrap();
+                locate(&scene, std::slice::from_ref(&model), &config).unwrap()
+            })
+    };
+    let one = go(1);
+    assert!(one.found.is_some(), "scene_13: CAD mesh not found");
+    for threads in [2, 3] {
+        assert_eq!(one.candidates, go(threads).candidates, "{threads} threads");
+    }
+}
+
 /// The relay's CAD mesh as the only model in the real D415 x sweep: found in all four scenes,
 /// consecutive poses 20 mm apart within 3 mm (the step's length, and its x component) and within
 /// 2 degrees. Measured when written: steps [21.5, -1.0, 1.0], [18.9, 3.1, 1.0] and
