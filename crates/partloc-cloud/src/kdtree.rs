@@ -527,10 +527,10 @@ impl ExactTree {
                 rest = tail;
                 start = end;
             }
-            // Each task splits at least PARALLEL_SPLIT_ITEMS points: smaller ones cost more
-            // to hand over than to do.
+            // Each task splits at least PARALLEL_SPLIT_ITEMS points (the nodes of a deep
+            // level in groups): smaller tasks cost more to hand over than to do.
             let per_range = n / level_first;
-            if parallel && per_range * 2 >= PARALLEL_SPLIT_ITEMS {
+            if parallel && level_first > 1 && n >= 2 * PARALLEL_SPLIT_ITEMS {
                 ranges
                     .par_iter_mut()
                     .with_min_len(PARALLEL_SPLIT_ITEMS.div_ceil(per_range.max(1)))
