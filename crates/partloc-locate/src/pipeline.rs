@@ -782,20 +782,23 @@ fn best_refined(
         .take(config.refine.fine_candidates)
         .filter(|c| c.fitness >= 0.7 * top_fitness)
         .collect();
+    let refine_at = |pose: &Isometry3, iterations: usize, timings: &mut Timings| {
+        refine_and_score(
+            model_index,
+            model,
+            model_tree,
+            scene,
+            chamfer,
+            config,
+            pose,
+            iterations,
+            timings,
+        )
+    };
     let refine_one =
         |c: &Coarse, timings: &mut Timings| match refined.iter().find(|(p, _)| *p == c.pose) {
             Some((_, done)) => done.clone(),
-            None => refine_and_score(
-                model_index,
-                model,
-                model_tree,
-                scene,
-                chamfer,
-                config,
-                &c.pose,
-                c.iterations,
-                timings,
-            ),
+            None => refine_at(&c.pose, c.iterations, timings),
         };
     // A CAD surface refines every hypothesis worth it, each on its own thread: one ICP's
     // parallel loops are too short to keep two cores busy (its stage times here are summed
@@ -859,17 +862,7 @@ fn best_refined(
     if let Some(b) = &best
         && let Some(pose) = alternative
     {
-        let cand = refine_and_score(
-            model_index,
-            model,
-            model_tree,
-            scene,
-            chamfer,
-            config,
-            &pose,
-            b.ransac_iterations,
-            timings,
-        );
+        let cand = refine_at(&pose, b.ransac_iterations, timings);
         sw.lap();
         tracing::debug!(
             model = %model.name,
