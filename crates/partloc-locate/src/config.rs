@@ -343,6 +343,19 @@ pub struct DecisionConfig {
     /// The thickness every object is assumed to have behind its visible surface (metres): a
     /// model point closer than this behind a foreign surface is inside that object.
     pub embedded_depth: f64,
+    /// CAD meshes: the largest fraction of the rays through the model's through holes along
+    /// which the scan may show a surface at the level of the hole's rim (inside the hole, where
+    /// the part claims free space; see `plausibility::filled_holes`), when at least
+    /// `min_filled_hole_cells` rays do. 1 turns the check off. Measured (session 7) at the
+    /// found poses of parts_single_v1, parts_s2, parts_s5, parts_distractors_s3,
+    /// parts_noise2x_s4 and other_parts_s31 (every right pose with hole rays: 3 to 25 of them)
+    /// at most 2 filled rays and a fraction of 0.22; the L-bracket laid onto a distractor
+    /// box's top in the absent-part sets (seeds 5-16) 3 to 21 filled, fractions 0.33 to 0.78.
+    pub max_filled_holes: f64,
+    /// The number of filled hole rays (half-voxel cells) below which the check above says
+    /// nothing: a mixed pixel or two at the rim of a small hole, or a rim shifted by a cell
+    /// by the pose's error (right poses: at most 2).
+    pub min_filled_hole_cells: usize,
     /// CAD meshes: a pose is ambiguous (reported not found) when another accepted pose, not the
     /// same pose of the part, explains the scene within this fraction of its chamfer cost (a
     /// box-like part seen on its narrow side, turned end for end).
@@ -369,6 +382,8 @@ impl Default for DecisionConfig {
             max_under_table: 0.05,
             max_embedded: 0.04,
             embedded_depth: 0.04,
+            max_filled_holes: 0.3,
+            min_filled_hole_cells: 4,
             ambiguity_margin: 0.10,
             polish_iterations: 30,
             early_accept_fitness: 0.95,
@@ -455,6 +470,9 @@ impl LocateConfig {
         }
         if self.decision.max_embedded.is_nan() || self.decision.max_embedded < 0.0 {
             return Err("decision.max_embedded must be >= 0".into());
+        }
+        if self.decision.max_filled_holes.is_nan() || self.decision.max_filled_holes < 0.0 {
+            return Err("decision.max_filled_holes must be >= 0".into());
         }
         if let (Some(a), Some(b)) = (self.scene.crop_min, self.scene.crop_max)
             && (0..3).any(|k| a[k] > b[k])

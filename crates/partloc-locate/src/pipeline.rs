@@ -93,6 +93,11 @@ pub struct Candidate {
     /// `decision.embedded_depth` (computed for CAD candidates that pass the other thresholds; 0
     /// for the others; see [`crate::plausibility`]).
     pub embedded: f64,
+    /// Fraction of the rays through the model's holes (CAD meshes) along which the scan has a
+    /// surface at the level of the hole's rim, where the part claims free space (computed for
+    /// CAD candidates that pass the other thresholds; 0 for the others; see
+    /// [`crate::plausibility::filled_holes`]).
+    pub filled_holes: f64,
     /// Two different poses explain the scene equally well (CAD models): not accepted.
     pub ambiguous: bool,
     /// Passed the fitness, RMSE, local see-through, occlusion and table checks and was refused
@@ -1821,6 +1826,40 @@ fn score_candidate(
         accepted = embedded <= config.decision.max_embedded;
     }
     timings.push("refine_embedded", sw.lap());
+    let mut filled_holes = 0.0;
+    // CAD meshes only (a recorded view's holes are where its sensor lost data): the scan
+    // inside the model's through holes at the level of their rims, where the model claims free
+    // space (see `plausibility::filled_holes`).
+    if accepted && model.kind == ModelKind::Surface {
+        let all: Vec<Point3f> = model.dense_points.iter().map(|p| t * p).collect();
+        let normals: Vec<Vector3f> = self_visible
+            .iter()
+            .map(|&i| t.rotation * model.dense_normal(i))
+            .collect();
+        let cell_rad = (model.voxel / 2.0 / dist) as f32;
+        let fill = crate::plausibility::filled_holes(
+            &all,
+            &world,
+            &normals,
+            &local.around,
+            &scene.viewpoint,
+            &crate::plausibility::HoleSettings {
+                cell_rad,
+                reach: (0.25 * model.diameter / dist / cell_rad as f64).ceil() as i64,
+                tolerance: config.refine.fine_distance as f32,
+            },
+        );
+        filled_holes = fill.fraction();
+        tracing::debug!(
+            holes = fill.holes,
+            filled = fill.filled,
+            fitness = s.fitness,
+            "scan inside the model's holes"
+        );
+        accepted = fill.filled < config.decision.min_filled_hole_cells
+            || filled_holes <= config.decision.max_filled_holes;
+    }
+    timings.push("refine_holes", sw.lap());
     let seen_through_far = accepted && seen_through_far;
     let accepted = accepted && !seen_through_far;
     Candidate {
@@ -1837,6 +1876,7 @@ fn score_candidate(
         continuation,
         under_table: under,
         embedded,
+        filled_holes,
         ambiguous: false,
         seen_through_far,
         ransac_iterations,

@@ -159,6 +159,196 @@ pub fn far_see_through(
         .collect()
 }
 
+/// Settings of [`filled_holes`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HoleSettings {
+    /// Angular cell of the depth images (radians).
+    pub cell_rad: f32,
+    /// How far (cells) the rim of a hole is looked for from a ray through it, in each of the
+    /// four image directions.
+    pub reach: i64,
+    /// A scan surface counts as filling the hole when it lies within this distance (metres)
+    /// of the rim's front face extended across the hole, and nearer it than half the part's
+    /// thickness at the rim.
+    pub tolerance: f32,
+}
+
+/// What the scan shows through the holes of a model at a pose (see [`filled_holes`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct HoleFill {
+    /// Cells whose ray passes through a hole of the model (no model surface on it, model
+    /// surface on all four sides of it) and meets the scan.
+    pub holes: usize,
+    /// Those where the scan's surface lies at the depth of the rim's front face: inside the
+    /// hole, where the model claims free space.
+    pub filled: usize,
+}
+
+impl HoleFill {
+    /// `filled / holes` (0 without a hole).
+    pub fn fraction(&self) -> f64 {
+        if self.holes == 0 {
+            0.0
+        } else {
+            self.filled as f64 / self.holes as f64
+        }
+    }
+}
+
+/// How much of the scan lies inside the through holes of a model at its pose, seen from
+/// `viewpoint`: a part claims the space of its holes free, so the sensor looks through them
+/// to whatever lies behind the part, at least the part's thickness behind the rim's front
+/// face. A pose that lays a part with holes onto a face of another object whose outline
+/// matches the part's (the L-bracket's plate on a box's top face, the bushing's flange on a
+/// cylinder's top) has that face showing through the holes flush with the rim.
+///
+/// `model` holds all the model's points at the pose (scene frame, hidden sides included),
+/// `front` and `front_normals` its self-visible points with their normals, `scene` the scan
+/// near the pose. On an angular grid of `settings.cell_rad`, the cells that hold no model
+/// point after a closing by one cell (which fills the gaps of the sampling, so holes narrower
+/// than three cells are not seen) are rays through the model; such a cell is in a hole when,
+/// within `settings.reach` cells in each of the four image directions, a cell holds a front
+/// point facing the sensor (its normal within 60 degrees of the ray). The nearest of those four
+/// rims' tangent plane, met by the cell's ray, is the front face's level across the hole
+/// (the rim point's own range where the plane is within 15 degrees of the ray). The nearest
+/// scan range of the cell fills the hole when within the tolerance of that level, and within
+/// half the model's depth extent along the rim's ray (its thickness there): a scan surface
+/// behind the part's back face (the table under a plate) does not count, however thin the part.
+pub fn filled_holes(
+    model: &[Point3f],
+    front: &[Point3f],
+    front_normals: &[Vector3f],
+    scene: &[Point3f],
+    viewpoint: &nalgebra::Point3<f64>,
+    settings: &HoleSettings,
+) -> HoleFill {
+    let Some(frame) = ViewFrame::new(front, viewpoint, settings.cell_rad) else {
+        return HoleFill::default();
+    };
+    let projected: Vec<(i64, i64, f32)> = model.iter().filter_map(|p| frame.project(p)).collect();
+    let Some(&(u_first, v_first, _)) = projected.first() else {
+        return HoleFill::default();
+    };
+    let (mut u0, mut v0, mut u1, mut v1) = (u_first, v_first, u_first, v_first);
+    for &(u, v, _) in &projected {
+        u0 = u0.min(u);
+        v0 = v0.min(v);
+        u1 = u1.max(u);
+        v1 = v1.max(v);
+    }
+    let w = (u1 - u0 + 1) as usize;
+    let h = (v1 - v0 + 1) as usize;
+    if w * h > 4_000_000 {
+        return HoleFill::default();
+    }
+    let at = |u: i64, v: i64| -> Option<usize> {
+        let (i, j) = (u - u0, v - v0);
+        (i >= 0 && j >= 0 && (i as usize) < w && (j as usize) < h)
+            .then(|| j as usize * w + i as usize)
+    };
+    // The model's depth extent per cell (hidden points included).
+    let mut near = vec![f32::INFINITY; w * h];
+    let mut far = vec![f32::NEG_INFINITY; w * h];
+    for &(u, v, r) in &projected {
+        if let Some(k) = at(u, v) {
+            near[k] = near[k].min(r);
+            far[k] = far[k].max(r);
+        }
+    }
+    // The nearest front point per cell that faces the sensor (cos > 0.5).
+    let vp = viewpoint.cast::<f32>();
+    let mut face = vec![usize::MAX; w * h];
+    let mut face_r = vec![f32::INFINITY; w * h];
+    for (i, p) in front.iter().enumerate() {
+        let Some((u, v, r)) = frame.project(p) else {
+            continue;
+        };
+        let Some(k) = at(u, v) else {
+            continue;
+        };
+        let n = front_normals.get(i).copied().unwrap_or_else(Vector3f::zeros);
+        let facing = n.dot(&(vp - p)) / (r * n.norm()).max(1e-12);
+        if facing >= 0.5 && r < face_r[k] {
+            face[k] = i;
+            face_r[k] = r;
+        }
+    }
+    // Closing by one cell of the model's occupancy.
+    let occupied = |u: i64, v: i64| at(u, v).is_some_and(|k| near[k].is_finite());
+    let mut dilated = vec![false; w * h];
+    for j in 0..h as i64 {
+        for i in 0..w as i64 {
+            let (u, v) = (i + u0, j + v0);
+            dilated[j as usize * w + i as usize] =
+                (-1..=1).any(|dv| (-1..=1).any(|du| occupied(u + du, v + dv)));
+        }
+    }
+    let closed = |u: i64, v: i64| {
+        (-1..=1).all(|dv| (-1..=1).all(|du| at(u + du, v + dv).is_some_and(|n| dilated[n])))
+    };
+    // The scan's nearest range per cell.
+    let mut scan = vec![f32::INFINITY; w * h];
+    for q in scene {
+        if let Some((u, v, r)) = frame.project(q)
+            && let Some(k) = at(u, v)
+        {
+            scan[k] = scan[k].min(r);
+        }
+    }
+    let mut out = HoleFill::default();
+    for j in 0..h as i64 {
+        for i in 0..w as i64 {
+            let (u, v) = (i + u0, j + v0);
+            let k = j as usize * w + i as usize;
+            if !scan[k].is_finite() || near[k].is_finite() || closed(u, v) {
+                continue;
+            }
+            // The nearest facing rim cell in each of the four directions; all four needed.
+            let mut rim: Option<(i64, usize)> = None;
+            let mut enclosed = true;
+            for (du, dv) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+                let found = (1..=settings.reach).find_map(|s| {
+                    at(u + du * s, v + dv * s)
+                        .filter(|&n| face[n] != usize::MAX)
+                        .map(|n| (s, n))
+                });
+                match found {
+                    None => {
+                        enclosed = false;
+                        break;
+                    }
+                    Some(f) => {
+                        if rim.is_none_or(|r| f.0 < r.0) {
+                            rim = Some(f);
+                        }
+                    }
+                }
+            }
+            let Some((_, n)) = rim.filter(|_| enclosed) else {
+                continue;
+            };
+            out.holes += 1;
+            let p = front[face[n]];
+            let normal = front_normals
+                .get(face[n])
+                .copied()
+                .unwrap_or_else(Vector3f::zeros);
+            let ray = frame.ray(u, v);
+            let across = normal.dot(&ray);
+            let level = if across.abs() >= 0.25 * normal.norm() {
+                normal.dot(&(p - vp)) / across
+            } else {
+                face_r[n]
+            };
+            let tolerance = settings.tolerance.min(0.5 * (far[n] - near[n]));
+            if (scan[k] - level).abs() <= tolerance {
+                out.filled += 1;
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -347,6 +537,95 @@ mod tests {
             counted > sheet.len() / 3 && counted < sheet.len() * 9 / 10,
             "{counted} of {}",
             sheet.len()
+        );
+    }
+
+    /// A 60 mm square plate, `thick` thick, top face at `z = 0.5` facing a sensor at the origin,
+    /// with a round through hole of radius 6 mm at `(10, 0)` mm: all its surface samples (1 mm
+    /// apart) and the front ones (top face and the hole's wall facing the sensor) with their
+    /// normals.
+    fn holed_plate(thick: f32) -> (Vec<Point3f>, Vec<Point3f>, Vec<Vector3f>) {
+        let (cx, r) = (0.01f32, 0.006f32);
+        let in_hole = |x: f32, y: f32| (x - cx).hypot(y) < r;
+        let (mut all, mut front, mut normals) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..=60 {
+            for j in 0..=60 {
+                let (x, y) = (-0.03 + i as f32 * 0.001, -0.03 + j as f32 * 0.001);
+                if in_hole(x, y) {
+                    continue;
+                }
+                all.push(Point3f::new(x, y, 0.5));
+                all.push(Point3f::new(x, y, 0.5 + thick));
+                front.push(Point3f::new(x, y, 0.5));
+                normals.push(Vector3f::new(0.0, 0.0, -1.0));
+            }
+        }
+        let n = (std::f32::consts::TAU * r / 0.001).ceil() as usize;
+        let layers = (thick / 0.001).round() as usize;
+        for k in 0..n {
+            let a = k as f32 * std::f32::consts::TAU / n as f32;
+            for l in 0..=layers {
+                let p = Point3f::new(cx + r * a.cos(), r * a.sin(), 0.5 + l as f32 * 0.001);
+                all.push(p);
+                // The wall's normal points into the hole; the side facing the sensor is seen.
+                let normal = Vector3f::new(-a.cos(), -a.sin(), 0.0);
+                if normal.dot(&(Point3f::origin() - p)) > 0.0 {
+                    front.push(p);
+                    normals.push(normal);
+                }
+            }
+        }
+        (all, front, normals)
+    }
+
+    fn hole_settings() -> HoleSettings {
+        HoleSettings {
+            cell_rad: 0.0015 / 0.5,
+            reach: 10,
+            tolerance: 0.003,
+        }
+    }
+
+    /// A plate lying on a table: through its hole the scan shows the table at the plate's
+    /// back face (5 mm behind the rim), not filled; the same plate laid flush onto a larger
+    /// face (the scan continuing at the plate's top through the hole) is filled; a plate
+    /// without a hole has none; a 1 mm sheet on the table (the table 1 mm behind the rim, within
+    /// the noise tolerance) does not count as filled either, nor does a scene without data.
+    #[test]
+    fn the_scan_inside_a_hole_flush_with_its_rim_fills_it() {
+        let viewpoint = nalgebra::Point3::origin();
+        let (all, front, normals) = holed_plate(0.005);
+        // The scan of a plate on a table: its top face, and the table through the hole.
+        let on_table: Vec<Point3f> = front
+            .iter()
+            .filter(|p| p.z == 0.5)
+            .copied()
+            .chain(square(0.05, 0.505, 0.001))
+            .collect();
+        let f = filled_holes(&all, &front, &normals, &on_table, &viewpoint, &hole_settings());
+        assert!(f.holes > 20, "{f:?}");
+        assert!(f.fraction() < 0.05, "{f:?}");
+        // Laid onto a box's top face: the face at the rim's level through the hole.
+        let flush = square(0.04, 0.5, 0.001);
+        let f = filled_holes(&all, &front, &normals, &flush, &viewpoint, &hole_settings());
+        assert!(f.holes > 20 && f.fraction() > 0.9, "{f:?}");
+        // No hole: nothing to fill.
+        let plain = square(0.03, 0.5, 0.001);
+        let f = filled_holes(&plain, &plain, &vec![-Vector3f::z(); plain.len()], &flush, &viewpoint, &hole_settings());
+        assert_eq!(f, HoleFill::default());
+        // A 1 mm sheet on the table: the table 1 mm behind the rim is its back face.
+        let (all, front, normals) = holed_plate(0.001);
+        let sheet_on_table: Vec<Point3f> = front
+            .iter()
+            .filter(|p| p.z == 0.5)
+            .copied()
+            .chain(square(0.05, 0.501, 0.001))
+            .collect();
+        let f = filled_holes(&all, &front, &normals, &sheet_on_table, &viewpoint, &hole_settings());
+        assert!(f.holes > 20 && f.filled == 0, "{f:?}");
+        assert_eq!(
+            filled_holes(&all, &front, &normals, &[], &viewpoint, &hole_settings()),
+            HoleFill::default()
         );
     }
 

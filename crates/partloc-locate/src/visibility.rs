@@ -282,7 +282,7 @@ impl ViewFrame {
     }
 
     /// Unit direction of the ray through the centre of pixel `(u, v)`.
-    fn ray(&self, u: i64, v: i64) -> Vector3f {
+    pub(crate) fn ray(&self, u: i64, v: i64) -> Vector3f {
         let (a, b) = (
             (u as f32 + 0.5) * self.cell_rad,
             (v as f32 + 0.5) * self.cell_rad,

@@ -84,3 +84,20 @@ fn regression_bracket_over_a_distractor_box_in_an_absent_scene() {
     let r = absent_image_search(&bench, 5, 26, 1);
     assert!(r.found.is_none(), "bracket reported: {:?}", r.found);
 }
+
+/// Regression: image 57 of `partloc synth --mode absent --seed 11` had the L-bracket reported
+/// found (fitness 0.999, see-through 0.019, continuation 0.011, nothing embedded) with one
+/// plate laid onto the top face of a distractor box whose outline matches the plate: through
+/// the plate's holes the scan shows the box's top at the level of the plate's own top face
+/// (21 of the 27 hole rays with data), where a bracket would show what lies behind it, at
+/// least the plate's 5 mm further. Rendered here with the same seed.
+#[test]
+fn regression_bracket_plate_on_a_box_top_shows_the_box_through_its_holes() {
+    let Some(bench) = partloc_testdata::bench_dir() else {
+        return;
+    };
+    let r = absent_image_search(&bench, 11, 57, 1);
+    assert!(r.found.is_none(), "bracket reported: {:?}", r.found);
+    let best = r.best().expect("a candidate");
+    assert!(best.filled_holes > 0.5 || best.fitness < 0.95, "{best:?}");
+}

@@ -1,0 +1,114 @@
+//! The scan inside the holes of the reported pose of every image of a BOP dataset for one
+//! object (found poses only; on a dataset with ground truth, the images that show the object),
+//! for choosing `decision.max_filled_holes` from the distributions of right poses and of poses
+//! on absent parts (see `plausibility::filled_holes`). Columns: scene im err_deg err_mm fitness
+//! holes filled fraction (recomputed here), the pipeline's `filled_holes`, `see_through`,
+//! `continuation`, `embedded`, and the model's lowest point above the table (mm).
+//!
+//! `cargo run --release -p partloc-locate --example hole_scores -- DATASET OBJ [cfg]`
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use partloc_core::{Point3f, Vector3f};
+use partloc_locate::locate;
+use partloc_locate::plausibility::{HoleSettings, filled_holes};
+use partloc_locate::visibility::visible_points;
+
+mod common;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let ds = partloc_io::bop::BopDataset::open(&args[1], "test").unwrap();
+    let oid: u32 = args[2].parse().unwrap();
+    let mut config = common::config_arg(args.get(3));
+    // Measured with the check off: the poses it would refuse are printed too.
+    config.decision.max_filled_holes = 1.0;
+    let model = common::cad_model(&ds, oid, &config);
+    println!(
+        "scene im err_deg err_mm fitness holes filled fraction pipeline see_through cont embedded hmin_mm"
+    );
+    for s in &ds.scenes {
+        for im in &s.images {
+            if !im.gt.is_empty() && !im.gt.iter().any(|g| g.obj_id == oid) {
+                continue;
+            }
+            let Ok(scene) = common::scene_of(im, model.voxel, &config) else {
+                continue;
+            };
+            let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();
+            let Some(c) = r.found.as_ref() else {
+                continue;
+            };
+            let (dr, dt) = im
+                .gt
+                .iter()
+                .find(|g| g.obj_id == oid)
+                .map(|g| {
+                    partloc_core::transform::pose_error(&g.camera_from_model, &c.scene_from_model)
+                })
+                .map_or((f64::NAN, f64::NAN), |(r, t)| (r.to_degrees(), t * 1e3));
+            let pose = c.scene_from_model;
+            let t = pose.cast::<f32>();
+            let all: Vec<Point3f> = model.dense_points.iter().map(|p| t * p).collect();
+            let normals: Vec<Vector3f> = (0..model.dense_points.len())
+                .map(|i| {
+                    model
+                        .dense_normals
+                        .get(i)
+                        .copied()
+                        .unwrap_or_else(Vector3f::z)
+                })
+                .collect();
+            let vis = visible_points(
+                &model.dense_points,
+                &normals,
+                &pose,
+                &scene.viewpoint,
+                model.voxel / 3.0,
+            );
+            let front: Vec<Point3f> = vis.iter().map(|&i| all[i]).collect();
+            let front_n: Vec<Vector3f> = vis.iter().map(|&i| t.rotation * normals[i]).collect();
+            let dist = (pose.translation.vector - scene.viewpoint.coords)
+                .norm()
+                .max(0.05);
+            let cell_rad = (model.voxel / 2.0 / dist) as f32;
+            let centre = t * Point3f::origin();
+            let around: Vec<Point3f> = scene
+                .dense_points
+                .iter()
+                .filter(|p| (*p - centre).norm() < model.diameter as f32)
+                .copied()
+                .collect();
+            let fill = filled_holes(
+                &all,
+                &front,
+                &front_n,
+                &around,
+                &scene.viewpoint,
+                &HoleSettings {
+                    cell_rad,
+                    reach: (0.25 * model.diameter / dist / cell_rad as f64).ceil() as i64,
+                    tolerance: config.refine.fine_distance as f32,
+                },
+            );
+            let hmin = scene.plane.map_or(f64::NAN, |(n, d)| {
+                all.iter()
+                    .map(|p| n.dot(&p.coords.cast::<f64>()) + d)
+                    .fold(f64::INFINITY, f64::min)
+                    * 1e3
+            });
+            println!(
+                "{} {} {dr:.1} {dt:.1} {:.3} {} {} {:.3} {:.3} {:.3} {:.3} {:.3} {hmin:.1}",
+                s.scene_id,
+                im.im_id,
+                c.fitness,
+                fill.holes,
+                fill.filled,
+                fill.fraction(),
+                c.filled_holes,
+                c.see_through,
+                c.continuation,
+                c.embedded
+            );
+        }
+    }
+}
