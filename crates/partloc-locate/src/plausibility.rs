@@ -266,7 +266,10 @@ pub fn filled_holes(
         let Some(k) = at(u, v) else {
             continue;
         };
-        let n = front_normals.get(i).copied().unwrap_or_else(Vector3f::zeros);
+        let n = front_normals
+            .get(i)
+            .copied()
+            .unwrap_or_else(Vector3f::zeros);
         let facing = n.dot(&(vp - p)) / (r * n.norm()).max(1e-12);
         if facing >= 0.5 && r < face_r[k] {
             face[k] = i;
@@ -602,7 +605,14 @@ mod tests {
             .copied()
             .chain(square(0.05, 0.505, 0.001))
             .collect();
-        let f = filled_holes(&all, &front, &normals, &on_table, &viewpoint, &hole_settings());
+        let f = filled_holes(
+            &all,
+            &front,
+            &normals,
+            &on_table,
+            &viewpoint,
+            &hole_settings(),
+        );
         assert!(f.holes > 20, "{f:?}");
         assert!(f.fraction() < 0.05, "{f:?}");
         // Laid onto a box's top face: the face at the rim's level through the hole.
@@ -611,7 +621,14 @@ mod tests {
         assert!(f.holes > 20 && f.fraction() > 0.9, "{f:?}");
         // No hole: nothing to fill.
         let plain = square(0.03, 0.5, 0.001);
-        let f = filled_holes(&plain, &plain, &vec![-Vector3f::z(); plain.len()], &flush, &viewpoint, &hole_settings());
+        let f = filled_holes(
+            &plain,
+            &plain,
+            &vec![-Vector3f::z(); plain.len()],
+            &flush,
+            &viewpoint,
+            &hole_settings(),
+        );
         assert_eq!(f, HoleFill::default());
         // A 1 mm sheet on the table: the table 1 mm behind the rim is its back face.
         let (all, front, normals) = holed_plate(0.001);
@@ -621,7 +638,14 @@ mod tests {
             .copied()
             .chain(square(0.05, 0.501, 0.001))
             .collect();
-        let f = filled_holes(&all, &front, &normals, &sheet_on_table, &viewpoint, &hole_settings());
+        let f = filled_holes(
+            &all,
+            &front,
+            &normals,
+            &sheet_on_table,
+            &viewpoint,
+            &hole_settings(),
+        );
         assert!(f.holes > 20 && f.filled == 0, "{f:?}");
         assert_eq!(
             filled_holes(&all, &front, &normals, &[], &viewpoint, &hole_settings()),
