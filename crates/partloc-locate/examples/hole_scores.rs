@@ -5,7 +5,8 @@
 //! holes filled fraction (recomputed here), the pipeline's `filled_holes`, `see_through`,
 //! `continuation`, `embedded`, and the model's lowest point above the table (mm).
 //!
-//! `cargo run --release -p partloc-locate --example hole_scores -- DATASET OBJ [cfg]`
+//! `cargo run --release -p partloc-locate --example hole_scores -- DATASET OBJ [cfg]`; with env
+//! `HOLE_IMS=3,17` only those image ids.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use partloc_core::{Point3f, Vector3f};
@@ -23,12 +24,17 @@ fn main() {
     // Measured with the check off: the poses it would refuse are printed too.
     config.decision.max_filled_holes = 1.0;
     let model = common::cad_model(&ds, oid, &config);
+    let only: Option<Vec<u32>> = std::env::var("HOLE_IMS")
+        .ok()
+        .map(|v| v.split(',').filter_map(|x| x.parse().ok()).collect());
     println!(
         "scene im err_deg err_mm fitness holes filled fraction pipeline see_through cont embedded hmin_mm"
     );
     for s in &ds.scenes {
         for im in &s.images {
-            if !im.gt.is_empty() && !im.gt.iter().any(|g| g.obj_id == oid) {
+            if only.as_ref().is_some_and(|o| !o.contains(&im.im_id))
+                || !im.gt.is_empty() && !im.gt.iter().any(|g| g.obj_id == oid)
+            {
                 continue;
             }
             let Ok(scene) = common::scene_of(im, model.voxel, &config) else {

@@ -20,6 +20,12 @@
 //! pose's bounding ball, where those rays carry no data; [`far_see_through`] follows them
 //! through the whole scan, where a
 //! shift of the pose by a voxel would not undo it.
+//!
+//! A part's through holes are free space: the sensor sees through them to what lies behind the
+//! part. The L-bracket laid onto the top face of a distractor box whose outline matches its
+//! plate fits every visible point, and the box's top shows through the plate's holes at the
+//! level of the plate's own face; [`filled_holes`] counts the rays through the holes where the
+//! scan lies there.
 
 use crate::visibility::ViewFrame;
 use partloc_core::{Point3f, Vector3f};
