@@ -53,6 +53,17 @@ fn regression_box_fitted_onto_the_bracket_plates_hangs_over_the_table() {
 /// Image `im` of `partloc synth --mode absent --seed SEED` (the three parts' meshes), searched
 /// for object `oid` of parts_single_v1.
 fn absent_image_search(bench: &std::path::Path, seed: u64, im: u32, oid: u32) -> LocateResult {
+    absent_image_search_with(bench, seed, im, oid, &LocateConfig::default())
+}
+
+/// [`absent_image_search`] with `config`.
+fn absent_image_search_with(
+    bench: &std::path::Path,
+    seed: u64,
+    im: u32,
+    oid: u32,
+    config: &LocateConfig,
+) -> LocateResult {
     let ds = BopDataset::open(bench.join("parts_single_v1"), "test").unwrap();
     let meshes: Vec<_> = (1..=3).map(|o| ds.read_model_m(o).unwrap()).collect();
     let params = partloc_synth::SynthParams {
@@ -62,13 +73,12 @@ fn absent_image_search(bench: &std::path::Path, seed: u64, im: u32, oid: u32) ->
     };
     let images = partloc_synth::synthesize(&params, &meshes, seed).unwrap();
     let img = images.iter().find(|i| i.im_id == im).unwrap();
-    let config = LocateConfig::default();
-    let model = cad_model(&ds, oid, &config);
+    let model = cad_model(&ds, oid, config);
     let cloud =
         partloc_io::depth::depth_to_cloud(&img.depth, &img.camera, img.depth_scale_mm * 1e-3, None)
             .unwrap();
-    let scene = Scene::prepare(&cloud, model.voxel, &config).unwrap();
-    locate(&scene, std::slice::from_ref(&model), &config).unwrap()
+    let scene = Scene::prepare(&cloud, model.voxel, config).unwrap();
+    locate(&scene, std::slice::from_ref(&model), config).unwrap()
 }
 
 /// Regression: image 26 of `partloc synth --mode absent --seed 5` (distractors only) had the
@@ -90,7 +100,8 @@ fn regression_bracket_over_a_distractor_box_in_an_absent_scene() {
 /// plate laid onto the top face of a distractor box whose outline matches the plate: through
 /// the plate's holes the scan shows the box's top at the level of the plate's own top face
 /// (21 of the 27 hole rays with data), where a bracket would show what lies behind it, at
-/// least the plate's 5 mm further. Rendered here with the same seed.
+/// least the plate's 5 mm further. Rendered here with the same seed; with the hole check off
+/// the pose is still reported, so the check is what refuses it.
 #[test]
 fn regression_bracket_plate_on_a_box_top_shows_the_box_through_its_holes() {
     let Some(bench) = partloc_testdata::bench_dir() else {
@@ -98,6 +109,9 @@ fn regression_bracket_plate_on_a_box_top_shows_the_box_through_its_holes() {
     };
     let r = absent_image_search(&bench, 11, 57, 1);
     assert!(r.found.is_none(), "bracket reported: {:?}", r.found);
-    let best = r.best().expect("a candidate");
-    assert!(best.filled_holes > 0.5 || best.fitness < 0.95, "{best:?}");
+    let mut off = LocateConfig::default();
+    off.decision.max_filled_holes = 1.0;
+    let r = absent_image_search_with(&bench, 11, 57, 1, &off);
+    let found = r.found.expect("reported without the hole check");
+    assert!(found.filled_holes > 0.5, "{found:?}");
 }
