@@ -3,7 +3,8 @@
 //! for choosing `decision.max_filled_holes` from the distributions of right poses and of poses
 //! on absent parts (see `plausibility::filled_holes`). Columns: scene im err_deg err_mm fitness
 //! holes filled fraction (recomputed here), the pipeline's `filled_holes`, `see_through`,
-//! `continuation`, `embedded`, and the model's lowest point above the table (mm).
+//! `continuation`, `embedded`, the model's lowest point above the table (mm) and the
+//! pipeline's `seen_through_group`; both checks off.
 //!
 //! `cargo run --release -p partloc-locate --example hole_scores -- DATASET OBJ [cfg]`; with env
 //! `HOLE_IMS=3,17` only those image ids.
@@ -23,6 +24,7 @@ fn main() {
     let mut config = common::config_arg(args.get(3));
     // Measured with the check off: the poses it would refuse are printed too.
     config.decision.max_filled_holes = 1.0;
+    config.decision.max_seen_through_group = 100_000;
     let model = common::cad_model(&ds, oid, &config);
     let only: Option<Vec<u32>> = std::env::var("HOLE_IMS")
         .ok()
@@ -103,7 +105,7 @@ fn main() {
                     * 1e3
             });
             println!(
-                "{} {} {dr:.1} {dt:.1} {:.3} {} {} {:.3} {:.3} {:.3} {:.3} {:.3} {hmin:.1}",
+                "{} {} {dr:.1} {dt:.1} {:.3} {} {} {:.3} {:.3} {:.3} {:.3} {:.3} {hmin:.1} {}",
                 s.scene_id,
                 im.im_id,
                 c.fitness,
@@ -113,7 +115,8 @@ fn main() {
                 c.filled_holes,
                 c.see_through,
                 c.continuation,
-                c.embedded
+                c.embedded,
+                c.seen_through_group
             );
         }
     }

@@ -356,6 +356,15 @@ pub struct DecisionConfig {
     /// nothing: a mixed pixel or two at the rim of a small hole, or a rim shifted by a cell
     /// by the pose's error (right poses: at most 2).
     pub min_filled_hole_cells: usize,
+    /// CAD meshes: the largest group of seen-through expected-visible model points (linked at
+    /// 1.5 dense spacings) a pose may have: a larger one is a feature of the part (pins, a
+    /// hub) where the scan shows what lies behind it (see `plausibility::largest_group`).
+    /// Measured (session 7) at the 441 found poses of the recall sets (parts_single_v1,
+    /// relay_single_v1, the generator sets parts_s2, parts_s5, parts_distractors_s3,
+    /// parts_noise2x_s4, other_parts_s31 and the four relay sets): at most 12 points; the poses on
+    /// absent parts (seeds 5-16, 29 poses) 0 to 44, the box part's pins over the table 23 and
+    /// the bushing's hub 44. The bound is 1.5 times the right poses' largest.
+    pub max_seen_through_group: usize,
     /// CAD meshes: a pose is ambiguous (reported not found) when another accepted pose, not the
     /// same pose of the part, explains the scene within this fraction of its chamfer cost (a
     /// box-like part seen on its narrow side, turned end for end).
@@ -384,6 +393,7 @@ impl Default for DecisionConfig {
             embedded_depth: 0.04,
             max_filled_holes: 0.3,
             min_filled_hole_cells: 4,
+            max_seen_through_group: 18,
             ambiguity_margin: 0.10,
             polish_iterations: 30,
             early_accept_fitness: 0.95,

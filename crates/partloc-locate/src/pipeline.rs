@@ -98,6 +98,10 @@ pub struct Candidate {
     /// CAD candidates that pass the other thresholds; 0 for the others; see
     /// [`crate::plausibility::filled_holes`]).
     pub filled_holes: f64,
+    /// The largest group of linked seen-through model points (CAD meshes; computed for CAD
+    /// candidates that pass the other thresholds; 0 for the others; see
+    /// [`crate::plausibility::largest_group`]).
+    pub seen_through_group: usize,
     /// Two different poses explain the scene equally well (CAD models): not accepted.
     pub ambiguous: bool,
     /// Passed the fitness, RMSE, local see-through, occlusion and table checks and was refused
@@ -1764,6 +1768,13 @@ fn score_candidate(
     // `plausibility::far_see_through`).
     let mut see_through = see_through;
     let mut seen_through_far = false;
+    // The points seen through, for the group test below.
+    let mut seen: Vec<Point3f> = world
+        .iter()
+        .zip(&rays)
+        .filter(|(_, r)| **r == RayCheck::SeeThrough)
+        .map(|(p, _)| *p)
+        .collect();
     if accepted && model.kind == ModelKind::Surface {
         let empty: Vec<Point3f> = world
             .iter()
@@ -1780,6 +1791,7 @@ fn score_candidate(
             1,
         );
         see_through += far.iter().filter(|&&b| b).count() as f64 / rays.len().max(1) as f64;
+        seen.extend(empty.iter().zip(&far).filter(|(_, b)| **b).map(|(p, _)| *p));
         tracing::debug!(see_through, "see-through with the whole scan");
         // Decided after the outline and embedded checks: a pose refused by this alone is still
         // a rival in the ambiguity test (see `choose_by_chamfer`).
@@ -1860,6 +1872,22 @@ fn score_candidate(
             || filled_holes <= config.decision.max_filled_holes;
     }
     timings.push("refine_holes", sw.lap());
+    let mut seen_through_group = 0;
+    // CAD meshes only: a compact group of the seen-through points is a feature of the part
+    // (pins, a hub) predicted where the scan shows what lies behind it; the sensor's edge
+    // dropout and a pose a voxel off leave thin strips along the outline instead (see
+    // `plausibility::largest_group`). Linked at 1.5 dense spacings.
+    if accepted && model.kind == ModelKind::Surface {
+        seen_through_group =
+            crate::plausibility::largest_group(&seen, (1.5 * model.voxel / 2.5) as f32);
+        tracing::debug!(
+            seen_through_group,
+            fitness = s.fitness,
+            "seen-through group"
+        );
+        accepted = seen_through_group <= config.decision.max_seen_through_group;
+    }
+    timings.push("refine_seen_group", sw.lap());
     let seen_through_far = accepted && seen_through_far;
     let accepted = accepted && !seen_through_far;
     Candidate {
@@ -1877,6 +1905,7 @@ fn score_candidate(
         under_table: under,
         embedded,
         filled_holes,
+        seen_through_group,
         ambiguous: false,
         seen_through_far,
         ransac_iterations,

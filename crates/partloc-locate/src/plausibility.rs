@@ -358,6 +358,43 @@ pub fn filled_holes(
     out
 }
 
+/// The size of the largest group of `points` linked at `link` (metres): points closer than
+/// `link` to a member join its group (single linkage). For the model points the sensor saw
+/// through: a strip along the outline (edge dropout, a pose a voxel off) stays a small group
+/// of a few points across, a feature of the part predicted where the scan shows what lies
+/// behind it (pins hanging over the table) is one group as large as the feature.
+pub fn largest_group(points: &[Point3f], link: f32) -> usize {
+    use partloc_core::knn::NearestNeighbors;
+    let Ok(tree) = partloc_cloud::KdTree::new(points) else {
+        return 0;
+    };
+    let mut grouped = vec![false; points.len()];
+    let mut largest = 0;
+    let mut near = Vec::new();
+    let mut members = Vec::new();
+    for seed in 0..points.len() {
+        if grouped[seed] {
+            continue;
+        }
+        grouped[seed] = true;
+        members.clear();
+        members.push(seed);
+        let mut k = 0;
+        while k < members.len() {
+            tree.within_radius(&points[members[k]], link, &mut near);
+            for n in &near {
+                if !grouped[n.index] {
+                    grouped[n.index] = true;
+                    members.push(n.index);
+                }
+            }
+            k += 1;
+        }
+        largest = largest.max(members.len());
+    }
+    largest
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -657,6 +694,23 @@ mod tests {
             filled_holes(&all, &front, &normals, &[], &viewpoint, &hole_settings()),
             HoleFill::default()
         );
+    }
+
+    /// A strip one point wide along an outline and a compact patch of the same number of
+    /// points: the patch is one group, the strip too; two patches apart are two groups.
+    #[test]
+    fn largest_group_links_neighbours_only() {
+        let patch = square(0.005, 0.5, 0.001);
+        assert_eq!(largest_group(&patch, 0.0015), patch.len());
+        let mut two = patch.clone();
+        two.extend(patch.iter().map(|p| p + Vector3f::new(0.02, 0.0, 0.0)));
+        assert_eq!(largest_group(&two, 0.0015), patch.len());
+        // Points 2 mm apart do not link at 1.5 mm.
+        let sparse: Vec<Point3f> = (0..10)
+            .map(|i| Point3f::new(i as f32 * 0.002, 0.0, 0.5))
+            .collect();
+        assert_eq!(largest_group(&sparse, 0.0015), 1);
+        assert_eq!(largest_group(&[], 0.0015), 0);
     }
 
     /// Surface samples of a flanged bushing (flange radius 30 mm, 6 mm thick; hub radius 16 mm,
