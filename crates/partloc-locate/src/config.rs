@@ -362,8 +362,9 @@ pub struct DecisionConfig {
     /// Measured (session 7) at the 441 found poses of the recall sets (parts_single_v1,
     /// relay_single_v1, the generator sets parts_s2, parts_s5, parts_distractors_s3,
     /// parts_noise2x_s4, other_parts_s31 and the four relay sets): at most 12 points; the poses on
-    /// absent parts (seeds 5-16, 29 poses) 0 to 44, the box part's pins over the table 23 and
-    /// the bushing's hub 44. The bound is 1.5 times the right poses' largest.
+    /// absent parts (seeds 5-16, 29 poses) 0 to 44 (over the bound: the flanged cylinder 44,
+    /// the box part with its pins over the table 23, the L-bracket 19; next below: 14, 11, 11).
+    /// The bound is 1.5 times the right poses' largest.
     pub max_seen_through_group: usize,
     /// CAD meshes: a pose is ambiguous (reported not found) when another accepted pose, not the
     /// same pose of the part, explains the scene within this fraction of its chamfer cost (a

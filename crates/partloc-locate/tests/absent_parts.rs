@@ -115,3 +115,30 @@ fn regression_bracket_plate_on_a_box_top_shows_the_box_through_its_holes() {
     let found = r.found.expect("reported without the hole check");
     assert!(found.filled_holes > 0.5, "{found:?}");
 }
+
+/// Regression: image 62 of `partloc synth --mode absent --seed 14` had the flanged cylinder
+/// (obj 3) reported found (fitness 0.953, see-through 0.044, embedded 0.017: each under its
+/// bound) with its flange's face laid onto the top of a distractor box and the flange's rim
+/// hanging past the box's edge over the table: the seen-through points along the rim form one
+/// linked group of 44 (right poses of every recall set reach 12, strips along the outline).
+/// With the group check off the pose is still reported.
+#[test]
+fn regression_flanged_cylinder_with_a_seen_through_group() {
+    let Some(bench) = partloc_testdata::bench_dir() else {
+        return;
+    };
+    let r = absent_image_search(&bench, 14, 62, 3);
+    assert!(
+        r.found.is_none(),
+        "flanged cylinder reported: {:?}",
+        r.found
+    );
+    let mut off = LocateConfig::default();
+    off.decision.max_seen_through_group = usize::MAX;
+    let r = absent_image_search_with(&bench, 14, 62, 3, &off);
+    let found = r
+        .found
+        .clone()
+        .unwrap_or_else(|| panic!("not reported without the group check: {:?}", r.best()));
+    assert!(found.seen_through_group > 18, "{found:?}");
+}
