@@ -96,6 +96,8 @@ fn main() {
                     cell_rad,
                     reach: (0.25 * model.diameter / dist / cell_rad as f64).ceil() as i64,
                     tolerance: config.refine.fine_distance as f32,
+                    // `HOLE_THROUGH=1`: through holes only (the first version, session 7).
+                    recess: std::env::var("HOLE_THROUGH").is_err(),
                 },
             );
             let hmin = scene.plane.map_or(f64::NAN, |(n, d)| {

@@ -343,18 +343,20 @@ pub struct DecisionConfig {
     /// The thickness every object is assumed to have behind its visible surface (metres): a
     /// model point closer than this behind a foreign surface is inside that object.
     pub embedded_depth: f64,
-    /// CAD meshes: the largest fraction of the rays through the model's through holes along
-    /// which the scan may show a surface at the level of the hole's rim (inside the hole, where
-    /// the part claims free space; see `plausibility::filled_holes`), when at least
-    /// `min_filled_hole_cells` rays do. 1 turns the check off. Measured (session 7) at the
-    /// found poses of parts_single_v1, parts_s2, parts_s5, parts_distractors_s3,
-    /// parts_noise2x_s4 and other_parts_s31 (every right pose with hole rays: 3 to 25 of them)
-    /// at most 2 filled rays and a fraction of 0.22; the L-bracket laid onto a distractor
-    /// box's top in the absent-part sets (seeds 5-16) 3 to 21 filled, fractions 0.33 to 0.78.
+    /// CAD meshes: the largest fraction of the rays through the model's holes (or into its
+    /// recesses) along which the scan may show a surface at the level of the hole's rim
+    /// (inside the hole, where the part claims free space; see `plausibility::filled_holes`),
+    /// when at least `min_filled_hole_cells` rays do. 1 turns the check off. Measured (session
+    /// 7) at the 441 found poses of the recall sets (parts_single_v1, relay_single_v1, the
+    /// generator sets parts_s2, parts_s5, parts_distractors_s3, parts_noise2x_s4,
+    /// other_parts_s31 and the four relay sets): at most 3 filled rays (of 29, 0.10), and where
+    /// the fraction passes 0.3 at most 1; the 29 poses on absent parts of seeds 5-16: 10 of
+    /// them 8 to 23 filled at fractions 0.39 to 1 (the L-bracket's plate on a box top, the
+    /// flanged cylinder's bore flush with a distractor's top).
     pub max_filled_holes: f64,
     /// The number of filled hole rays (half-voxel cells) below which the check above says
     /// nothing: a mixed pixel or two at the rim of a small hole, or a rim shifted by a cell
-    /// by the pose's error (right poses: at most 2).
+    /// by the pose's error (right poses: at most 3).
     pub min_filled_hole_cells: usize,
     /// CAD meshes: the largest group of seen-through expected-visible model points (linked at
     /// 1.5 dense spacings) a pose may have: a larger one is a feature of the part (pins, a

@@ -1840,8 +1840,8 @@ fn score_candidate(
     timings.push("refine_embedded", sw.lap());
     let mut filled_holes = 0.0;
     // CAD meshes only (a recorded view's holes are where its sensor lost data): the scan
-    // inside the model's through holes at the level of their rims, where the model claims free
-    // space (see `plausibility::filled_holes`).
+    // inside the model's holes and recesses at the level of their rims, where the model claims
+    // free space (see `plausibility::filled_holes`).
     if accepted && model.kind == ModelKind::Surface {
         let all: Vec<Point3f> = model.dense_points.iter().map(|p| t * p).collect();
         let normals: Vec<Vector3f> = self_visible
@@ -1859,6 +1859,7 @@ fn score_candidate(
                 cell_rad,
                 reach: (0.25 * model.diameter / dist / cell_rad as f64).ceil() as i64,
                 tolerance: config.refine.fine_distance as f32,
+                recess: true,
             },
         );
         filled_holes = fill.fraction();

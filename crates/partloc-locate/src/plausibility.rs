@@ -24,8 +24,8 @@
 //! A part's through holes are free space: the sensor sees through them to what lies behind the
 //! part. The L-bracket laid onto the top face of a distractor box whose outline matches its
 //! plate fits every visible point, and the box's top shows through the plate's holes at the
-//! level of the plate's own face; [`filled_holes`] counts the rays through the holes where the
-//! scan lies there.
+//! level of the plate's own face; [`filled_holes`] counts the rays through the holes (and into
+//! recesses such as a bore seen at an angle) where the scan lies there.
 
 use crate::visibility::ViewFrame;
 use partloc_core::{Point3f, Vector3f};
@@ -177,6 +177,9 @@ pub struct HoleSettings {
     /// of the rim's front face extended across the hole, and nearer it than half the part's
     /// thickness at the rim.
     pub tolerance: f32,
+    /// Recesses too: rays along which the scan lies in front of the model's first surface
+    /// around them (the bore of the flanged cylinder seen at an angle).
+    pub recess: bool,
 }
 
 /// What the scan shows through the holes of a model at a pose (see [`filled_holes`]).
@@ -201,25 +204,30 @@ impl HoleFill {
     }
 }
 
-/// How much of the scan lies inside the through holes of a model at its pose, seen from
+/// How much of the scan lies inside the holes and recesses of a model at its pose, seen from
 /// `viewpoint`: a part claims the space of its holes free, so the sensor looks through them
-/// to whatever lies behind the part, at least the part's thickness behind the rim's front
-/// face. A pose that lays a part with holes onto a face of another object whose outline
-/// matches the part's (the L-bracket's plate on a box's top face, the bushing's flange on a
-/// cylinder's top) has that face showing through the holes flush with the rim.
+/// (or into them) to whatever lies behind the rim's front face, at least the part's thickness
+/// there (or the recess's depth). A pose that lays a part with holes onto a face of another
+/// object whose outline matches the part's (the L-bracket's plate on a box's top face, the
+/// flanged cylinder's face on a cylinder's or a box's top) has that face showing through the
+/// holes flush with the rim.
 ///
 /// `model` holds all the model's points at the pose (scene frame, hidden sides included),
 /// `front` and `front_normals` its self-visible points with their normals, `scene` the scan
-/// near the pose. On an angular grid of `settings.cell_rad`, the cells that hold no model
-/// point after a closing by one cell (which fills the gaps of the sampling, so holes narrower
-/// than three cells are not seen) are rays through the model; such a cell is in a hole when,
-/// within `settings.reach` cells in each of the four image directions, a cell holds a front
-/// point facing the sensor (its normal within 60 degrees of the ray). The nearest of those four
-/// rims' tangent plane, met by the cell's ray, is the front face's level across the hole
-/// (the rim point's own range where the plane is within 15 degrees of the ray). The nearest
-/// scan range of the cell fills the hole when within the tolerance of that level, and within
-/// half the model's depth extent along the rim's ray (its thickness there): a scan surface
-/// behind the part's back face (the table under a plate) does not count, however thin the part.
+/// near the pose. On an angular grid of `settings.cell_rad` (nearest range per cell), a cell is
+/// a candidate when it holds no model point after a closing by one cell (a ray through the
+/// model; the closing fills the gaps of the sampling, so holes narrower than three cells are
+/// not seen), or, with `settings.recess`, when the scan lies more than `settings.tolerance` in
+/// front of the model's first surface around it (the nearest range of the 3x3 block, which
+/// again fills the sampling's gaps: a bore seen at an angle, its wall hidden behind the scan).
+/// It is in a hole when, within `settings.reach` cells in each of the four image directions, a
+/// cell holds a front point facing the sensor (normal within 60 degrees of the ray), with
+/// `recess` one the scan does not hide: the rim. The nearest of the four rims' tangent plane,
+/// met by the cell's ray, is the rim face's level across the hole (the rim point's own range
+/// where the plane is within 15 degrees of the ray). The hole is filled along the cell's ray
+/// when the scan lies at that level, within the tolerance and within half the model's depth
+/// extent along the rim's ray (its thickness there): a scan surface behind the part's back
+/// face (the table under a plate) does not count, however thin the part.
 pub fn filled_holes(
     model: &[Point3f],
     front: &[Point3f],
@@ -309,48 +317,68 @@ pub fn filled_holes(
         for i in 0..w as i64 {
             let (u, v) = (i + u0, j + v0);
             let k = j as usize * w + i as usize;
-            if !scan[k].is_finite() || near[k].is_finite() || closed(u, v) {
+            if !scan[k].is_finite() {
                 continue;
             }
-            // The nearest facing rim cell in each of the four directions; all four needed.
-            let mut rim: Option<(i64, usize)> = None;
-            let mut enclosed = true;
-            for (du, dv) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
-                let found = (1..=settings.reach).find_map(|s| {
-                    at(u + du * s, v + dv * s)
-                        .filter(|&n| face[n] != usize::MAX)
-                        .map(|n| (s, n))
-                });
-                match found {
-                    None => {
-                        enclosed = false;
-                        break;
-                    }
-                    Some(f) => {
-                        if rim.is_none_or(|r| f.0 < r.0) {
-                            rim = Some(f);
-                        }
-                    }
+            // A ray through the model (no surface on it), or, with `recess`, one along which
+            // the scan lies in front of the model's first surface around it (the 3x3 block's
+            // nearest range, which fills the gaps of the sampling).
+            let through = !near[k].is_finite() && !closed(u, v);
+            let first = (-1..=1)
+                .flat_map(|dv| (-1..=1).map(move |du| (du, dv)))
+                .filter_map(|(du, dv)| at(u + du, v + dv))
+                .map(|n| near[n])
+                .fold(f32::INFINITY, f32::min);
+            let recess = settings.recess && first > scan[k] + settings.tolerance;
+            if !through && !recess {
+                continue;
+            }
+            // The nearest rim cell in each of the four directions (a front point facing the
+            // sensor that the scan does not hide); all four needed.
+            let mut rims = [usize::MAX; 4];
+            for (slot, (du, dv)) in [(1, 0), (-1, 0), (0, 1), (0, -1)].into_iter().enumerate() {
+                if let Some(n) = (1..=settings.reach).find_map(|s| {
+                    at(u + du * s, v + dv * s).filter(|&n| {
+                        face[n] != usize::MAX
+                            && (!settings.recess || face_r[n] <= scan[n] + settings.tolerance)
+                    })
+                }) {
+                    rims[slot] = n;
                 }
             }
-            let Some((_, n)) = rim.filter(|_| enclosed) else {
+            if rims.contains(&usize::MAX) {
                 continue;
-            };
+            }
             out.holes += 1;
-            let p = front[face[n]];
-            let normal = front_normals
-                .get(face[n])
-                .copied()
-                .unwrap_or_else(Vector3f::zeros);
             let ray = frame.ray(u, v);
-            let across = normal.dot(&ray);
-            let level = if across.abs() >= 0.25 * normal.norm() {
-                normal.dot(&(p - vp)) / across
-            } else {
-                face_r[n]
+            // Filled: the scan at the level of the rim's face extended across the hole.
+            let at_level = |n: usize| {
+                let p = front[face[n]];
+                let normal = front_normals
+                    .get(face[n])
+                    .copied()
+                    .unwrap_or_else(Vector3f::zeros);
+                let across = normal.dot(&ray);
+                let level = if across.abs() >= 0.25 * normal.norm() {
+                    normal.dot(&(p - vp)) / across
+                } else {
+                    face_r[n]
+                };
+                let tolerance = settings.tolerance.min(0.5 * (far[n] - near[n]));
+                (scan[k] - level).abs() <= tolerance
             };
-            let tolerance = settings.tolerance.min(0.5 * (far[n] - near[n]));
-            if (scan[k] - level).abs() <= tolerance {
+            // The nearest of the four rims (in cells along its direction).
+            let nearest = [(1, 0), (-1, 0), (0, 1), (0, -1)]
+                .iter()
+                .zip(&rims)
+                .map(|(&(du, dv), &n)| {
+                    let (ru, rv) = ((n % w) as i64 + u0, (n / w) as i64 + v0);
+                    ((ru - u) * du + (rv - v) * dv, n)
+                })
+                .min_by_key(|&(d, _)| d)
+                .map_or(usize::MAX, |(_, n)| n);
+            let filled = at_level(nearest);
+            if filled {
                 out.filled += 1;
             }
         }
@@ -629,6 +657,7 @@ mod tests {
             cell_rad: 0.0015 / 0.5,
             reach: 10,
             tolerance: 0.003,
+            recess: true,
         }
     }
 
@@ -694,6 +723,36 @@ mod tests {
             filled_holes(&all, &front, &normals, &[], &viewpoint, &hole_settings()),
             HoleFill::default()
         );
+    }
+
+    /// A blind hole (the plate's hole closed by a bottom at its back face, 5 mm deep): the scan
+    /// flush with the rim hides the bottom and fills it; the scan of the part itself, the
+    /// bottom seen through the opening, does not; without `recess` the blind hole is not seen.
+    #[test]
+    fn the_scan_flush_over_a_blind_hole_fills_it() {
+        let viewpoint = nalgebra::Point3::origin();
+        let (mut all, mut front, mut normals) = holed_plate(0.005);
+        let bottom: Vec<Point3f> = square(0.006, 0.505, 0.001)
+            .into_iter()
+            .map(|p| p + Vector3f::new(0.01, 0.0, 0.0))
+            .filter(|p| (p.x - 0.01).hypot(p.y) < 0.006)
+            .collect();
+        all.extend(&bottom);
+        front.extend(&bottom);
+        normals.extend(std::iter::repeat_n(-Vector3f::z(), bottom.len()));
+        let flush = square(0.04, 0.5, 0.001);
+        // The cells within one of the rim see the rim in their 3x3 block: the inner ones count.
+        let f = filled_holes(&all, &front, &normals, &flush, &viewpoint, &hole_settings());
+        assert!(f.holes > 8 && f.fraction() > 0.9, "{f:?}");
+        let own: Vec<Point3f> = front.iter().filter(|p| p.z >= 0.5).copied().collect();
+        let f = filled_holes(&all, &front, &normals, &own, &viewpoint, &hole_settings());
+        assert_eq!(f.filled, 0, "{f:?}");
+        let through_only = HoleSettings {
+            recess: false,
+            ..hole_settings()
+        };
+        let f = filled_holes(&all, &front, &normals, &flush, &viewpoint, &through_only);
+        assert_eq!(f, HoleFill::default());
     }
 
     /// A strip one point wide along an outline and a compact patch of the same number of

@@ -142,3 +142,29 @@ fn regression_flanged_cylinder_with_a_seen_through_group() {
         .unwrap_or_else(|| panic!("not reported without the group check: {:?}", r.best()));
     assert!(found.seen_through_group > 18, "{found:?}");
 }
+
+/// Regression: image 12 of `partloc synth --mode absent --seed 5` had the flanged cylinder
+/// (obj 3) reported found (fitness 0.975, continuation 0.140, embedded 0.008) with its face laid
+/// onto a distractor's top: the bore, seen at an angle (its wall the model's first surface
+/// along the rays into it), shows the distractor's top flush with the rim along all 23 rays
+/// into it. With the hole check off the pose is still reported.
+#[test]
+fn regression_flanged_cylinder_bore_filled_flush_with_its_rim() {
+    let Some(bench) = partloc_testdata::bench_dir() else {
+        return;
+    };
+    let r = absent_image_search(&bench, 5, 12, 3);
+    assert!(
+        r.found.is_none(),
+        "flanged cylinder reported: {:?}",
+        r.found
+    );
+    let mut off = LocateConfig::default();
+    off.decision.max_filled_holes = 1.0;
+    let r = absent_image_search_with(&bench, 5, 12, 3, &off);
+    let found = r
+        .found
+        .clone()
+        .unwrap_or_else(|| panic!("not reported without the hole check: {:?}", r.best()));
+    assert!(found.filled_holes > 0.5, "{found:?}");
+}
