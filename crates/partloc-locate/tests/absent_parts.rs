@@ -121,7 +121,8 @@ fn regression_bracket_plate_on_a_box_top_shows_the_box_through_its_holes() {
 /// bound) with its flange's face laid onto the top of a distractor box and the flange's rim
 /// hanging past the box's edge over the table: the seen-through points along the rim form one
 /// linked group of 44 (right poses of every recall set reach 12, strips along the outline).
-/// With the group check off the pose is still reported.
+/// The hole check refuses it too (its bore flush with the box's top); with that check off the
+/// group check alone refuses it, and with both off the pose is reported.
 #[test]
 fn regression_flanged_cylinder_with_a_seen_through_group() {
     let Some(bench) = partloc_testdata::bench_dir() else {
@@ -133,7 +134,15 @@ fn regression_flanged_cylinder_with_a_seen_through_group() {
         "flanged cylinder reported: {:?}",
         r.found
     );
-    let mut off = LocateConfig::default();
+    let mut holes_off = LocateConfig::default();
+    holes_off.decision.max_filled_holes = 1.0;
+    let r = absent_image_search_with(&bench, 14, 62, 3, &holes_off);
+    assert!(
+        r.found.is_none(),
+        "reported without the hole check: {:?}",
+        r.found
+    );
+    let mut off = holes_off;
     off.decision.max_seen_through_group = usize::MAX;
     let r = absent_image_search_with(&bench, 14, 62, 3, &off);
     let found = r
