@@ -6,6 +6,14 @@
 //! `continuation`, `embedded`, the model's lowest point above the table (mm) and the
 //! pipeline's `seen_through_group`; both checks off.
 //!
+//! Measured in session 7 (through holes and recesses): the 441 right poses of the recall sets
+//! reach 3 filled rays (0.10 of 29), and 1 where the fraction passes 0.3; 10 of the 29 poses on
+//! absent parts of seeds 5-16 have 8 to 23 at fractions 0.39 to 1. Through holes only
+//! (`HOLE_THROUGH=1`): right poses 2 filled (0.22), 4 of the absent-part poses 4 to 21 (0.44
+//! to 0.78). Counting the recesses with the model's first surface of the ray's own cell (no
+//! 3x3 block) finds "recesses" in the gaps of the sampling on right poses (the L-bracket on
+//! parts_single_v1: up to 50 filled): the block is needed.
+//!
 //! `cargo run --release -p partloc-locate --example hole_scores -- DATASET OBJ [cfg]`; with env
 //! `HOLE_IMS=3,17` only those image ids.
 #![allow(clippy::unwrap_used, clippy::expect_used)]

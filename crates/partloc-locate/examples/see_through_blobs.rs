@@ -8,6 +8,12 @@
 //! visible seen_through largest_group, then the size and spread of the largest group wider
 //! than 1.5 mm.
 //!
+//! Measured in session 7 (whole-scan rays, no margin; the decision's `seen_through_group` uses
+//! the pipeline's local and far rays): right poses on parts_single_v1, parts_s2, parts_s5,
+//! parts_distractors_s3 and parts_noise2x_s4 reach 11 points in a group and have no group
+//! wider than 1.5 mm; the absent-part poses 0 to 41, five of them with a wide group (18 to 32
+//! points, 1.5 to 2.3 mm).
+//!
 //! `cargo run --release -p partloc-locate --example see_through_blobs -- DATASET OBJ [cfg]`;
 //! env `HOLE_IMS=3,17`: only those image ids.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
