@@ -343,6 +343,31 @@ pub struct DecisionConfig {
     /// The thickness every object is assumed to have behind its visible surface (metres): a
     /// model point closer than this behind a foreign surface is inside that object.
     pub embedded_depth: f64,
+    /// CAD meshes: the largest fraction of the rays through the model's holes (or into its
+    /// recesses) along which the scan may show a surface at the level of the hole's rim
+    /// (inside the hole, where the part claims free space; see `plausibility::filled_holes`),
+    /// when at least `min_filled_hole_cells` rays do. 1 turns the check off. Measured (session
+    /// 7) at the 441 found poses of the recall sets (parts_single_v1, relay_single_v1, the
+    /// generator sets parts_s2, parts_s5, parts_distractors_s3, parts_noise2x_s4,
+    /// other_parts_s31 and the four relay sets): at most 3 filled rays (of 29, 0.10), and where
+    /// the fraction passes 0.3 at most 1; the 29 poses on absent parts of seeds 5-16: 10 of
+    /// them 8 to 23 filled at fractions 0.39 to 1 (the L-bracket's plate on a box top, the
+    /// flanged cylinder's bore flush with a distractor's top).
+    pub max_filled_holes: f64,
+    /// The number of filled hole rays (half-voxel cells) below which the check above says
+    /// nothing: a mixed pixel or two at the rim of a small hole, or a rim shifted by a cell
+    /// by the pose's error (right poses: at most 3).
+    pub min_filled_hole_cells: usize,
+    /// CAD meshes: the largest group of seen-through expected-visible model points (linked at
+    /// 1.5 dense spacings) a pose may have: a larger one is a feature of the part (pins, a
+    /// hub) where the scan shows what lies behind it (see `plausibility::largest_group`).
+    /// Measured (session 7) at the 441 found poses of the recall sets (parts_single_v1,
+    /// relay_single_v1, the generator sets parts_s2, parts_s5, parts_distractors_s3,
+    /// parts_noise2x_s4, other_parts_s31 and the four relay sets): at most 12 points; the poses on
+    /// absent parts (seeds 5-16, 29 poses) 0 to 44 (over the bound: the flanged cylinder 44,
+    /// the box part with its pins over the table 23, the L-bracket 19; next below: 14, 11, 11).
+    /// The bound is 1.5 times the right poses' largest.
+    pub max_seen_through_group: usize,
     /// CAD meshes: a pose is ambiguous (reported not found) when another accepted pose, not the
     /// same pose of the part, explains the scene within this fraction of its chamfer cost (a
     /// box-like part seen on its narrow side, turned end for end).
@@ -369,6 +394,9 @@ impl Default for DecisionConfig {
             max_under_table: 0.05,
             max_embedded: 0.04,
             embedded_depth: 0.04,
+            max_filled_holes: 0.3,
+            min_filled_hole_cells: 4,
+            max_seen_through_group: 18,
             ambiguity_margin: 0.10,
             polish_iterations: 30,
             early_accept_fitness: 0.95,
@@ -455,6 +483,9 @@ impl LocateConfig {
         }
         if self.decision.max_embedded.is_nan() || self.decision.max_embedded < 0.0 {
             return Err("decision.max_embedded must be >= 0".into());
+        }
+        if self.decision.max_filled_holes.is_nan() || self.decision.max_filled_holes < 0.0 {
+            return Err("decision.max_filled_holes must be >= 0".into());
         }
         if let (Some(a), Some(b)) = (self.scene.crop_min, self.scene.crop_max)
             && (0..3).any(|k| a[k] > b[k])

@@ -93,6 +93,15 @@ pub struct Candidate {
     /// `decision.embedded_depth` (computed for CAD candidates that pass the other thresholds; 0
     /// for the others; see [`crate::plausibility`]).
     pub embedded: f64,
+    /// Fraction of the rays through the model's holes (CAD meshes) along which the scan has a
+    /// surface at the level of the hole's rim, where the part claims free space (computed for
+    /// CAD candidates that pass the other thresholds; 0 for the others; see
+    /// [`crate::plausibility::filled_holes`]).
+    pub filled_holes: f64,
+    /// The largest group of linked seen-through model points (CAD meshes; computed for CAD
+    /// candidates that pass the other thresholds; 0 for the others; see
+    /// [`crate::plausibility::largest_group`]).
+    pub seen_through_group: usize,
     /// Two different poses explain the scene equally well (CAD models): not accepted.
     pub ambiguous: bool,
     /// Passed the fitness, RMSE, local see-through, occlusion and table checks and was refused
@@ -1801,6 +1810,13 @@ fn score_candidate(
     // `plausibility::far_see_through`).
     let mut see_through = see_through;
     let mut seen_through_far = false;
+    // The points seen through, for the group test below.
+    let mut seen: Vec<Point3f> = world
+        .iter()
+        .zip(&rays)
+        .filter(|(_, r)| **r == RayCheck::SeeThrough)
+        .map(|(p, _)| *p)
+        .collect();
     if accepted && model.kind == ModelKind::Surface {
         let empty: Vec<Point3f> = world
             .iter()
@@ -1817,6 +1833,7 @@ fn score_candidate(
             1,
         );
         see_through += far.iter().filter(|&&b| b).count() as f64 / rays.len().max(1) as f64;
+        seen.extend(empty.iter().zip(&far).filter(|(_, b)| **b).map(|(p, _)| *p));
         tracing::debug!(see_through, "see-through with the whole scan");
         // Decided after the outline and embedded checks: a pose refused by this alone is still
         // a rival in the ambiguity test (see `choose_by_chamfer`).
@@ -1863,6 +1880,57 @@ fn score_candidate(
         accepted = embedded <= config.decision.max_embedded;
     }
     timings.push("refine_embedded", sw.lap());
+    let mut filled_holes = 0.0;
+    // CAD meshes only (a recorded view's holes are where its sensor lost data): the scan
+    // inside the model's holes and recesses at the level of their rims, where the model claims
+    // free space (see `plausibility::filled_holes`).
+    if accepted && model.kind == ModelKind::Surface {
+        let all: Vec<Point3f> = model.dense_points.iter().map(|p| t * p).collect();
+        let normals: Vec<Vector3f> = self_visible
+            .iter()
+            .map(|&i| t.rotation * model.dense_normal(i))
+            .collect();
+        let cell_rad = (model.voxel / 2.0 / dist) as f32;
+        let fill = crate::plausibility::filled_holes(
+            &all,
+            &world,
+            &normals,
+            &local.around,
+            &scene.viewpoint,
+            &crate::plausibility::HoleSettings {
+                cell_rad,
+                reach: (0.25 * model.diameter / dist / cell_rad as f64).ceil() as i64,
+                tolerance: config.refine.fine_distance as f32,
+                recess: true,
+            },
+        );
+        filled_holes = fill.fraction();
+        tracing::debug!(
+            holes = fill.holes,
+            filled = fill.filled,
+            fitness = s.fitness,
+            "scan inside the model's holes"
+        );
+        accepted = fill.filled < config.decision.min_filled_hole_cells
+            || filled_holes <= config.decision.max_filled_holes;
+    }
+    timings.push("refine_holes", sw.lap());
+    let mut seen_through_group = 0;
+    // CAD meshes only: a compact group of the seen-through points is a feature of the part
+    // (pins, a hub) predicted where the scan shows what lies behind it; the sensor's edge
+    // dropout and a pose a voxel off leave thin strips along the outline instead (see
+    // `plausibility::largest_group`). Linked at 1.5 dense spacings.
+    if accepted && model.kind == ModelKind::Surface {
+        seen_through_group =
+            crate::plausibility::largest_group(&seen, (1.5 * model.voxel / 2.5) as f32);
+        tracing::debug!(
+            seen_through_group,
+            fitness = s.fitness,
+            "seen-through group"
+        );
+        accepted = seen_through_group <= config.decision.max_seen_through_group;
+    }
+    timings.push("refine_seen_group", sw.lap());
     let seen_through_far = accepted && seen_through_far;
     let accepted = accepted && !seen_through_far;
     Candidate {
@@ -1879,6 +1947,8 @@ fn score_candidate(
         continuation,
         under_table: under,
         embedded,
+        filled_holes,
+        seen_through_group,
         ambiguous: false,
         seen_through_far,
         ransac_iterations,

@@ -53,6 +53,17 @@ fn regression_box_fitted_onto_the_bracket_plates_hangs_over_the_table() {
 /// Image `im` of `partloc synth --mode absent --seed SEED` (the three parts' meshes), searched
 /// for object `oid` of parts_single_v1.
 fn absent_image_search(bench: &std::path::Path, seed: u64, im: u32, oid: u32) -> LocateResult {
+    absent_image_search_with(bench, seed, im, oid, &LocateConfig::default())
+}
+
+/// [`absent_image_search`] with `config`.
+fn absent_image_search_with(
+    bench: &std::path::Path,
+    seed: u64,
+    im: u32,
+    oid: u32,
+    config: &LocateConfig,
+) -> LocateResult {
     let ds = BopDataset::open(bench.join("parts_single_v1"), "test").unwrap();
     let meshes: Vec<_> = (1..=3).map(|o| ds.read_model_m(o).unwrap()).collect();
     let params = partloc_synth::SynthParams {
@@ -62,13 +73,12 @@ fn absent_image_search(bench: &std::path::Path, seed: u64, im: u32, oid: u32) ->
     };
     let images = partloc_synth::synthesize(&params, &meshes, seed).unwrap();
     let img = images.iter().find(|i| i.im_id == im).unwrap();
-    let config = LocateConfig::default();
-    let model = cad_model(&ds, oid, &config);
+    let model = cad_model(&ds, oid, config);
     let cloud =
         partloc_io::depth::depth_to_cloud(&img.depth, &img.camera, img.depth_scale_mm * 1e-3, None)
             .unwrap();
-    let scene = Scene::prepare(&cloud, model.voxel, &config).unwrap();
-    locate(&scene, std::slice::from_ref(&model), &config).unwrap()
+    let scene = Scene::prepare(&cloud, model.voxel, config).unwrap();
+    locate(&scene, std::slice::from_ref(&model), config).unwrap()
 }
 
 /// Regression: image 26 of `partloc synth --mode absent --seed 5` (distractors only) had the
@@ -83,4 +93,87 @@ fn regression_bracket_over_a_distractor_box_in_an_absent_scene() {
     };
     let r = absent_image_search(&bench, 5, 26, 1);
     assert!(r.found.is_none(), "bracket reported: {:?}", r.found);
+}
+
+/// Regression: image 57 of `partloc synth --mode absent --seed 11` had the L-bracket reported
+/// found (fitness 0.999, see-through 0.019, continuation 0.011, nothing embedded) with one
+/// plate laid onto the top face of a distractor box whose outline matches the plate: through
+/// the plate's holes the scan shows the box's top at the level of the plate's own top face
+/// (21 of the 27 hole rays with data), where a bracket would show what lies behind it, at
+/// least the plate's 5 mm further. Rendered here with the same seed; with the hole check off
+/// the pose is still reported, so the check is what refuses it.
+#[test]
+fn regression_bracket_plate_on_a_box_top_shows_the_box_through_its_holes() {
+    let Some(bench) = partloc_testdata::bench_dir() else {
+        return;
+    };
+    let r = absent_image_search(&bench, 11, 57, 1);
+    assert!(r.found.is_none(), "bracket reported: {:?}", r.found);
+    let mut off = LocateConfig::default();
+    off.decision.max_filled_holes = 1.0;
+    let r = absent_image_search_with(&bench, 11, 57, 1, &off);
+    let found = r.found.expect("reported without the hole check");
+    assert!(found.filled_holes > 0.5, "{found:?}");
+}
+
+/// Regression: image 62 of `partloc synth --mode absent --seed 14` had the flanged cylinder
+/// (obj 3) reported found (fitness 0.953, see-through 0.044, embedded 0.017: each under its
+/// bound) with its flange's face laid onto the top of a distractor box and the flange's rim
+/// hanging past the box's edge over the table: the seen-through points along the rim form one
+/// linked group of 44 (right poses of every recall set reach 12, strips along the outline).
+/// The hole check refuses it too (its bore flush with the box's top); with that check off the
+/// group check alone refuses it, and with both off the pose is reported.
+#[test]
+fn regression_flanged_cylinder_with_a_seen_through_group() {
+    let Some(bench) = partloc_testdata::bench_dir() else {
+        return;
+    };
+    let r = absent_image_search(&bench, 14, 62, 3);
+    assert!(
+        r.found.is_none(),
+        "flanged cylinder reported: {:?}",
+        r.found
+    );
+    let mut holes_off = LocateConfig::default();
+    holes_off.decision.max_filled_holes = 1.0;
+    let r = absent_image_search_with(&bench, 14, 62, 3, &holes_off);
+    assert!(
+        r.found.is_none(),
+        "reported without the hole check: {:?}",
+        r.found
+    );
+    let mut off = holes_off;
+    off.decision.max_seen_through_group = usize::MAX;
+    let r = absent_image_search_with(&bench, 14, 62, 3, &off);
+    let found = r
+        .found
+        .clone()
+        .unwrap_or_else(|| panic!("not reported without the group check: {:?}", r.best()));
+    assert!(found.seen_through_group > 18, "{found:?}");
+}
+
+/// Regression: image 12 of `partloc synth --mode absent --seed 5` had the flanged cylinder
+/// (obj 3) reported found (fitness 0.975, continuation 0.140, embedded 0.008) with its face laid
+/// onto a distractor's top: the bore, seen at an angle (its wall the model's first surface
+/// along the rays into it), shows the distractor's top flush with the rim along all 23 rays
+/// into it. With the hole check off the pose is still reported.
+#[test]
+fn regression_flanged_cylinder_bore_filled_flush_with_its_rim() {
+    let Some(bench) = partloc_testdata::bench_dir() else {
+        return;
+    };
+    let r = absent_image_search(&bench, 5, 12, 3);
+    assert!(
+        r.found.is_none(),
+        "flanged cylinder reported: {:?}",
+        r.found
+    );
+    let mut off = LocateConfig::default();
+    off.decision.max_filled_holes = 1.0;
+    let r = absent_image_search_with(&bench, 5, 12, 3, &off);
+    let found = r
+        .found
+        .clone()
+        .unwrap_or_else(|| panic!("not reported without the hole check: {:?}", r.best()));
+    assert!(found.filled_holes > 0.5, "{found:?}");
 }
