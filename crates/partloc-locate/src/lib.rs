@@ -35,7 +35,9 @@
 //!    expected-visible points not hidden by other objects (CAD: without the silhouette band and
 //!    the pixels the sensor dropped), inlier RMSE, see-through, unoccluded fraction, outline
 //!    continuation (CAD), the fraction below the table and the fraction embedded in another
-//!    object (a body sunk into a distractor, see [`plausibility`]).
+//!    object (a body sunk into a distractor, see [`plausibility`]); for CAD meshes also the scan
+//!    inside the model's holes at the rim's level ([`plausibility::filled_holes`]) and the
+//!    largest linked group of seen-through model points ([`plausibility::largest_group`]).
 //!
 //! ## Conventions
 //! - Metres inside; poses are `scene_from_model`.
