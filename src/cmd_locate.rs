@@ -184,7 +184,7 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
                 }
             }
             (None, Some(b)) => println!(
-                "not found (best: {} with fitness {:.3}, rmse {:.2} mm, see-through {:.3}, outline continuation {:.2}, under the table {:.2}, inside another object {:.3}{}; thresholds: fitness {:.2} (CAD {:.2}), rmse {:.2} mm)",
+                "not found (best: {} with fitness {:.3}, rmse {:.2} mm, see-through {:.3}, outline continuation {:.2}, under the table {:.2}, inside another object {:.3}, scan inside its holes {:.2}, largest seen-through group {} points{}; thresholds: fitness {:.2} (CAD {:.2}), rmse {:.2} mm)",
                 b.model_name,
                 b.fitness,
                 b.rmse * 1e3,
@@ -192,6 +192,8 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
                 b.continuation,
                 b.under_table,
                 b.embedded,
+                b.filled_holes,
+                b.seen_through_group,
                 if b.ambiguous {
                     ", ambiguous: another pose explains the scene as well"
                 } else {

@@ -61,6 +61,11 @@ pub struct CandidateJson {
     /// The share of the model's points inside another object (behind a scene surface the model
     /// does not explain).
     pub embedded: f64,
+    /// CAD meshes: the share of the rays through the model's holes along which the scan has a
+    /// surface at the rim's level (where the part claims free space).
+    pub filled_holes: f64,
+    /// CAD meshes: the largest linked group of model points the sensor saw through.
+    pub seen_through_group: usize,
     /// CAD meshes: another pose explains the scene as well.
     pub ambiguous: bool,
     pub pose: PoseJson,
@@ -81,6 +86,8 @@ impl CandidateJson {
             continuation: c.continuation,
             under_table: c.under_table,
             embedded: c.embedded,
+            filled_holes: c.filled_holes,
+            seen_through_group: c.seen_through_group,
             ambiguous: c.ambiguous,
             pose: PoseJson::new(&c.scene_from_model),
         }
