@@ -30,11 +30,7 @@ fn main() {
                 println!("{} {} none", s.scene_id, im.im_id);
                 continue;
             };
-            let err = im.gt.iter().find(|g| g.obj_id == oid).map(|g| {
-                let (dr, dt) =
-                    partloc_core::transform::pose_error(&g.camera_from_model, &c.scene_from_model);
-                (dr.to_degrees(), dt * 1e3)
-            });
+            let err = common::gt_error(im, oid, &c.scene_from_model);
             // Penetration of the model into the table: its lowest points' signed heights (mm).
             let pen = |pose: &partloc_core::Isometry3| {
                 scene.plane.map_or((f64::NAN, f64::NAN), |(n, d)| {

@@ -19,7 +19,6 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use partloc_core::{Point3f, Vector3f};
-use partloc_locate::locate;
 use partloc_locate::plausibility::{HoleSettings, filled_holes};
 use partloc_locate::visibility::visible_points;
 
@@ -34,46 +33,26 @@ fn main() {
     config.decision.max_filled_holes = 1.0;
     config.decision.max_seen_through_group = 100_000;
     let model = common::cad_model(&ds, oid, &config);
-    let only: Option<Vec<u32>> = std::env::var("HOLE_IMS")
-        .ok()
-        .map(|v| v.split(',').filter_map(|x| x.parse().ok()).collect());
+    let only = common::images_from_env();
     println!(
         "scene im err_deg err_mm fitness holes filled fraction pipeline see_through cont embedded hmin_mm"
     );
-    for s in &ds.scenes {
-        for im in &s.images {
-            if only.as_ref().is_some_and(|o| !o.contains(&im.im_id))
-                || !im.gt.is_empty() && !im.gt.iter().any(|g| g.obj_id == oid)
-            {
-                continue;
-            }
-            let Ok(scene) = common::scene_of(im, model.voxel, &config) else {
-                continue;
-            };
-            let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();
+    common::for_each_located(
+        &ds,
+        oid,
+        &model,
+        &config,
+        only.as_deref(),
+        |sid, im, scene, r| {
             let Some(c) = r.found.as_ref() else {
-                continue;
+                return;
             };
-            let (dr, dt) = im
-                .gt
-                .iter()
-                .find(|g| g.obj_id == oid)
-                .map(|g| {
-                    partloc_core::transform::pose_error(&g.camera_from_model, &c.scene_from_model)
-                })
-                .map_or((f64::NAN, f64::NAN), |(r, t)| (r.to_degrees(), t * 1e3));
+            let (dr, dt) =
+                common::gt_error(im, oid, &c.scene_from_model).unwrap_or((f64::NAN, f64::NAN));
             let pose = c.scene_from_model;
             let t = pose.cast::<f32>();
             let all: Vec<Point3f> = model.dense_points.iter().map(|p| t * p).collect();
-            let normals: Vec<Vector3f> = (0..model.dense_points.len())
-                .map(|i| {
-                    model
-                        .dense_normals
-                        .get(i)
-                        .copied()
-                        .unwrap_or_else(Vector3f::z)
-                })
-                .collect();
+            let normals = common::dense_normals(&model);
             let vis = visible_points(
                 &model.dense_points,
                 &normals,
@@ -116,7 +95,7 @@ fn main() {
             });
             println!(
                 "{} {} {dr:.1} {dt:.1} {:.3} {} {} {:.3} {:.3} {:.3} {:.3} {:.3} {hmin:.1} {}",
-                s.scene_id,
+                sid,
                 im.im_id,
                 c.fitness,
                 fill.holes,
@@ -128,6 +107,6 @@ fn main() {
                 c.embedded,
                 c.seen_through_group
             );
-        }
-    }
+        },
+    );
 }

@@ -20,7 +20,7 @@
 use partloc_cloud::KdTree;
 use partloc_core::knn::NearestNeighbors;
 use partloc_core::{Point3f, Vector3f};
-use partloc_locate::{Model, Scene, locate};
+use partloc_locate::{Model, Scene};
 
 mod common;
 
@@ -33,117 +33,94 @@ fn main() {
     println!(
         "scene im found err_deg err_mm hmin_mm vis e10 e20 e40 e10v e20v e40v support_mm cont concave"
     );
-    for s in &ds.scenes {
-        for im in &s.images {
-            if !im.gt.is_empty() && !im.gt.iter().any(|g| g.obj_id == oid) {
-                continue;
-            }
-            let Ok(scene) = common::scene_of(im, model.voxel, &config) else {
-                continue;
-            };
-            let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();
-            let Some(c) = r.found.as_ref() else {
-                println!("{} {} 0", s.scene_id, im.im_id);
-                continue;
-            };
-            let err = im.gt.iter().find(|g| g.obj_id == oid).map(|g| {
-                let (dr, dt) =
-                    partloc_core::transform::pose_error(&g.camera_from_model, &c.scene_from_model);
-                (dr.to_degrees(), dt * 1e3)
-            });
-            let t = c.scene_from_model.cast::<f32>();
-            let world: Vec<Point3f> = model.dense_points.iter().map(|p| t * p).collect();
-            let hmin = scene.plane.map_or(f64::NAN, |(n, d)| {
-                world
-                    .iter()
-                    .map(|p| n.dot(&p.coords.cast::<f64>()) + d)
-                    .fold(f64::INFINITY, f64::min)
-                    * 1e3
-            });
-            let normals: Vec<Vector3f> = (0..model.dense_points.len())
-                .map(|i| {
-                    model
-                        .dense_normals
-                        .get(i)
-                        .copied()
-                        .unwrap_or_else(Vector3f::z)
-                })
+    common::for_each_located(&ds, oid, &model, &config, None, |sid, im, scene, r| {
+        let Some(c) = r.found.as_ref() else {
+            println!("{} {} 0", sid, im.im_id);
+            return;
+        };
+        let err = common::gt_error(im, oid, &c.scene_from_model);
+        let t = c.scene_from_model.cast::<f32>();
+        let world: Vec<Point3f> = model.dense_points.iter().map(|p| t * p).collect();
+        let hmin = scene.plane.map_or(f64::NAN, |(n, d)| {
+            world
+                .iter()
+                .map(|p| n.dot(&p.coords.cast::<f64>()) + d)
+                .fold(f64::INFINITY, f64::min)
+                * 1e3
+        });
+        let normals: Vec<Vector3f> = (0..model.dense_points.len())
+            .map(|i| model.dense_normal(i))
+            .collect();
+        let vis = partloc_locate::visibility::visible_points(
+            &model.dense_points,
+            &normals,
+            &c.scene_from_model,
+            &scene.viewpoint,
+            model.voxel / 3.0,
+        );
+        let e = embedded(&model, scene, &world, config.refine.fine_distance);
+        let nv = vis.len().max(1) as f64;
+        let cont = {
+            let vis_world: Vec<Point3f> = vis.iter().map(|&i| world[i]).collect();
+            let vis_n: Vec<Vector3f> = vis.iter().map(|&i| t.rotation * normals[i]).collect();
+            let centre = t * Point3f::origin();
+            let radius = (model.diameter * 0.5 + 3.0 * model.voxel) as f32;
+            let around: Vec<Point3f> = scene
+                .dense_points
+                .iter()
+                .filter(|p| (*p - centre).norm() <= radius + 0.03)
+                .copied()
                 .collect();
-            let vis = partloc_locate::visibility::visible_points(
-                &model.dense_points,
-                &normals,
-                &c.scene_from_model,
+            let dist = (c.scene_from_model.translation.vector - scene.viewpoint.coords)
+                .norm()
+                .max(0.05);
+            let table = scene.plane;
+            let band = scene.plane_band;
+            partloc_locate::visibility::silhouette_continuation(
+                &vis_world,
+                &vis_n,
+                &around,
                 &scene.viewpoint,
-                model.voxel / 3.0,
-            );
-            let e = embedded(&model, &scene, &world, config.refine.fine_distance);
-            let nv = vis.len().max(1) as f64;
-            let cont = {
-                let vis_world: Vec<Point3f> = vis.iter().map(|&i| world[i]).collect();
-                let vis_n: Vec<Vector3f> = vis.iter().map(|&i| t.rotation * normals[i]).collect();
-                let centre = t * Point3f::origin();
-                let radius = (model.diameter * 0.5 + 3.0 * model.voxel) as f32;
-                let around: Vec<Point3f> = scene
-                    .dense_points
-                    .iter()
-                    .filter(|p| (*p - centre).norm() <= radius + 0.03)
-                    .copied()
-                    .collect();
-                let dist = (c.scene_from_model.translation.vector - scene.viewpoint.coords)
-                    .norm()
-                    .max(0.05);
-                let table = scene.plane;
-                let band = scene.plane_band;
-                partloc_locate::visibility::silhouette_continuation(
-                    &vis_world,
-                    &vis_n,
-                    &around,
-                    &scene.viewpoint,
-                    (model.voxel / dist) as f32,
-                    (1.5 * model.voxel) as f32,
-                    |p| {
-                        table.is_some_and(|(n, d)| {
-                            (n.dot(&p.coords.cast::<f64>()) + d).abs() <= band
-                        })
-                    },
-                )
-            };
-            let sup = support_gap(
+                (model.voxel / dist) as f32,
+                (1.5 * model.voxel) as f32,
+                |p| table.is_some_and(|(n, d)| (n.dot(&p.coords.cast::<f64>()) + d).abs() <= band),
+            )
+        };
+        let sup = support_gap(
+            &model,
+            scene,
+            &c.scene_from_model,
+            config.refine.fine_distance,
+        );
+        let n = world.len() as f64;
+        println!(
+            "{} {} 1 {} {hmin:.1} {} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {sup:.1} {:.4} {:.4} {:.4}",
+            sid,
+            im.im_id,
+            err.map_or("- -".to_string(), |(r, t)| format!("{r:.2} {t:.2}")),
+            vis.len(),
+            e[0] as f64 / n,
+            e[1] as f64 / n,
+            e[2] as f64 / n,
+            e[0] as f64 / nv,
+            e[1] as f64 / nv,
+            e[2] as f64 / nv,
+            cont.fraction(),
+            flush(
                 &model,
-                &scene,
+                scene,
                 &c.scene_from_model,
-                config.refine.fine_distance,
-            );
-            let n = world.len() as f64;
-            println!(
-                "{} {} 1 {} {hmin:.1} {} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {sup:.1} {:.4} {:.4} {:.4}",
-                s.scene_id,
-                im.im_id,
-                err.map_or("- -".to_string(), |(r, t)| format!("{r:.2} {t:.2}")),
-                vis.len(),
-                e[0] as f64 / n,
-                e[1] as f64 / n,
-                e[2] as f64 / n,
-                e[0] as f64 / nv,
-                e[1] as f64 / nv,
-                e[2] as f64 / nv,
-                cont.fraction(),
-                flush(
-                    &model,
-                    &scene,
-                    &c.scene_from_model,
-                    &vis,
-                    config.refine.fine_distance
-                ) / nv,
-                in_hull(
-                    &model,
-                    &scene,
-                    &c.scene_from_model,
-                    config.refine.fine_distance
-                ) / nv,
-            );
-        }
-    }
+                &vis,
+                config.refine.fine_distance
+            ) / nv,
+            in_hull(
+                &model,
+                scene,
+                &c.scene_from_model,
+                config.refine.fine_distance
+            ) / nv,
+        );
+    });
 }
 
 /// Counts of model points (scene frame) behind an unexplained scene surface by more than 6 mm
@@ -224,12 +201,7 @@ fn support_gap(model: &Model, scene: &Scene, pose: &partloc_core::Isometry3, fin
     let h = |p: &Point3f| up.dot(&p.coords) + d;
     let low: Vec<usize> = (0..world.len())
         .filter(|&i| {
-            let nn = t.rotation
-                * model
-                    .dense_normals
-                    .get(i)
-                    .copied()
-                    .unwrap_or_else(Vector3f::z);
+            let nn = t.rotation * model.dense_normal(i);
             nn.dot(&up) < -0.3
         })
         .collect();
@@ -298,11 +270,7 @@ fn flush(
         vis_tree.within_radius(&q, r, &mut nb);
         let on_plane = nb.iter().any(|m| {
             let i = vis[m.index];
-            let n = model
-                .dense_normals
-                .get(i)
-                .copied()
-                .unwrap_or_else(Vector3f::z);
+            let n = model.dense_normal(i);
             n.dot(&(q - model.dense_points[i])).abs() <= fine as f32
         });
         if on_plane {

@@ -28,15 +28,7 @@ fn main() {
     let pose = c.scene_from_model;
     let t = pose.cast::<f32>();
     let world: Vec<Point3f> = model.dense_points.iter().map(|p| t * p).collect();
-    let normals: Vec<_> = (0..model.dense_points.len())
-        .map(|i| {
-            model
-                .dense_normals
-                .get(i)
-                .copied()
-                .unwrap_or_else(partloc_core::Vector3f::z)
-        })
-        .collect();
+    let normals = common::dense_normals(&model);
     let vis = visible_points(
         &model.dense_points,
         &normals,

@@ -18,9 +18,8 @@
 //! env `HOLE_IMS=3,17`: only those image ids.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use partloc_core::Point3f;
 use partloc_core::knn::NearestNeighbors;
-use partloc_core::{Point3f, Vector3f};
-use partloc_locate::locate;
 use partloc_locate::visibility::{RayCheck, ray_check, visible_points};
 
 mod common;
@@ -31,43 +30,23 @@ fn main() {
     let oid: u32 = args[2].parse().unwrap();
     let config = common::config_arg(args.get(3));
     let model = common::cad_model(&ds, oid, &config);
-    let only: Option<Vec<u32>> = std::env::var("HOLE_IMS")
-        .ok()
-        .map(|v| v.split(',').filter_map(|x| x.parse().ok()).collect());
+    let only = common::images_from_env();
     println!("scene im err_deg err_mm fitness visible st largest wide_n wide_spread_mm");
-    for s in &ds.scenes {
-        for im in &s.images {
-            if only.as_ref().is_some_and(|o| !o.contains(&im.im_id))
-                || !im.gt.is_empty() && !im.gt.iter().any(|g| g.obj_id == oid)
-            {
-                continue;
-            }
-            let Ok(scene) = common::scene_of(im, model.voxel, &config) else {
-                continue;
-            };
-            let r = locate(&scene, std::slice::from_ref(&model), &config).unwrap();
+    common::for_each_located(
+        &ds,
+        oid,
+        &model,
+        &config,
+        only.as_deref(),
+        |sid, im, scene, r| {
             let Some(c) = r.found.as_ref() else {
-                continue;
+                return;
             };
-            let (dr, dt) = im
-                .gt
-                .iter()
-                .find(|g| g.obj_id == oid)
-                .map(|g| {
-                    partloc_core::transform::pose_error(&g.camera_from_model, &c.scene_from_model)
-                })
-                .map_or((f64::NAN, f64::NAN), |(r, t)| (r.to_degrees(), t * 1e3));
+            let (dr, dt) =
+                common::gt_error(im, oid, &c.scene_from_model).unwrap_or((f64::NAN, f64::NAN));
             let pose = c.scene_from_model;
             let t = pose.cast::<f32>();
-            let normals: Vec<Vector3f> = (0..model.dense_points.len())
-                .map(|i| {
-                    model
-                        .dense_normals
-                        .get(i)
-                        .copied()
-                        .unwrap_or_else(Vector3f::z)
-                })
-                .collect();
+            let normals = common::dense_normals(&model);
             let vis = visible_points(
                 &model.dense_points,
                 &normals,
@@ -95,7 +74,7 @@ fn main() {
             let (largest, wide) = groups(&st, (1.5 * model.voxel / 2.5) as f32);
             println!(
                 "{} {} {dr:.1} {dt:.1} {:.3} {} {} {largest} {} {:.2}",
-                s.scene_id,
+                sid,
                 im.im_id,
                 c.fitness,
                 world.len(),
@@ -103,8 +82,8 @@ fn main() {
                 wide.0,
                 wide.1 * 1e3
             );
-        }
-    }
+        },
+    );
 }
 
 /// Groups of `points` linked at `link`: the largest group's size, and the size and spread of

@@ -37,17 +37,10 @@ fn main() {
             let Some(c) = r.found.as_ref() else {
                 continue;
             };
-            let err =
-                im.gt
-                    .iter()
-                    .find(|g| g.obj_id == oid)
-                    .map_or("absent absent".to_string(), |g| {
-                        let (dr, dt) = partloc_core::transform::pose_error(
-                            &g.camera_from_model,
-                            &c.scene_from_model,
-                        );
-                        format!("{:.2} {:.2}", dr.to_degrees(), dt * 1e3)
-                    });
+            let err = common::gt_error(im, oid, &c.scene_from_model)
+                .map_or("absent absent".to_string(), |(dr, dt)| {
+                    format!("{dr:.2} {dt:.2}")
+                });
             let pose = c.scene_from_model;
             let t = pose.cast::<f32>();
             let vis = visible_points(

@@ -106,7 +106,7 @@ impl Model {
     }
 
     /// The normal of dense point `i` ((0, 0, 1) where the model has none).
-    pub(crate) fn dense_normal(&self, i: usize) -> Vector3f {
+    pub fn dense_normal(&self, i: usize) -> Vector3f {
         self.dense_normals
             .get(i)
             .copied()

@@ -1810,13 +1810,17 @@ fn score_candidate(
     // `plausibility::far_see_through`).
     let mut see_through = see_through;
     let mut seen_through_far = false;
-    // The points seen through, for the group test below.
-    let mut seen: Vec<Point3f> = world
-        .iter()
-        .zip(&rays)
-        .filter(|(_, r)| **r == RayCheck::SeeThrough)
-        .map(|(p, _)| *p)
-        .collect();
+    // The points seen through, for the group test below (CAD meshes).
+    let mut seen: Vec<Point3f> = if model.kind == ModelKind::Surface {
+        world
+            .iter()
+            .zip(&rays)
+            .filter(|(_, r)| **r == RayCheck::SeeThrough)
+            .map(|(p, _)| *p)
+            .collect()
+    } else {
+        Vec::new()
+    };
     if accepted && model.kind == ModelKind::Surface {
         let empty: Vec<Point3f> = world
             .iter()
@@ -1840,16 +1844,22 @@ fn score_candidate(
         seen_through_far = see_through > config.decision.max_see_through;
     }
     timings.push("refine_far_rays", sw.lap());
+    // The normals of `world` (CAD meshes that pass the checks so far: the outline and hole
+    // tests below).
+    let world_normals: Vec<Vector3f> = if accepted && model.kind == ModelKind::Surface {
+        self_visible
+            .iter()
+            .map(|&i| t.rotation * model.dense_normal(i))
+            .collect()
+    } else {
+        Vec::new()
+    };
     let mut continuation = 0.0;
     // CAD surfaces only: a recorded view carries the bits of table and clutter its segmentation
     // left around the part, which continue the scene at its outline by construction.
     if accepted && model.kind == ModelKind::Surface {
         let table = scene.plane;
         let band = scene.plane_band;
-        let world_normals: Vec<Vector3f> = self_visible
-            .iter()
-            .map(|&i| t.rotation * model.dense_normal(i))
-            .collect();
         let c = crate::visibility::silhouette_continuation(
             &world,
             &world_normals,
@@ -1886,15 +1896,11 @@ fn score_candidate(
     // free space (see `plausibility::filled_holes`).
     if accepted && model.kind == ModelKind::Surface {
         let all: Vec<Point3f> = model.dense_points.iter().map(|p| t * p).collect();
-        let normals: Vec<Vector3f> = self_visible
-            .iter()
-            .map(|&i| t.rotation * model.dense_normal(i))
-            .collect();
         let cell_rad = (model.voxel / 2.0 / dist) as f32;
         let fill = crate::plausibility::filled_holes(
             &all,
             &world,
-            &normals,
+            &world_normals,
             &local.around,
             &scene.viewpoint,
             &crate::plausibility::HoleSettings {

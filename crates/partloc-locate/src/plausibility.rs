@@ -392,35 +392,14 @@ pub fn filled_holes(
 /// of a few points across, a feature of the part predicted where the scan shows what lies
 /// behind it (pins hanging over the table) is one group as large as the feature.
 pub fn largest_group(points: &[Point3f], link: f32) -> usize {
-    use partloc_core::knn::NearestNeighbors;
     let Ok(tree) = partloc_cloud::KdTree::new(points) else {
         return 0;
     };
-    let mut grouped = vec![false; points.len()];
-    let mut largest = 0;
-    let mut near = Vec::new();
-    let mut members = Vec::new();
-    for seed in 0..points.len() {
-        if grouped[seed] {
-            continue;
-        }
-        grouped[seed] = true;
-        members.clear();
-        members.push(seed);
-        let mut k = 0;
-        while k < members.len() {
-            tree.within_radius(&points[members[k]], link, &mut near);
-            for n in &near {
-                if !grouped[n.index] {
-                    grouped[n.index] = true;
-                    members.push(n.index);
-                }
-            }
-            k += 1;
-        }
-        largest = largest.max(members.len());
-    }
-    largest
+    crate::cluster::euclidean_clusters(points, &tree, link, 1)
+        .iter()
+        .map(Vec::len)
+        .max()
+        .unwrap_or(0)
 }
 
 #[cfg(test)]
