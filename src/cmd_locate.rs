@@ -58,10 +58,16 @@ pub struct LocateArgs {
     #[arg(long)]
     pub no_timings: bool,
     /// Hand-eye result (partloc JSON, easy_handeye-style YAML) giving `base_from_camera` of a
-    /// fixed camera: the scene is then taken to be in the camera frame and the pose is also
-    /// reported in the robot base frame (`pose_base` = base_from_camera * camera_from_model).
+    /// fixed camera. A scene in the camera frame is reported in the robot base frame too
+    /// (`pose_base` = base_from_camera * camera_from_model); a scene already in the base frame
+    /// (its points in view of the camera's position, not of the origin) takes the camera's
+    /// position as the sensor position.
     #[arg(long)]
     pub camera_pose: Option<PathBuf>,
+    /// Sensor position in the scene's frame, metres (`X,Y,Z`), for a cloud that does not record
+    /// it (no PCD VIEWPOINT, invalid points removed) and is not in the camera frame.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_point)]
+    pub viewpoint: Option<[f64; 3]>,
     /// Write a PNG of the model drawn at the found pose (green; the best rejected candidate in
     /// red with a red frame) over the scene: the cloud's own raster (colours, or depth as
     /// colour) for an organized cloud, else a virtual view from the sensor position. With
@@ -97,6 +103,28 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
     let mut timings = Timings::default();
     let (scene_cloud, scene_unit) = load_scene(&scene_path, args.scene_units)?;
     timings.push("read_scene", t0.elapsed().as_secs_f64() * 1e3);
+    if let Some(v) = args.viewpoint {
+        config.scene.viewpoint = Some(v);
+    }
+    // A cloud in the robot's base frame given with the camera's pose: the camera's position
+    // is the sensor position, and the poses found are already in the base frame.
+    let mut scene_in_base_frame = false;
+    let sensor = partloc_locate::SensorViewpoint::of(&scene_cloud, &config.scene);
+    if let Some(b) = &base_from_camera
+        && !sensor.known
+    {
+        let camera = Point3::from(b.translation.vector);
+        let spread = |v: &Point3<f64>| sensor.spread_deg(&scene_cloud, v).unwrap_or(f64::INFINITY);
+        let (from_origin, from_camera) = (spread(&Point3::origin()), spread(&camera));
+        if from_camera <= partloc_locate::MAX_VIEW_HALF_ANGLE_DEG {
+            eprintln!(
+                "scene {}: in the robot's base frame (its points spread {from_camera:.0} deg around the camera of --camera-pose, {from_origin:.0} deg around the origin); the camera's position is the sensor position",
+                scene_path.display()
+            );
+            config.scene.viewpoint = Some([camera.x, camera.y, camera.z]);
+            scene_in_base_frame = true;
+        }
+    }
     let t1 = Instant::now();
     let mut models = Vec::new();
     let mut model_units = Vec::new();
@@ -148,7 +176,26 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
         report.viewpoint = [scene.viewpoint.x, scene.viewpoint.y, scene.viewpoint.z];
         report.viewpoint_source = scene.viewpoint_source.to_string();
         if let (Some(b), Some(c)) = (&base_from_camera, &result.found) {
-            report.pose_base = Some(crate::output::PoseJson::new(&(b * c.scene_from_model)));
+            let base_from_model = if scene_in_base_frame {
+                c.scene_from_model
+            } else {
+                b * c.scene_from_model
+            };
+            report.pose_base = Some(crate::output::PoseJson::new(&base_from_model));
+        }
+        report.viewpoint_warning = scene.viewpoint_warning.clone();
+        // Measured for the report only (3 ms on a full D415 scan).
+        let resolution = partloc_cloud::scan_resolution(
+            &scene.dense_points,
+            &scene.viewpoint,
+            config.scene.max_range,
+        );
+        if let Some(r) = &resolution {
+            report.scan_focal_px = Some(r.focal_px);
+            report.footprint_mm_at_part = result.best().map(|c| {
+                let range = (c.scene_from_model.translation.vector - scene.viewpoint.coords).norm();
+                r.footprint(range) * 1e3
+            });
         }
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -424,4 +471,24 @@ fn render_locate_png(
         backdrop.how
     );
     Ok(())
+}
+
+/// Parses `X,Y,Z` (metres) for `--viewpoint`.
+fn parse_point(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|t| {
+            t.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("'{t}' is not a number"))
+        })
+        .collect::<Result<_, _>>()?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok([x, y, z]),
+        [_, _, _] => Err("coordinates must be finite".to_string()),
+        _ => Err(format!(
+            "expected X,Y,Z (three numbers), got {} values",
+            v.len()
+        )),
+    }
 }

@@ -111,6 +111,15 @@ pub struct LocateJson {
     pub model_units: Vec<String>,
     pub viewpoint: [f64; 3],
     pub viewpoint_source: String,
+    /// The scan's angular resolution measured from its planar patches (focal length, pixels),
+    /// and the pixel spacing it gives at the reported part's range (millimetres).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scan_focal_px: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub footprint_mm_at_part: Option<f64>,
+    /// Why the sensor position is doubtful or unknown (then nothing is found), when it is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub viewpoint_warning: Option<String>,
     pub candidates: Vec<CandidateJson>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub timings_ms: Option<TimingsJson>,
@@ -133,6 +142,9 @@ impl LocateJson {
             model_units: Vec::new(),
             viewpoint: [0.0; 3],
             viewpoint_source: String::new(),
+            viewpoint_warning: None,
+            scan_focal_px: None,
+            footprint_mm_at_part: None,
             candidates: result.candidates.iter().map(CandidateJson::new).collect(),
             timings_ms: timings.map(TimingsJson),
         }

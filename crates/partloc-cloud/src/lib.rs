@@ -30,6 +30,9 @@
 //!   `Hybrid { radius, max_nn }`.
 //! - [`compute_fpfh`]`(points, normals, index, radius, max_nn) -> Vec<[f32; 33]>` and
 //!   [`compute_fpfh_for`] (a subset of query points, neighbourhoods from the full cloud).
+//! - [`scan_resolution`]`(points, viewpoint, max_range) -> Option<ScanResolution>`: the scan's
+//!   angular resolution (focal length in pixels) from the density of its planar patches;
+//!   [`ScanResolution::footprint`]`(range)`, the pixel spacing on a surface at that range.
 //! - [`sample_mesh_uniform`]`(mesh, n, seed)`, [`sample_mesh_poisson_disk`]`(mesh, n, seed)`,
 //!   [`sample_mesh_with_spacing`]`(mesh, spacing, seed)` `-> Result<PointCloud, _>`, with
 //!   triangle normals.
@@ -69,6 +72,7 @@ pub mod kdtree;
 pub mod normals;
 pub mod plane;
 mod radix;
+pub mod resolution;
 pub mod sample;
 
 pub use batch::{BatchNeighbors, NeighborLists, RadiusGrid, Search};
@@ -78,6 +82,7 @@ pub use normals::{
     NormalSearch, estimate_normals, estimate_normals_with_curvature, orient_normals_towards,
 };
 pub use plane::{Plane, PlaneFit, PlaneOptions, segment_plane, segment_plane_with};
+pub use resolution::{ScanResolution, scan_resolution};
 pub use sample::{sample_mesh_poisson_disk, sample_mesh_uniform, sample_mesh_with_spacing};
 
 /// Errors of the cloud-processing functions.

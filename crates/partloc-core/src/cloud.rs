@@ -23,6 +23,10 @@ pub struct PointCloud {
     pub width: usize,
     /// Rows of an organized cloud; 1 for an unorganized one.
     pub height: usize,
+    /// Position of the sensor that recorded the cloud, in the cloud's frame (metres), when the
+    /// file records it (a PCD `VIEWPOINT` other than the default). Visibility and free-space
+    /// reasoning need it; `None` means unknown, not the origin.
+    pub sensor_origin: Option<nalgebra::Point3<f64>>,
 }
 
 impl PointCloud {
@@ -105,6 +109,7 @@ impl PointCloud {
                 .map(|v| indices.iter().map(|&i| v[i]).collect()),
             width,
             height: 1,
+            sensor_origin: self.sensor_origin,
         }
     }
 
@@ -132,6 +137,9 @@ impl PointCloud {
                 *n = r * *n;
             }
         }
+        if let Some(o) = &mut self.sensor_origin {
+            *o = target_from_source * *o;
+        }
     }
 
     /// Returns a transformed copy.
@@ -145,6 +153,9 @@ impl PointCloud {
     pub fn scale(&mut self, factor: f32) {
         for p in &mut self.points {
             p.coords *= factor;
+        }
+        if let Some(o) = &mut self.sensor_origin {
+            o.coords *= factor as f64;
         }
     }
 
@@ -166,7 +177,8 @@ impl PointCloud {
         (n > 0).then(|| nalgebra::Point3::from(s / n as f64))
     }
 
-    /// Appends another cloud; attributes present in only one of the two are dropped.
+    /// Appends another cloud; attributes present in only one of the two are dropped, and so is
+    /// the sensor origin unless both share it.
     pub fn extend(&mut self, other: &PointCloud) {
         fn merge<T: Clone>(a: &mut Option<Vec<T>>, b: &Option<Vec<T>>) {
             match (a.as_mut(), b) {
@@ -183,6 +195,9 @@ impl PointCloud {
         merge(&mut self.normals, &other.normals);
         merge(&mut self.colors, &other.colors);
         merge(&mut self.intensity, &other.intensity);
+        if self.sensor_origin != other.sensor_origin {
+            self.sensor_origin = None;
+        }
         self.points.extend_from_slice(&other.points);
         self.width = self.points.len();
         self.height = 1;

@@ -120,6 +120,8 @@ impl DepthProjector {
             intensity: None,
             width: self.width,
             height: self.height,
+            // A depth image's points are in the camera frame: the sensor is at the origin.
+            sensor_origin: Some(nalgebra::Point3::origin()),
         })
     }
 }

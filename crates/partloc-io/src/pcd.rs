@@ -542,6 +542,7 @@ impl Builder {
             intensity: self.intensity,
             width: h.width,
             height: h.height,
+            sensor_origin: sensor_origin(&h.viewpoint),
         }
     }
 }
@@ -761,6 +762,16 @@ pub fn parse_pcd(bytes: &[u8]) -> Result<PointCloud, FormatError> {
     }
 }
 
+/// The sensor position a `VIEWPOINT` records: `None` for the default `0 0 0 1 0 0 0`, which
+/// writers put in whether or not they know where the sensor was (PCL, ROS's `pcl_ros`); any
+/// other value, a rotation alone included, states the pose, so its translation is the sensor.
+fn sensor_origin(viewpoint: &[f64; 7]) -> Option<nalgebra::Point3<f64>> {
+    const DEFAULT: [f64; 7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
+    let finite = viewpoint.iter().all(|v| v.is_finite());
+    (finite && *viewpoint != DEFAULT)
+        .then(|| nalgebra::Point3::new(viewpoint[0], viewpoint[1], viewpoint[2]))
+}
+
 /// Reads a PCD file; errors name the file.
 pub fn read_pcd(path: impl AsRef<Path>) -> Result<PointCloud> {
     let path = path.as_ref();
@@ -816,7 +827,14 @@ pub fn to_pcd_bytes(cloud: &PointCloud, encoding: PcdEncoding) -> Result<Vec<u8>
     let _ = writeln!(out, "COUNT {}", vec!["1"; k].join(" "));
     let _ = writeln!(out, "WIDTH {}", cloud.width);
     let _ = writeln!(out, "HEIGHT {}", cloud.height);
-    let _ = writeln!(out, "VIEWPOINT 0 0 0 1 0 0 0");
+    match cloud.sensor_origin {
+        Some(o) if o != nalgebra::Point3::origin() => {
+            let _ = writeln!(out, "VIEWPOINT {} {} {} 1 0 0 0", o.x, o.y, o.z);
+        }
+        _ => {
+            let _ = writeln!(out, "VIEWPOINT 0 0 0 1 0 0 0");
+        }
+    }
     let _ = writeln!(out, "POINTS {n}");
     let _ = writeln!(out, "DATA {}", encoding.keyword());
     // The 4-byte words of point i, in field order.
@@ -1081,6 +1099,32 @@ mod tests {
             let back = parse_pcd(&bytes).unwrap();
             assert_eq!(back, c, "{enc:?}");
         }
+    }
+
+    /// The sensor origin travels through `VIEWPOINT`; the default header means unknown, and a
+    /// rotation alone states a pose (its translation, the origin, is the sensor).
+    #[test]
+    fn viewpoint_is_the_sensor_origin_and_the_default_is_unknown() {
+        let mut c = sample_cloud(5);
+        assert_eq!(
+            parse_pcd(&to_pcd_bytes(&c, PcdEncoding::Ascii).unwrap())
+                .unwrap()
+                .sensor_origin,
+            None
+        );
+        c.sensor_origin = Some(nalgebra::Point3::new(0.9637014, 0.02123857, -0.5));
+        for enc in [PcdEncoding::Ascii, PcdEncoding::Binary] {
+            let back = parse_pcd(&to_pcd_bytes(&c, enc).unwrap()).unwrap();
+            let o = back.sensor_origin.unwrap();
+            assert!(
+                (o - c.sensor_origin.unwrap()).norm() < 1e-12,
+                "{enc:?}: {o}"
+            );
+        }
+        let text = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\nHEIGHT 1\n\
+                    VIEWPOINT 0 0 0 0 1 0 0\nPOINTS 1\nDATA ascii\n1 2 3\n";
+        let back = parse_pcd(text.as_bytes()).unwrap();
+        assert_eq!(back.sensor_origin, Some(nalgebra::Point3::origin()));
     }
 
     #[test]

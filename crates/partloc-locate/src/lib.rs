@@ -63,7 +63,7 @@ pub use config::{
 pub use model::{Model, ModelKind};
 pub use model_file::{MODEL_FILE_MAGIC, MODEL_FILE_VERSION};
 pub use pipeline::{Candidate, LocateResult, Timings, chamfer_terms, evaluate_pose, locate};
-pub use scene::Scene;
+pub use scene::{MAX_VIEW_HALF_ANGLE_DEG, Scene, SensorViewpoint, view_spread_deg};
 
 /// Errors of the pipeline (the inputs cannot be used).
 #[derive(Debug, thiserror::Error)]

@@ -2115,6 +2115,13 @@ pub fn locate(
             Err(e) => tracing::info!("{e}"),
         }
     }
+    // Without the sensor's position the free-space and visibility evidence was computed from a
+    // guess: no pose is reported as found (the candidates keep their scores for inspection).
+    if !scene.viewpoint_known {
+        for c in &mut candidates {
+            c.accepted = false;
+        }
+    }
     let found = candidates
         .iter()
         .filter(|c| c.accepted)

@@ -15,6 +15,12 @@ pub struct Scene {
     pub viewpoint: Point3<f64>,
     /// How the viewpoint was obtained.
     pub viewpoint_source: &'static str,
+    /// False when no source gave the sensor's position and the origin cannot be it (see
+    /// [`view_spread_deg`]): visibility and free-space evidence are then meaningless, and
+    /// [`crate::locate`] reports every part as not found.
+    pub viewpoint_known: bool,
+    /// Why the viewpoint is doubtful, when it is (logged once as a warning).
+    pub viewpoint_warning: Option<String>,
     /// Number of points read.
     pub input_points: usize,
     /// Number of repeated invalid points removed.
@@ -87,6 +93,128 @@ fn repeated_point(points: &[Point3f]) -> Option<(Point3f, usize)> {
     (exact * 100 >= points.len()).then_some((p, exact))
 }
 
+/// The widest angle from the viewpoint at which a depth sensor records points, half its
+/// field of view: 75 deg (the widest common depth cameras, such as the Azure Kinect's wide mode
+/// at 120 deg across, see within 60-65 deg of their axis). A cloud whose points spread further
+/// around a viewpoint was not seen from it.
+pub const MAX_VIEW_HALF_ANGLE_DEG: f64 = 75.0;
+
+/// How far around `viewpoint` the finite `points` spread: the angle from their mean direction
+/// within which 98 % of them lie (a deterministic sample of at most about 20 000 points), in
+/// degrees. A cloud seen by a depth camera from `viewpoint` spreads by at most half its field
+/// of view (the thesis's D415 and Astra clouds in their camera frames: 28-31 deg); the same
+/// clouds in the robot's base frame, seen from its origin, 106-127 deg. `None` without points
+/// away from the viewpoint.
+pub fn view_spread_deg(points: &[Point3f], viewpoint: &Point3<f64>) -> Option<f64> {
+    let step = (points.len() / 20_000).max(1);
+    let vp = viewpoint.coords;
+    let dirs: Vec<nalgebra::Vector3<f64>> = points
+        .iter()
+        .step_by(step)
+        .filter(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
+        .filter_map(|p| (p.coords.cast::<f64>() - vp).try_normalize(1e-9))
+        .collect();
+    let mean = dirs
+        .iter()
+        .fold(nalgebra::Vector3::zeros(), |a, d| a + d)
+        .try_normalize(1e-9)?;
+    let mut angles: Vec<f64> = dirs
+        .iter()
+        .map(|d| d.dot(&mean).clamp(-1.0, 1.0).acos().to_degrees())
+        .collect();
+    let k = ((angles.len() as f64 * 0.98) as usize).min(angles.len() - 1);
+    angles.select_nth_unstable_by(k, f64::total_cmp);
+    Some(angles[k])
+}
+
+/// Where the sensor was when it recorded a cloud, and how that is known.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorViewpoint {
+    /// The sensor's position in the cloud's frame (metres).
+    pub position: Point3<f64>,
+    /// Where it came from.
+    pub source: &'static str,
+    /// False when no source gave it and the origin cannot be it.
+    pub known: bool,
+    /// Why it is doubtful or unknown, when it is.
+    pub warning: Option<String>,
+    /// The repeated invalid point (a recorder's stand-in for missing pixels) and its count.
+    pub invalid: Option<(Point3f, usize)>,
+}
+
+impl SensorViewpoint {
+    /// The sensor's position, from the most explicit source: the configuration (or
+    /// `--viewpoint`), the file's own record (PCD VIEWPOINT, a depth image's camera frame),
+    /// the invalid pixels a recorder wrote at the camera origin, and last the origin when the
+    /// points lie in view of it (a cloud in the camera frame, [`view_spread_deg`]).
+    pub fn of(cloud: &PointCloud, sc: &crate::SceneConfig) -> SensorViewpoint {
+        let invalid = if sc.remove_repeated_point {
+            repeated_point(&cloud.points)
+        } else {
+            None
+        };
+        let (position, source) = if let Some(v) = sc.viewpoint {
+            (Point3::new(v[0], v[1], v[2]), "configured")
+        } else if let Some(o) = cloud.sensor_origin {
+            (o, "recorded in the file (sensor origin)")
+        } else if let Some((p, _)) = invalid {
+            (p.cast::<f64>(), "repeated invalid point (camera origin)")
+        } else {
+            (Point3::origin(), "origin (camera frame)")
+        };
+        let mut v = SensorViewpoint {
+            position,
+            source,
+            known: true,
+            warning: None,
+            invalid,
+        };
+        let spread = v.spread_deg(cloud, &position);
+        let in_view = spread.is_some_and(|s| s <= MAX_VIEW_HALF_ANGLE_DEG);
+        let assumed = source == "origin (camera frame)";
+        v.known = in_view || !assumed;
+        v.warning = (!in_view).then(|| {
+            let spread = spread.map_or("all".to_string(), |s| format!("{s:.0} deg"));
+            if assumed {
+                format!(
+                    "the sensor position is unknown: the cloud records none (no PCD VIEWPOINT, no \
+                     repeated invalid point) and it is not in a camera frame (its points spread \
+                     {spread} around the origin; a depth camera sees within \
+                     {MAX_VIEW_HALF_ANGLE_DEG} deg of its axis). Visibility cannot be judged, so \
+                     no pose is reported: give the sensor position (--viewpoint X,Y,Z in the \
+                     cloud's frame, or --camera-pose for a cloud in the robot's base frame)"
+                )
+            } else {
+                format!(
+                    "the sensor position {:.3?} ({source}) is doubtful: the points spread \
+                     {spread} around it (a depth camera sees within {MAX_VIEW_HALF_ANGLE_DEG} \
+                     deg of its axis)",
+                    position.coords.as_slice()
+                )
+            }
+        });
+        v
+    }
+
+    /// [`view_spread_deg`] of the cloud's points around `position`, the repeated invalid point
+    /// left out.
+    pub fn spread_deg(&self, cloud: &PointCloud, position: &Point3<f64>) -> Option<f64> {
+        match self.invalid {
+            Some((p, _)) => {
+                let valid: Vec<Point3f> = cloud
+                    .points
+                    .iter()
+                    .step_by((cloud.points.len() / 40_000).max(1))
+                    .filter(|q| **q != p)
+                    .copied()
+                    .collect();
+                view_spread_deg(&valid, position)
+            }
+            None => view_spread_deg(&cloud.points, position),
+        }
+    }
+}
+
 impl Scene {
     /// Which viewing rays carry any scene data (see [`crate::visibility::RayCoverage`]), at
     /// 2 mrad (about a pixel of a 640 px wide depth image with a 70 degree field of view;
@@ -117,22 +245,21 @@ impl Scene {
         let mut sw = Stopwatch::start();
         let input_points = cloud.len();
         let sc = &config.scene;
-        let mut viewpoint = Point3::origin();
-        let mut viewpoint_source = "origin (camera frame assumed)";
-        let mut invalid_points = 0;
-        let mut invalid: Option<Point3f> = None;
-        if sc.remove_repeated_point
-            && let Some((p, n)) = repeated_point(&cloud.points)
-        {
-            invalid = Some(p);
-            invalid_points = n;
-            viewpoint = p.cast::<f64>();
-            viewpoint_source = "repeated invalid point (camera origin)";
+        let sensor = SensorViewpoint::of(cloud, sc);
+        if let Some(w) = &sensor.warning {
+            tracing::warn!("{w}");
         }
-        if let Some(v) = sc.viewpoint {
-            viewpoint = Point3::new(v[0], v[1], v[2]);
-            viewpoint_source = "configured";
-        }
+        let SensorViewpoint {
+            position: viewpoint,
+            source: viewpoint_source,
+            known: viewpoint_known,
+            warning: viewpoint_warning,
+            invalid,
+        } = sensor;
+        let (invalid, invalid_points) = match invalid {
+            Some((p, n)) => (Some(p), n),
+            None => (None, 0),
+        };
         let vp = viewpoint.cast::<f32>();
         let r2 = (sc.max_range * sc.max_range) as f32;
         let crop = sc.crop_min.zip(sc.crop_max).map(|(a, b)| {
@@ -278,6 +405,8 @@ impl Scene {
             clusters,
             viewpoint,
             viewpoint_source,
+            viewpoint_known,
+            viewpoint_warning,
             input_points,
             invalid_points,
             dense_points: dense.points,
@@ -313,6 +442,27 @@ mod tests {
         let (p, n) = repeated_point(&pts).unwrap();
         assert_eq!(p, marker);
         assert_eq!(n, 100);
+    }
+
+    /// Points inside a 30 deg cone around a viewpoint spread 30 deg (within the sampling) from
+    /// it; seen from a point among them, all around.
+    #[test]
+    fn view_spread_is_the_cone_of_the_points() {
+        let mut pts = Vec::new();
+        for i in 0..=40 {
+            for j in 0..=40 {
+                let (a, b) = ((i as f32 - 20.0) / 20.0, (j as f32 - 20.0) / 20.0);
+                if a * a + b * b <= 1.0 {
+                    let t = 30f32.to_radians().tan();
+                    pts.push(Point3f::new(a * t, b * t, 1.0) * (0.5 + 0.01 * j as f32));
+                }
+            }
+        }
+        let from_apex = view_spread_deg(&pts, &Point3::origin()).unwrap();
+        assert!((27.0..=30.5).contains(&from_apex), "{from_apex}");
+        let inside = view_spread_deg(&pts, &Point3::new(0.0, 0.0, 0.6)).unwrap();
+        assert!(inside > MAX_VIEW_HALF_ANGLE_DEG, "{inside}");
+        assert!(view_spread_deg(&[], &Point3::origin()).is_none());
     }
 
     #[test]
