@@ -465,6 +465,62 @@ mod tests {
         assert!(view_spread_deg(&[], &Point3::origin()).is_none());
     }
 
+    /// The sources in order: configured, recorded in the file, the repeated invalid point, the
+    /// origin when the points lie in view of it; otherwise unknown, with a warning.
+    #[test]
+    fn sensor_viewpoint_takes_the_most_explicit_source() {
+        let sc = crate::SceneConfig::default();
+        // A 40 x 40 cm table patch 0.6 m below the origin, seen from above.
+        let mut pts: Vec<Point3f> = (0..4000)
+            .map(|i| {
+                Point3f::new(
+                    (i % 63) as f32 * 0.006 - 0.2,
+                    (i / 63) as f32 * 0.006 - 0.2,
+                    -0.6,
+                )
+            })
+            .collect();
+        let cloud = PointCloud::from_points(pts.clone());
+        let v = SensorViewpoint::of(&cloud, &sc);
+        assert_eq!(
+            (v.source, v.known, v.warning.is_none()),
+            ("origin (camera frame)", true, true)
+        );
+        // Moved up around the origin (the origin in its plane): the origin cannot see it.
+        for p in &mut pts {
+            *p += Vector3f::new(0.0, 0.0, 0.6);
+        }
+        let mut cloud = PointCloud::from_points(pts.clone());
+        let v = SensorViewpoint::of(&cloud, &sc);
+        assert!(
+            !v.known && v.warning.as_ref().unwrap().contains("--viewpoint"),
+            "{v:?}"
+        );
+        // The recorder's marker at the camera, 0.6 m above the patch's centre.
+        let camera = Point3f::new(0.0, 0.0, 0.6);
+        let mut marked = pts.clone();
+        marked.extend(std::iter::repeat_n(camera, 200));
+        let v = SensorViewpoint::of(&PointCloud::from_points(marked), &sc);
+        assert_eq!(v.source, "repeated invalid point (camera origin)");
+        assert!(v.known && v.warning.is_none(), "{v:?}");
+        assert_eq!(v.invalid.map(|(_, n)| n), Some(200));
+        cloud.sensor_origin = Some(camera.cast::<f64>());
+        let v = SensorViewpoint::of(&cloud, &sc);
+        assert_eq!(
+            (v.source, v.position),
+            ("recorded in the file (sensor origin)", camera.cast())
+        );
+        assert!(v.known && v.warning.is_none());
+        let mut configured = sc.clone();
+        configured.viewpoint = Some([0.0, 0.0, 0.0]);
+        let v = SensorViewpoint::of(&cloud, &configured);
+        assert_eq!(v.source, "configured");
+        assert!(
+            v.known && v.warning.is_some(),
+            "a doubtful configured position is said"
+        );
+    }
+
     #[test]
     fn no_repeated_point_in_distinct_cloud() {
         let pts: Vec<Point3f> = (0..1000)
