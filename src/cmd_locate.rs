@@ -19,8 +19,20 @@ pub struct LocateArgs {
     #[arg(long = "model", required_unless_present = "bop")]
     pub models: Vec<PathBuf>,
     /// Scene cloud (.pcd or .ply).
-    #[arg(long, required_unless_present = "bop", conflicts_with = "bop")]
+    #[arg(long, required_unless_present_any = ["bop", "depth"], conflicts_with_all = ["bop", "depth"])]
     pub scene: Option<PathBuf>,
+    /// A depth image (16-bit PNG) as the scene, with `--camera`: its cloud in the camera's
+    /// optical frame, the sensor at the origin.
+    #[arg(long, requires = "camera", conflicts_with = "bop")]
+    pub depth: Option<PathBuf>,
+    /// The depth image's camera (ROS camera_info YAML, OpenCV YAML, or JSON such as a BOP
+    /// `camera.json`).
+    #[arg(long, requires = "depth")]
+    pub camera: Option<PathBuf>,
+    /// Millimetres per depth unit (1 for 16UC1 millimetre images, as ROS drivers publish);
+    /// default: the camera file's `depth_scale` (BOP), else 1.
+    #[arg(long, value_name = "MM", requires = "depth")]
+    pub depth_scale: Option<f64>,
     /// A BOP dataset: localize every target (its meshes are the models) and write `--out`.
     #[arg(long, requires = "out", conflicts_with = "models")]
     pub bop: Option<PathBuf>,
@@ -93,15 +105,21 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
         };
         return crate::cmd_locate_bop::run(root, &options, &config);
     }
-    let Some(scene_path) = args.scene.clone() else {
-        bail!("--scene is required without --bop");
+    let Some(scene_path) = args.scene.clone().or_else(|| args.depth.clone()) else {
+        bail!("--scene (or --depth with --camera) is required without --bop");
     };
     let base_from_camera = match &args.camera_pose {
         Some(p) => Some(partloc_io::robot_poses::read_camera_pose(p)?),
         None => None,
     };
     let mut timings = Timings::default();
-    let (scene_cloud, scene_unit) = load_scene(&scene_path, args.scene_units)?;
+    let (scene_cloud, scene_unit) = match (&args.depth, &args.camera) {
+        (Some(depth), Some(camera)) => (
+            crate::input::load_depth_scene(depth, camera, args.depth_scale)?,
+            LengthUnit::M,
+        ),
+        _ => load_scene(&scene_path, args.scene_units)?,
+    };
     timings.push("read_scene", t0.elapsed().as_secs_f64() * 1e3);
     if let Some(v) = args.viewpoint {
         config.scene.viewpoint = Some(v);
@@ -184,13 +202,7 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
             report.pose_base = Some(crate::output::PoseJson::new(&base_from_model));
         }
         report.viewpoint_warning = scene.viewpoint_warning.clone();
-        // Measured for the report only (3 ms on a full D415 scan).
-        let resolution = partloc_cloud::scan_resolution(
-            &scene.dense_points,
-            &scene.viewpoint,
-            config.scene.max_range,
-        );
-        if let Some(r) = &resolution {
+        if let Some(r) = &scene.resolution {
             report.scan_focal_px = Some(r.focal_px);
             report.footprint_mm_at_part = result.best().map(|c| {
                 let range = (c.scene_from_model.translation.vector - scene.viewpoint.coords).norm();
@@ -230,26 +242,42 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
                     );
                 }
             }
-            (None, Some(b)) => println!(
-                "not found (best: {} with fitness {:.3}, rmse {:.2} mm, see-through {:.3}, outline continuation {:.2}, under the table {:.2}, inside another object {:.3}, scan inside its holes {:.2}, largest seen-through group {} points{}; thresholds: fitness {:.2} (CAD {:.2}), rmse {:.2} mm)",
-                b.model_name,
-                b.fitness,
-                b.rmse * 1e3,
-                b.see_through,
-                b.continuation,
-                b.under_table,
-                b.embedded,
-                b.filled_holes,
-                b.seen_through_group,
-                if b.ambiguous {
-                    ", ambiguous: another pose explains the scene as well"
-                } else {
-                    ""
-                },
-                config.decision.min_fitness,
-                config.decision.min_fitness_cad,
-                config.decision.max_rmse * 1e3
-            ),
+            (None, Some(b)) => {
+                let refused: Vec<String> = b
+                    .checks
+                    .iter()
+                    .filter(|k| !k.passed)
+                    .map(|k| {
+                        format!(
+                            "{} {:.4} (limit {:.4}, {})",
+                            k.evidence, k.value, k.limit, k.key
+                        )
+                    })
+                    .collect();
+                println!(
+                    "not found (best: {} with fitness {:.3}, rmse {:.2} mm; refused by {})",
+                    b.model_name,
+                    b.fitness,
+                    b.rmse * 1e3,
+                    if refused.is_empty() {
+                        "ranking".to_string()
+                    } else {
+                        refused.join(", ")
+                    }
+                );
+                if let Some(r) = &b.rival {
+                    let t = r.scene_from_model.translation.vector;
+                    println!(
+                        "  ambiguous: another pose at t = [{:.4}, {:.4}, {:.4}] m, {:.1} deg away, explains the scan within {:.1} % (fitness {:.3})",
+                        t.x,
+                        t.y,
+                        t.z,
+                        r.rotation_deg,
+                        (r.cost_ratio - 1.0) * 100.0,
+                        r.fitness
+                    );
+                }
+            }
             (None, None) => println!("not found (no hypothesis)"),
         }
     }

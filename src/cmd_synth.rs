@@ -10,7 +10,7 @@ use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use partloc_core::{LengthUnit, TriangleMesh};
 use partloc_io::bop::{self, BopFrame, BopGt, BopGtInfo};
-use partloc_synth::{SynthImage, SynthMode, SynthParams, synthesize};
+use partloc_synth::{SensorProfile, SynthImage, SynthMode, SynthParams, synthesize};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -41,6 +41,30 @@ pub struct SynthArgs {
     /// Split folder name.
     #[arg(long, default_value = "test")]
     pub split: String,
+    /// The depth sensor imitated: its intrinsics, noise and working distances.
+    #[arg(long, value_enum, default_value = "d415")]
+    pub sensor: SensorArg,
+}
+
+/// Sensor profile on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SensorArg {
+    /// RealSense D415, depth aligned to colour (616 px), 0.45-0.75 m.
+    D415,
+    /// RealSense D435 depth stream (383 px), 0.45-0.85 m, noisier per metre.
+    D435,
+    /// Orbbec Astra (570 px), 0.75-1.2 m.
+    Astra,
+}
+
+impl From<SensorArg> for SensorProfile {
+    fn from(s: SensorArg) -> Self {
+        match s {
+            SensorArg::D415 => SensorProfile::D415,
+            SensorArg::D435 => SensorProfile::D435,
+            SensorArg::Astra => SensorProfile::Astra,
+        }
+    }
 }
 
 /// Scene type on the command line.
@@ -137,11 +161,15 @@ pub fn run(args: SynthArgs) -> Result<()> {
             .map(|p| load_mesh_m(p, args.model_units))
             .collect::<Result<_>>()?
     };
+    let sensor = SensorProfile::from(args.sensor);
     let params = SynthParams {
         mode: args.mode.into(),
         images: args.images,
-        ..SynthParams::default()
+        ..sensor.params()
     };
+    if sensor != SensorProfile::D415 {
+        eprintln!("sensor: {}", sensor.name());
+    }
     let scenes = if args.mode == ModeArg::Single {
         models.len()
     } else {

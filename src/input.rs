@@ -140,6 +140,37 @@ pub fn load_model_reporting(
     Ok((model, unit))
 }
 
+/// A depth image and its camera as a scene cloud in the camera's optical frame (metres, the
+/// sensor at the origin): `depth_scale_mm` millimetres per depth unit, else the camera file's
+/// `depth_scale` (a BOP `camera.json`), else 1 (16UC1 millimetres). Reports on stderr.
+pub fn load_depth_scene(
+    depth: &Path,
+    camera: &Path,
+    depth_scale_mm: Option<f64>,
+) -> Result<PointCloud> {
+    let image = partloc_io::image::read_depth_png(depth)?;
+    let model = partloc_io::camera_info::read_camera(camera)?;
+    let from_file = std::fs::read_to_string(camera)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v.get("depth_scale").and_then(serde_json::Value::as_f64));
+    let scale_mm = depth_scale_mm.or(from_file).unwrap_or(1.0);
+    if !(scale_mm.is_finite() && scale_mm > 0.0) {
+        bail!("--depth-scale: {scale_mm} is not a positive number of millimetres");
+    }
+    let cloud = partloc_io::depth::depth_to_cloud(&image, &model, scale_mm * 1e-3, None)
+        .with_context(|| format!("{} with {}", depth.display(), camera.display()))?;
+    eprintln!(
+        "scene {}: {}x{} depth image, {} mm per unit, camera {}",
+        depth.display(),
+        image.width,
+        image.height,
+        scale_mm,
+        camera.display()
+    );
+    Ok(cloud)
+}
+
 /// Loads a scene cloud and converts it to metres; a scene is in mm when its median distance to
 /// the centroid exceeds 20 units (no robot work cell is 20 m across). Reports on stderr.
 pub fn load_scene(path: &Path, units: UnitArg) -> Result<(PointCloud, LengthUnit)> {

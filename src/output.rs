@@ -69,6 +69,34 @@ pub struct CandidateJson {
     /// CAD meshes: another pose explains the scene as well.
     pub ambiguous: bool,
     pub pose: PoseJson,
+    /// The tests that refused the pose (evidence names of `checks`); empty when accepted.
+    pub refused_by: Vec<&'static str>,
+    /// Every test made, in order: evidence, value, limit (its configuration key), outcome.
+    pub checks: Vec<CheckJson>,
+    /// An ambiguous pose's rival: the other pose that explains the scan nearly as well.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rival: Option<RivalJson>,
+}
+
+/// One test of the decision in the report.
+#[derive(Debug, Serialize)]
+pub struct CheckJson {
+    pub evidence: &'static str,
+    pub value: f64,
+    pub limit: f64,
+    pub key: &'static str,
+    pub passed: bool,
+}
+
+/// The rival of an ambiguous pose in the report.
+#[derive(Debug, Serialize)]
+pub struct RivalJson {
+    pub pose: PoseJson,
+    pub fitness: f64,
+    /// Its chamfer cost over the chosen pose's.
+    pub cost_ratio: f64,
+    pub rotation_deg: f64,
+    pub translation_m: f64,
 }
 
 impl CandidateJson {
@@ -90,6 +118,25 @@ impl CandidateJson {
             seen_through_group: c.seen_through_group,
             ambiguous: c.ambiguous,
             pose: PoseJson::new(&c.scene_from_model),
+            refused_by: c.refused_by(),
+            checks: c
+                .checks
+                .iter()
+                .map(|k| CheckJson {
+                    evidence: k.evidence,
+                    value: k.value,
+                    limit: k.limit,
+                    key: k.key,
+                    passed: k.passed,
+                })
+                .collect(),
+            rival: c.rival.as_ref().map(|r| RivalJson {
+                pose: PoseJson::new(&r.scene_from_model),
+                fitness: r.fitness,
+                cost_ratio: r.cost_ratio,
+                rotation_deg: r.rotation_deg,
+                translation_m: r.translation_m,
+            }),
         }
     }
 }

@@ -185,6 +185,40 @@ fn locate_bop_reports_only_right_poses_from_the_cad_mesh() {
         "wrong poses reported (obj, image, deg, mm): {wrong:?}"
     );
     assert!(right >= 19, "only {right} of 20 found");
+
+    // One of its images given as a depth PNG and the set's camera.json: the same pose.
+    let r = &results[0];
+    let out = partloc()
+        .args(["locate", "--json", "--no-timings", "--model"])
+        .arg(root.join("models/obj_000001.ply"))
+        .arg("--depth")
+        .arg(root.join(format!("test/{:06}/depth/{:06}.png", r.scene_id, r.im_id)))
+        .arg("--camera")
+        .arg(root.join("camera.json"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("0.1 mm per unit"),
+        "the depth scale of camera.json: {err}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["found"], true);
+    let m: Vec<f64> = (0..12)
+        .map(|i| v["pose"]["matrix"][i / 4][i % 4].as_f64().unwrap())
+        .collect();
+    let bop = r.camera_from_model.to_homogeneous();
+    for i in 0..12 {
+        let (row, col) = (i / 4, i % 4);
+        // Metres and rotation entries alike: the CSV keeps every digit of the millimetres.
+        assert!(
+            (m[i] - bop[(row, col)]).abs() < 1e-6,
+            "--depth vs --bop, entry ({row}, {col}): {} vs {}",
+            m[i],
+            bop[(row, col)]
+        );
+    }
 }
 
 /// The results right within 5 deg / 5 mm of the ground truth (their number), and the others

@@ -9,9 +9,9 @@
 //! patch gives one estimate of `f` (corrected for its angle off the camera's axis, taken as the
 //! patches' mean direction), and their median is the scan's.
 //!
-//! Measured on the thesis's recordings: the D415 clouds 661-664 px, the Orbbec Astra cloud 591 px
-//! (its calibrated depth focal length is about 570 px; the area of a partly covered cell is a
-//! little overestimated by the rectangle rule, which biases all sensors alike, by about 4 %).
+//! Measured on the thesis's recordings: the D415 clouds 630-633 px, the Orbbec Astra cloud
+//! 563 px (its calibrated depth focal length is about 570 px); synthetic 640 x 480 scans of a
+//! 570 px camera with 2 mm of depth noise, 562-577 px.
 
 use nalgebra::{Matrix3, Point3, Vector3};
 use partloc_core::Point3f;
@@ -92,9 +92,12 @@ pub fn scan_resolution(
             let cov = m.outer / n - mean * mean.transpose();
             let e = crate::eigen3::sym_eigen3(&cov);
             let [l0, l1, l2] = e.values;
-            // Planar and spread over the cell: not an edge, a corner or a sliver.
+            // Spread over the cell, not a sliver, and flat: not a fold or a corner (whose two
+            // faces make the smallest variance a third of the middle one or more). The noise
+            // across the surface adds to the smallest variance only, and is allowed up to a
+            // fifth of the middle one (3 mm in a full cell), so noisy scans keep their patches.
             let quarter = CELL / 4.0;
-            if l1 < quarter * quarter || l0 > 0.05 * l1 {
+            if l1 < quarter * quarter || l0 > 0.2 * l1 {
                 return None;
             }
             let corner = Vector3::new(key[0] as f64, key[1] as f64, key[2] as f64) * CELL;

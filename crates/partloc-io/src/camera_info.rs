@@ -3,8 +3,9 @@
 //! [`read_camera`] reads any of them, deciding by content (not by extension):
 //! - text starting with `{`: JSON. Accepted are partloc's calibration report (the camera under
 //!   the `camera` key), a bare serialised [`CameraModel`], Open3D's `PinholeCameraIntrinsic`
-//!   (`width`, `height`, column-major `intrinsic_matrix`) and `K` + `dist` (+ `image_size`)
-//!   documents such as `calib_synth.py`'s `ground_truth.json`;
+//!   (`width`, `height`, column-major `intrinsic_matrix`), `K` + `dist` (+ `image_size`)
+//!   documents such as `calib_synth.py`'s `ground_truth.json`, and BOP's `camera.json` (`fx`,
+//!   `fy`, `cx`, `cy`, `width`, `height`, no distortion);
 //! - YAML with a `%YAML:1.0` directive or `!!opencv-matrix` tags: OpenCV `FileStorage`. Its
 //!   YAML 1.0 directive and the `!!opencv-matrix` tags are not YAML 1.2, so they are removed
 //!   before parsing; the matrices are then ordinary `{rows, cols, dt, data}` maps. Keys
@@ -156,6 +157,28 @@ pub fn parse_camera_json(text: &str) -> std::result::Result<CameraModel, FormatE
     let doc: Value = serde_json::from_str(text)
         .map_err(|e| FormatError::new(JSON, e.to_string()).at_line(e.line()))?;
     let cam = doc.get("camera").unwrap_or(&doc);
+    if cam.get("fx").is_some() && cam.get("model").is_none() {
+        // BOP's camera.json: fx, fy, cx, cy, width, height (and depth_scale), no distortion.
+        let g = |k: &str| {
+            cam.get(k)
+                .and_then(Value::as_f64)
+                .ok_or_else(|| FormatError::new(JSON, "missing or not a number").in_field(k))
+        };
+        let k = [
+            g("fx")?,
+            0.0,
+            g("cx")?,
+            0.0,
+            g("fy")?,
+            g("cy")?,
+            0.0,
+            0.0,
+            1.0,
+        ];
+        let width = dimension(cam, &["width"], JSON)?;
+        let height = dimension(cam, &["height"], JSON)?;
+        return camera_from_parts(width, height, &k, DistortionModel::None, Vec::new(), JSON);
+    }
     if cam.get("fx").is_some() {
         let c: CameraModel = serde_json::from_value(cam.clone())
             .map_err(|e| FormatError::new(JSON, e.to_string()).in_field("camera"))?;
@@ -465,6 +488,18 @@ fn camera_from_parts(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// BOP's camera.json: a pinhole camera without distortion; a missing focal length is named.
+    #[test]
+    fn bop_camera_json_is_a_pinhole_camera() {
+        let text = r#"{"cx": 319.5, "cy": 239.5, "depth_scale": 0.1, "fx": 570.0, "fy": 571.0, "height": 480, "width": 640}"#;
+        let c = parse_camera(text).unwrap();
+        assert_eq!((c.width, c.height), (640, 480));
+        assert_eq!((c.fx, c.fy, c.cx, c.cy), (570.0, 571.0, 319.5, 239.5));
+        let e = parse_camera(r#"{"fx": 570.0, "cx": 1, "cy": 1, "width": 2, "height": 2}"#)
+            .unwrap_err();
+        assert!(e.to_string().contains("fy"), "{e}");
+    }
 
     fn cam() -> CameraModel {
         CameraModel {

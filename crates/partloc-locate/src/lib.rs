@@ -62,7 +62,9 @@ pub use config::{
 };
 pub use model::{Model, ModelKind};
 pub use model_file::{MODEL_FILE_MAGIC, MODEL_FILE_VERSION};
-pub use pipeline::{Candidate, LocateResult, Timings, chamfer_terms, evaluate_pose, locate};
+pub use pipeline::{
+    Candidate, Check, LocateResult, Rival, Timings, chamfer_terms, evaluate_pose, locate,
+};
 pub use scene::{MAX_VIEW_HALF_ANGLE_DEG, Scene, SensorViewpoint, view_spread_deg};
 
 /// Errors of the pipeline (the inputs cannot be used).

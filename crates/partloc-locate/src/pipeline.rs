@@ -112,6 +112,73 @@ pub struct Candidate {
     pub ransac_iterations: usize,
     /// True when the scores pass the decision thresholds.
     pub accepted: bool,
+    /// Every test of the decision that was made, in order, with its evidence, limit and
+    /// outcome. A test that is not listed was not made (a test beyond the fit is made only for a
+    /// pose that passes the ones before it, and the CAD tests only for meshes).
+    pub checks: Vec<Check>,
+    /// For an ambiguous candidate: the other pose that explains the scan nearly as well.
+    pub rival: Option<Rival>,
+}
+
+impl Candidate {
+    /// The tests that refused the pose (their evidence names); empty for an accepted one.
+    pub fn refused_by(&self) -> Vec<&'static str> {
+        self.checks
+            .iter()
+            .filter(|c| !c.passed)
+            .map(|c| c.evidence)
+            .collect()
+    }
+}
+
+/// One test of the found / not-found decision.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Check {
+    /// What was measured (the score's name in the JSON report, e.g. `fitness`).
+    pub evidence: &'static str,
+    /// The configuration key holding the limit (e.g. `decision.min_fitness_cad`).
+    pub key: &'static str,
+    /// The measured value, in the unit of the limit.
+    pub value: f64,
+    /// The limit.
+    pub limit: f64,
+    /// Whether the pose passed.
+    pub passed: bool,
+}
+
+/// Records a test in `checks` and returns whether it passed.
+fn check(
+    checks: &mut Vec<Check>,
+    evidence: &'static str,
+    key: &'static str,
+    value: f64,
+    limit: f64,
+    passed: bool,
+) -> bool {
+    checks.push(Check {
+        evidence,
+        key,
+        value,
+        limit,
+        passed,
+    });
+    passed
+}
+
+/// The pose that makes a candidate ambiguous.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rival {
+    /// Its pose in the scene frame.
+    pub scene_from_model: Isometry3,
+    /// Its fitness.
+    pub fitness: f64,
+    /// Its chamfer cost over the chosen pose's, both over the scene around the two (1 = equal;
+    /// within `1 + decision.ambiguity_margin` the scan cannot tell them apart).
+    pub cost_ratio: f64,
+    /// Rotation between the two poses (degrees).
+    pub rotation_deg: f64,
+    /// Distance between the two poses' origins (metres).
+    pub translation_m: f64,
 }
 
 /// The answer of [`locate`].
@@ -744,6 +811,21 @@ fn choose_by_chamfer(
         );
         chosen.accepted = false;
         chosen.ambiguous = true;
+        check(
+            &mut chosen.checks,
+            "rival_cost_excess",
+            "decision.ambiguity_margin",
+            k_c / k_best - 1.0,
+            d.ambiguity_margin,
+            false,
+        );
+        chosen.rival = Some(Rival {
+            scene_from_model: accepted[c].0.scene_from_model,
+            fitness: accepted[c].0.fitness,
+            cost_ratio: k_c / k_best,
+            rotation_deg: dr.to_degrees(),
+            translation_m: dt,
+        });
     }
     Some(chosen)
 }
@@ -864,12 +946,37 @@ fn best_refined(
     }
     timings.push("chamfer_choice", sw.lap());
     let alternative = match (&best, chamfer) {
-        (Some(b), Some(ch)) => disambiguate(model, ch, &b.scene_from_model),
+        (Some(b), Some(ch)) => disambiguate(
+            model,
+            ch,
+            &b.scene_from_model,
+            config.decision.ambiguity_margin,
+        ),
         _ => None,
     };
     timings.push("disambiguate", sw.lap());
+    // A near twin within the margin is refined as a rival of the chosen pose (CAD meshes: the
+    // chamfer choice below compares them): a mesh whose distinguishing feature the scan does
+    // not show, or does not have (an older, thinner mesh of the relay turned end for end fits a
+    // D415 scan within 3 % of the right way round), is then ambiguous, not a guess.
+    if surface
+        && let Some(b) = &best
+        && let Some(Alternative::Rival(pose)) = &alternative
+    {
+        let cand = refine_at(pose, b.ransac_iterations, timings);
+        sw.lap();
+        let cost = chamfer_of(&cand);
+        tracing::debug!(
+            model = %model.name,
+            fitness = cand.fitness,
+            rmse = cand.rmse,
+            cost,
+            "near-symmetric rival"
+        );
+        pool.push((cand, cost));
+    }
     if let Some(b) = &best
-        && let Some(pose) = alternative
+        && let Some(Alternative::Better(pose)) = alternative
     {
         let cand = refine_at(&pose, b.ransac_iterations, timings);
         sw.lap();
@@ -1513,12 +1620,18 @@ pub fn chamfer_terms(
 }
 
 /// The pose among `pose`'s near-symmetric alternatives that best explains the scene by the
-/// [`ChamferCost`], when it is clearly (5 %) better than `pose` itself. Alternatives: for a model
+/// [`ChamferCost`], when it is clearly (5 %) better than `pose` itself, or, for a model without
+/// a symmetry axis, when it is within `ambiguity_margin` of it (a rival). Alternatives: for a model
 /// with a near-symmetry axis, every rotation about it (each 5 degrees, then each degree around
 /// the best); otherwise the model's own near self-symmetries (`Model::ambiguities`: half and
 /// quarter turns about its principal axes that map it nearly onto itself, such as a box-like
 /// part turned end for end).
-fn disambiguate(model: &Model, chamfer: &ChamferCost, pose: &Isometry3) -> Option<Isometry3> {
+fn disambiguate(
+    model: &Model,
+    chamfer: &ChamferCost,
+    pose: &Isometry3,
+    ambiguity_margin: f64,
+) -> Option<Alternative> {
     if model.symmetry_axis.is_none() && model.ambiguities.is_empty() {
         return None;
     }
@@ -1560,7 +1673,22 @@ fn disambiguate(model: &Model, chamfer: &ChamferCost, pose: &Isometry3) -> Optio
         }
     };
     tracing::debug!(own, best = best.0, "disambiguation");
-    (best.0 < 0.95 * own).then_some(best.1)
+    if best.0 < 0.95 * own {
+        return Some(Alternative::Better(best.1));
+    }
+    // A box-like part's twin (a turn that maps the model nearly, not exactly, onto itself) that
+    // explains the scan about as well: the scan may not tell them apart. (About a symmetry axis
+    // every rotation explains it alike: those are the same pose of the part.)
+    (model.symmetry_axis.is_none() && best.0 <= (1.0 + ambiguity_margin) * own)
+        .then_some(Alternative::Rival(best.1))
+}
+
+/// What [`disambiguate`] found among a pose's near-symmetric alternatives.
+enum Alternative {
+    /// One explains the scene clearly better: it replaces the pose if it scores better.
+    Better(Isometry3),
+    /// A near twin explains it within the ambiguity margin: a rival for the ambiguity test.
+    Rival(Isometry3),
 }
 
 /// Fine ICP of the dense model (its part expected visible) against the dense scene around the
@@ -1703,6 +1831,23 @@ fn score_candidate(
     timings: &mut Timings,
 ) -> Candidate {
     let mut sw = Stopwatch::start();
+    // A scan coarser at the part than the ones the limits were validated on drops pixels along
+    // edges over more millimetres: for a CAD mesh the seen-through group's size is judged in
+    // units of its footprint (see `Scene::coarseness`, `LocateConfig::for_coarser_scan`). A
+    // recorded view has no such test.
+    let coarseness = match model.kind {
+        ModelKind::Surface if config.decision.scale_to_footprint => {
+            scene.coarseness((fine.translation.vector - scene.viewpoint.coords).norm())
+        }
+        _ => 1.0,
+    };
+    let scaled;
+    let config = if coarseness > 1.0 {
+        scaled = config.for_coarser_scan(coarseness);
+        &scaled
+    } else {
+        config
+    };
 
     // Expected visible: facing the sensor, not hidden by the part itself, and not hidden by
     // other things in the scene (a scene surface in front of the point on its viewing ray).
@@ -1799,11 +1944,55 @@ fn score_candidate(
     timings.push("refine_fit", sw.lap());
     // The refined pose: the band alone.
     let under = under_table(&model.dense_points, scene, 0.0, &fine);
-    let mut accepted = s.fitness >= min_fitness
-        && s.rmse <= config.decision.max_rmse
-        && see_through <= config.decision.max_see_through
-        && unoccluded >= config.decision.min_unoccluded
-        && under <= config.decision.max_under_table;
+    let d = &config.decision;
+    let mut checks = Vec::new();
+    let fitness_key = match model.kind {
+        ModelKind::Surface => "decision.min_fitness_cad",
+        ModelKind::PartialView => "decision.min_fitness",
+    };
+    let fit_checks = [
+        check(
+            &mut checks,
+            "fitness",
+            fitness_key,
+            s.fitness,
+            min_fitness,
+            s.fitness >= min_fitness,
+        ),
+        check(
+            &mut checks,
+            "rmse_m",
+            "decision.max_rmse",
+            s.rmse,
+            d.max_rmse,
+            s.rmse <= d.max_rmse,
+        ),
+        check(
+            &mut checks,
+            "see_through",
+            "decision.max_see_through",
+            see_through,
+            d.max_see_through,
+            see_through <= d.max_see_through,
+        ),
+        check(
+            &mut checks,
+            "unoccluded",
+            "decision.min_unoccluded",
+            unoccluded,
+            d.min_unoccluded,
+            unoccluded >= d.min_unoccluded,
+        ),
+        check(
+            &mut checks,
+            "under_table",
+            "decision.max_under_table",
+            under,
+            d.max_under_table,
+            under <= d.max_under_table,
+        ),
+    ];
+    let mut accepted = fit_checks.iter().all(|&b| b);
     // CAD surfaces that pass: the rays without data in the local crop followed through the whole
     // scan; a surface far behind a model point was seen through it just as well, where the
     // neighbouring rays (half a voxel away at the part) see through too (see
@@ -1842,6 +2031,14 @@ fn score_candidate(
         // Decided after the outline and embedded checks: a pose refused by this alone is still
         // a rival in the ambiguity test (see `choose_by_chamfer`).
         seen_through_far = see_through > config.decision.max_see_through;
+        check(
+            &mut checks,
+            "see_through_whole_scan",
+            "decision.max_see_through",
+            see_through,
+            d.max_see_through,
+            !seen_through_far,
+        );
     }
     timings.push("refine_far_rays", sw.lap());
     // The normals of `world` (CAD meshes that pass the checks so far: the outline and hole
@@ -1877,7 +2074,14 @@ fn score_candidate(
             fitness = s.fitness,
             "outline continuation"
         );
-        accepted = continuation <= config.decision.max_continuation;
+        accepted = check(
+            &mut checks,
+            "continuation",
+            "decision.max_continuation",
+            continuation,
+            d.max_continuation,
+            continuation <= d.max_continuation,
+        );
     }
     timings.push("refine_outline", sw.lap());
     let mut embedded = 0.0;
@@ -1887,7 +2091,14 @@ fn score_candidate(
         embedded = embedded_fraction(model, model_tree, &local.around, scene, config, &fine, dist)
             / self_visible.len().max(1) as f64;
         tracing::debug!(embedded, fitness = s.fitness, "embedded in another object");
-        accepted = embedded <= config.decision.max_embedded;
+        accepted = check(
+            &mut checks,
+            "embedded",
+            "decision.max_embedded",
+            embedded,
+            d.max_embedded,
+            embedded <= d.max_embedded,
+        );
     }
     timings.push("refine_embedded", sw.lap());
     let mut filled_holes = 0.0;
@@ -1917,8 +2128,14 @@ fn score_candidate(
             fitness = s.fitness,
             "scan inside the model's holes"
         );
-        accepted = fill.filled < config.decision.min_filled_hole_cells
-            || filled_holes <= config.decision.max_filled_holes;
+        accepted = check(
+            &mut checks,
+            "filled_holes",
+            "decision.max_filled_holes",
+            filled_holes,
+            d.max_filled_holes,
+            fill.filled < d.min_filled_hole_cells || filled_holes <= d.max_filled_holes,
+        );
     }
     timings.push("refine_holes", sw.lap());
     let mut seen_through_group = 0;
@@ -1934,7 +2151,14 @@ fn score_candidate(
             fitness = s.fitness,
             "seen-through group"
         );
-        accepted = seen_through_group <= config.decision.max_seen_through_group;
+        accepted = check(
+            &mut checks,
+            "seen_through_group",
+            "decision.max_seen_through_group",
+            seen_through_group as f64,
+            d.max_seen_through_group as f64,
+            seen_through_group <= d.max_seen_through_group,
+        );
     }
     timings.push("refine_seen_group", sw.lap());
     let seen_through_far = accepted && seen_through_far;
@@ -1959,6 +2183,8 @@ fn score_candidate(
         seen_through_far,
         ransac_iterations,
         accepted,
+        checks,
+        rival: None,
     }
 }
 
@@ -2120,6 +2346,14 @@ pub fn locate(
     if !scene.viewpoint_known {
         for c in &mut candidates {
             c.accepted = false;
+            check(
+                &mut c.checks,
+                "viewpoint_known",
+                "scene.viewpoint",
+                0.0,
+                1.0,
+                false,
+            );
         }
     }
     let found = candidates

@@ -21,6 +21,9 @@ pub struct Scene {
     pub viewpoint_known: bool,
     /// Why the viewpoint is doubtful, when it is (logged once as a warning).
     pub viewpoint_warning: Option<String>,
+    /// The scan's angular resolution, measured from its planar patches (`None` when it has too
+    /// few): the footprint that scales the limits for a coarse scan ([`Scene::coarseness`]).
+    pub resolution: Option<partloc_cloud::ScanResolution>,
     /// Number of points read.
     pub input_points: usize,
     /// Number of repeated invalid points removed.
@@ -92,6 +95,16 @@ fn repeated_point(points: &[Point3f]) -> Option<(Point3f, usize)> {
     let exact = points.iter().filter(|q| **q == p).count();
     (exact * 100 >= points.len()).then_some((p, exact))
 }
+
+/// The coarsest footprint (pixel spacing on a surface facing the sensor, [`partloc_cloud::ScanResolution::footprint`])
+/// at which the decision's limits were validated: 1.25 mm, a 616 px camera at 0.77 m, the
+/// farthest part of the synthetic benchmark sets (0.43-0.75 m; the thesis's D415 clouds show the
+/// relay at 0.75-1.06 mm). Within it every limit applies as configured.
+pub const VALIDATED_FOOTPRINT_M: f64 = 0.00125;
+
+/// The most a scan's coarseness scales the limits (a footprint of 5 mm: a 600 px camera at
+/// 3 m).
+pub const MAX_COARSENESS: f64 = 4.0;
 
 /// The widest angle from the viewpoint at which a depth sensor records points, half its
 /// field of view: 75 deg (the widest common depth cameras, such as the Azure Kinect's wide mode
@@ -216,6 +229,15 @@ impl SensorViewpoint {
 }
 
 impl Scene {
+    /// How much coarser the scan is at `range` metres from the sensor than the validated
+    /// footprint: its footprint there over [`VALIDATED_FOOTPRINT_M`], at least 1 and at most
+    /// [`MAX_COARSENESS`]; 1 when its resolution could not be measured.
+    pub fn coarseness(&self, range: f64) -> f64 {
+        self.resolution.map_or(1.0, |r| {
+            (r.footprint(range) / VALIDATED_FOOTPRINT_M).clamp(1.0, MAX_COARSENESS)
+        })
+    }
+
     /// Which viewing rays carry any scene data (see [`crate::visibility::RayCoverage`]), at
     /// 2 mrad (about a pixel of a 640 px wide depth image with a 70 degree field of view;
     /// queries ask within half a voxel seen from the part, a few cells).
@@ -317,6 +339,9 @@ impl Scene {
             .sqrt();
         timings.push("scene_filter", sw.lap());
 
+        let resolution = partloc_cloud::scan_resolution(&dense_points, &viewpoint, sc.max_range);
+        tracing::debug!(?resolution, "scan resolution");
+        timings.push("scene_resolution", sw.lap());
         let dense = PointCloud::from_points(dense_points);
         let grid = partloc_cloud::filter::voxel_downsample(&dense, voxel)
             .map_err(|e| LocateError::Other(e.to_string()))?;
@@ -407,6 +432,7 @@ impl Scene {
             viewpoint_source,
             viewpoint_known,
             viewpoint_warning,
+            resolution,
             input_points,
             invalid_points,
             dense_points: dense.points,

@@ -448,3 +448,67 @@ fn cad_mesh_finds_the_relay_on_its_end() {
         on_model * 100.0
     );
 }
+
+/// Every real D415 scene searched with the relay's older, thinner mesh
+/// (`relay_cad_mesh_v1_m.ply`: 24 % of its surface lies over 3 mm from the part's): no
+/// confident wrong pose. Where it is accepted, it agrees with the right mesh's pose (both meshes
+/// share the frame: corner at the origin, 18 x 92 x 64 mm) within 5 mm at the part's centre and
+/// 5 degrees. Regression: in multi_template scene_10 the older mesh was reported turned end for
+/// end (180 deg off, fitness 0.969): its twin now stands as a rival (within 3.2 % of its chamfer
+/// cost) and the answer is ambiguous, both poses listed, one of them the right one.
+#[test]
+fn regression_older_relay_mesh_turned_end_for_end_is_ambiguous() {
+    let Some(data) = data_dir() else { return };
+    let config = LocateConfig::default();
+    let right = relay_cad(&data, &config);
+    let mesh = partloc_io::read_mesh(data.join("clouds/models/relay_cad_mesh_v1_m.ply")).unwrap();
+    let older = Model::from_mesh("relay_cad_mesh_v1_m", &mesh, &config).unwrap();
+    let centre = nalgebra::Point3::new(0.009, 0.046, 0.032);
+    let close = |a: &Isometry3<f64>, b: &Isometry3<f64>| {
+        (a * centre - b * centre).norm() < 0.005 && angle_deg(a, b) < 5.0
+    };
+    let scenes = [
+        "d415_template_scenes/scene_0",
+        "d415_template_scenes/scene_1",
+        "d415_x_sweep/scene_0",
+        "d415_x_sweep/scene_1",
+        "d415_x_sweep/scene_2",
+        "d415_x_sweep/scene_3",
+        "d415_multi_template/scene_08",
+        "d415_multi_template/scene_10",
+        "d415_multi_template/scene_13",
+    ];
+    for name in scenes {
+        let cloud = scene_cloud(&data, &format!("{name}_base_link.pcd"));
+        let scene = Scene::prepare(&cloud, right.voxel, &config).unwrap();
+        let truth = locate(&scene, std::slice::from_ref(&right), &config)
+            .unwrap()
+            .found
+            .unwrap_or_else(|| panic!("{name}: the right mesh not found"))
+            .scene_from_model;
+        let r = locate(&scene, std::slice::from_ref(&older), &config).unwrap();
+        if let Some(c) = &r.found {
+            assert!(
+                close(&c.scene_from_model, &truth),
+                "{name}: the older mesh accepted {:.1} deg from the right pose",
+                angle_deg(&c.scene_from_model, &truth)
+            );
+            assert!(c.refused_by().is_empty());
+        }
+        if name.ends_with("scene_10") {
+            let c = &r.candidates[0];
+            assert!(
+                r.found.is_none() && c.ambiguous,
+                "{name}: {:?}",
+                c.refused_by()
+            );
+            assert_eq!(c.refused_by(), ["rival_cost_excess"]);
+            let rival = c.rival.as_ref().unwrap();
+            assert!(rival.rotation_deg > 170.0, "{:.1} deg", rival.rotation_deg);
+            assert!(
+                close(&c.scene_from_model, &truth) || close(&rival.scene_from_model, &truth),
+                "{name}: neither pose is the right one"
+            );
+        }
+    }
+}

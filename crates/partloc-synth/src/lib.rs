@@ -86,7 +86,9 @@ pub mod stable;
 
 pub use noise::NoiseParams;
 pub use render::{RenderObject, RenderOutput, render};
-pub use scene::{GtInfo, GtPose, SynthError, SynthImage, SynthMode, SynthParams, generate};
+pub use scene::{
+    GtInfo, GtPose, SensorProfile, SynthError, SynthImage, SynthMode, SynthParams, generate,
+};
 
 /// Generates synthetic images of `models` (meshes in metres) according to `params`; the CLI's
 /// `partloc synth` entry point. Same as [`scene::generate`].

@@ -109,6 +109,68 @@ pub fn d415_camera() -> CameraModel {
     )
 }
 
+/// A depth sensor the synthesizer imitates: its depth stream's intrinsics, its noise, and the
+/// distances it is used at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SensorProfile {
+    /// Intel RealSense D415, depth aligned to colour (616 px at 640 x 480), 0.45-0.75 m: the
+    /// benchmark sets' sensor.
+    D415,
+    /// Intel RealSense D435: a wider field of view (its 640 x 480 depth stream, 383 px), so a
+    /// coarser footprint, and more noise per metre (`0.5 mm + 2.5 mm/m^2 z^2`), 0.45-0.85 m.
+    D435,
+    /// Orbbec Astra (structured light, 570 px at 640 x 480, 75 mm baseline), used farther
+    /// away, 0.75-1.2 m, as in the thesis's cell (its relay at 0.98 m), `0.6 mm + 1.8 mm/m^2 z^2`,
+    /// more edge dropout.
+    Astra,
+}
+
+impl SensorProfile {
+    /// The profile's name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            SensorProfile::D415 => "d415",
+            SensorProfile::D435 => "d435",
+            SensorProfile::Astra => "astra",
+        }
+    }
+
+    /// Parameters for rendering with this sensor (the rest as [`SynthParams::default`]).
+    pub fn params(self) -> SynthParams {
+        let d = SynthParams::default();
+        match self {
+            SensorProfile::D415 => d,
+            SensorProfile::D435 => SynthParams {
+                camera: CameraModel::pinhole(640, 480, 383.0, 383.0, 320.0, 240.0),
+                noise: NoiseParams {
+                    sigma_b_per_m: 2.5e-3,
+                    baseline_m: 0.050,
+                    z_min_m: 0.2,
+                    ..NoiseParams::d415()
+                },
+                camera_distance_m: (0.45, 0.85),
+                bin_camera_distance_m: (0.55, 0.95),
+                ..d
+            },
+            SensorProfile::Astra => SynthParams {
+                camera: CameraModel::pinhole(640, 480, 570.0, 570.0, 319.5, 239.5),
+                noise: NoiseParams {
+                    sigma_a_m: 0.6e-3,
+                    sigma_b_per_m: 1.8e-3,
+                    baseline_m: 0.075,
+                    edge_dropout: 0.6,
+                    z_min_m: 0.6,
+                    z_max_m: 8.0,
+                    ..NoiseParams::d415()
+                },
+                camera_distance_m: (0.75, 1.2),
+                bin_camera_distance_m: (0.8, 1.2),
+                ..d
+            },
+        }
+    }
+}
+
 impl Default for SynthParams {
     fn default() -> Self {
         SynthParams {
@@ -918,6 +980,46 @@ pub fn generate(
         .par_iter()
         .map(|&(s, i)| synth_one(params, &infos, seed, s, i))
         .collect())
+}
+
+#[cfg(test)]
+mod sensor_tests {
+    use super::*;
+
+    /// Every profile is valid and renders its part at its own working distances with its own
+    /// camera: the part's centre within the profile's camera distance range (plus the look-at
+    /// point's jitter and the part's size).
+    #[test]
+    fn sensor_profiles_render_at_their_distances() {
+        let part = partloc_core::shapes::demo_part();
+        for profile in [
+            SensorProfile::D415,
+            SensorProfile::D435,
+            SensorProfile::Astra,
+        ] {
+            let params = SynthParams {
+                images: 3,
+                ..profile.params()
+            };
+            params.validate().unwrap();
+            let images = generate(&params, std::slice::from_ref(&part), 5).unwrap();
+            assert_eq!(images.len(), 3, "{}", profile.name());
+            let (near, far) = params.camera_distance_m;
+            for im in &images {
+                assert_eq!(im.camera.fx, params.camera.fx, "{}", profile.name());
+                let d = im.gt[0].camera_from_model.translation.vector.norm();
+                assert!(
+                    d > near - 0.15 && d < far + 0.15,
+                    "{}: part at {d:.2} m, range {near}-{far}",
+                    profile.name()
+                );
+            }
+        }
+        assert!(
+            SensorProfile::Astra.params().camera_distance_m.0
+                >= SynthParams::default().camera_distance_m.1
+        );
+    }
 }
 
 #[cfg(test)]
