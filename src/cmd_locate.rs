@@ -202,7 +202,7 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
             report.pose_base = Some(crate::output::PoseJson::new(&base_from_model));
         }
         report.viewpoint_warning = scene.viewpoint_warning.clone();
-        if let Some(r) = &scene.resolution {
+        if let Some(r) = &scene.resolution() {
             report.scan_focal_px = Some(r.focal_px);
             report.footprint_mm_at_part = result.best().map(|c| {
                 let range = (c.scene_from_model.translation.vector - scene.viewpoint.coords).norm();

@@ -382,9 +382,23 @@ pub struct DecisionConfig {
     pub early_accept_fitness: f64,
     /// CAD meshes: judge a pose in a scan coarser at the part than the validated footprint
     /// ([`crate::VALIDATED_FOOTPRINT_M`]) with the seen-through group's size scaled to its
-    /// footprint ([`LocateConfig::for_coarser_scan`]); false keeps the configured limits
-    /// everywhere.
+    /// footprint ([`DecisionConfig::seen_through_group_limit`]); false keeps the configured
+    /// limits everywhere.
     pub scale_to_footprint: bool,
+}
+
+impl DecisionConfig {
+    /// The seen-through group's largest size for a scan `coarseness` times coarser at the part
+    /// than the validated footprint ([`crate::VALIDATED_FOOTPRINT_M`]): the group is an area of
+    /// the model's surface that the sensor's edge dropout covers in pixels, so the limit grows
+    /// with the footprint's square. The distances stay as configured: scaled too, they raised
+    /// the recall of a synthetic Astra-like relay set (`partloc synth --sensor astra`, seed 201)
+    /// from 12 to 19 of 20, but let 4 poses through in 300 searches of absent parts (seed 203,
+    /// none without), the box part fitted onto boxes of its size.
+    pub fn seen_through_group_limit(&self, coarseness: f64) -> usize {
+        let scaled = self.max_seen_through_group as f64 * coarseness * coarseness;
+        scaled.floor() as usize
+    }
 }
 
 impl Default for DecisionConfig {
@@ -411,20 +425,6 @@ impl Default for DecisionConfig {
 }
 
 impl LocateConfig {
-    /// The decision's configuration for a scan `coarseness` times coarser at the part than the
-    /// validated footprint ([`crate::VALIDATED_FOOTPRINT_M`]): the seen-through group's largest
-    /// size, an area of the model's surface that the sensor's edge dropout covers in pixels, is
-    /// scaled by its square. The distances stay as configured: scaled too, they raised the
-    /// recall of a synthetic Astra-like relay set (`partloc synth --sensor astra`, seed 201) from
-    /// 12 to 19 of 20, but let 4 poses through in 300 searches of absent parts (seed 203, none
-    /// without), the box part fitted onto boxes of its size.
-    pub fn for_coarser_scan(&self, coarseness: f64) -> LocateConfig {
-        let mut c = self.clone();
-        let group = c.decision.max_seen_through_group as f64 * coarseness * coarseness;
-        c.decision.max_seen_through_group = group.floor() as usize;
-        c
-    }
-
     /// Parses a TOML configuration; missing keys keep their defaults, unknown keys are errors.
     pub fn from_toml(text: &str) -> Result<Self, String> {
         let cfg: LocateConfig = toml::from_str(text).map_err(|e| e.to_string())?;

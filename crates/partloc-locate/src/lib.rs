@@ -9,12 +9,16 @@
 //! - [`Model::from_cloud`] / [`Model::from_mesh`]: model preparation (sampling, normals, FPFH).
 //! - [`Model::to_bytes`] / [`Model::from_bytes`]: a prepared model saved and loaded (versioned
 //!   binary format, see [`model_file`]).
-//! - [`Scene::prepare`]: scene clean-up, table removal, features.
+//! - [`SensorViewpoint::of`]: where the sensor was (configured, the file's record, the
+//!   recorder's invalid point, or the origin of a camera-frame cloud; else unknown).
+//! - [`Scene::prepare`]: scene clean-up, table removal, features; [`Scene::resolution`]: the
+//!   scan's angular resolution measured from it.
 //! - [`locate`]: global alignment and refinement of every model, best one by score, decision.
 //!
 //! ## Stages
 //! 1. Scene clean-up: drop the repeated invalid point (the recorder's camera origin), points beyond
-//!    `scene.max_range` from the sensor, and outside the optional crop box.
+//!    `scene.max_range` from the sensor, and outside the optional crop box. Without a known
+//!    sensor position ([`SensorViewpoint`]) no pose is reported.
 //! 2. Voxel grid (centroid) at a voxel derived from the model's diameter.
 //! 3. RANSAC plane (the table) removed for the search, with a band of three times the table's own
 //!    scatter; kept for scoring.
@@ -37,7 +41,11 @@
 //!    continuation (CAD), the fraction below the table and the fraction embedded in another
 //!    object (a body sunk into a distractor, see [`plausibility`]); for CAD meshes also the scan
 //!    inside the model's holes at the rim's level ([`plausibility::filled_holes`]) and the
-//!    largest linked group of seen-through model points ([`plausibility::largest_group`]).
+//!    largest linked group of seen-through model points ([`plausibility::largest_group`]),
+//!    its limit scaled with the scan's footprint beyond the validated one
+//!    ([`DecisionConfig::seen_through_group_limit`]). Every test made is recorded in
+//!    [`Candidate::checks`] ([`Check`]: evidence, value, limit, configuration key, outcome;
+//!    [`Candidate::refused_by`]); an ambiguous candidate carries its [`Rival`].
 //!
 //! ## Conventions
 //! - Metres inside; poses are `scene_from_model`.
@@ -65,7 +73,10 @@ pub use model_file::{MODEL_FILE_MAGIC, MODEL_FILE_VERSION};
 pub use pipeline::{
     Candidate, Check, LocateResult, Rival, Timings, chamfer_terms, evaluate_pose, locate,
 };
-pub use scene::{MAX_VIEW_HALF_ANGLE_DEG, Scene, SensorViewpoint, view_spread_deg};
+pub use scene::{
+    MAX_COARSENESS, MAX_VIEW_HALF_ANGLE_DEG, Scene, SensorViewpoint, VALIDATED_FOOTPRINT_M,
+    view_spread_deg,
+};
 
 /// Errors of the pipeline (the inputs cannot be used).
 #[derive(Debug, thiserror::Error)]

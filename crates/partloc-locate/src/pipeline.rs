@@ -1831,24 +1831,6 @@ fn score_candidate(
     timings: &mut Timings,
 ) -> Candidate {
     let mut sw = Stopwatch::start();
-    // A scan coarser at the part than the ones the limits were validated on drops pixels along
-    // edges over more millimetres: for a CAD mesh the seen-through group's size is judged in
-    // units of its footprint (see `Scene::coarseness`, `LocateConfig::for_coarser_scan`). A
-    // recorded view has no such test.
-    let coarseness = match model.kind {
-        ModelKind::Surface if config.decision.scale_to_footprint => {
-            scene.coarseness((fine.translation.vector - scene.viewpoint.coords).norm())
-        }
-        _ => 1.0,
-    };
-    let scaled;
-    let config = if coarseness > 1.0 {
-        scaled = config.for_coarser_scan(coarseness);
-        &scaled
-    } else {
-        config
-    };
-
     // Expected visible: facing the sensor, not hidden by the part itself, and not hidden by
     // other things in the scene (a scene surface in front of the point on its viewing ray).
     let self_visible = expected_visible(model, scene, &fine);
@@ -2151,13 +2133,20 @@ fn score_candidate(
             fitness = s.fitness,
             "seen-through group"
         );
+        // A scan coarser at the part than the ones the limit was validated on drops pixels
+        // along edges over more of the model's surface: the limit, an area, is judged in units
+        // of its footprint (see `Scene::coarseness`; measured only for a group over the limit).
+        let mut limit = d.max_seen_through_group;
+        if seen_through_group > limit && d.scale_to_footprint {
+            limit = d.seen_through_group_limit(scene.coarseness(dist));
+        }
         accepted = check(
             &mut checks,
             "seen_through_group",
             "decision.max_seen_through_group",
             seen_through_group as f64,
-            d.max_seen_through_group as f64,
-            seen_through_group <= d.max_seen_through_group,
+            limit as f64,
+            seen_through_group <= limit,
         );
     }
     timings.push("refine_seen_group", sw.lap());

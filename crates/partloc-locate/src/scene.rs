@@ -21,9 +21,8 @@ pub struct Scene {
     pub viewpoint_known: bool,
     /// Why the viewpoint is doubtful, when it is (logged once as a warning).
     pub viewpoint_warning: Option<String>,
-    /// The scan's angular resolution, measured from its planar patches (`None` when it has too
-    /// few): the footprint that scales the limits for a coarse scan ([`Scene::coarseness`]).
-    pub resolution: Option<partloc_cloud::ScanResolution>,
+    /// The scan's angular resolution (see [`Scene::resolution`]), measured on first use.
+    resolution: std::sync::OnceLock<Option<partloc_cloud::ScanResolution>>,
     /// Number of points read.
     pub input_points: usize,
     /// Number of repeated invalid points removed.
@@ -233,8 +232,17 @@ impl Scene {
     /// footprint: its footprint there over [`VALIDATED_FOOTPRINT_M`], at least 1 and at most
     /// [`MAX_COARSENESS`]; 1 when its resolution could not be measured.
     pub fn coarseness(&self, range: f64) -> f64 {
-        self.resolution.map_or(1.0, |r| {
+        self.resolution().map_or(1.0, |r| {
             (r.footprint(range) / VALIDATED_FOOTPRINT_M).clamp(1.0, MAX_COARSENESS)
+        })
+    }
+
+    /// The scan's angular resolution, measured from its planar patches
+    /// ([`partloc_cloud::scan_resolution`], 3 ms on a full D415 scan, so measured only when a
+    /// test or the report asks); `None` when the scan has too few.
+    pub fn resolution(&self) -> Option<partloc_cloud::ScanResolution> {
+        *self.resolution.get_or_init(|| {
+            partloc_cloud::scan_resolution(&self.dense_points, &self.viewpoint, f64::INFINITY)
         })
     }
 
@@ -339,9 +347,6 @@ impl Scene {
             .sqrt();
         timings.push("scene_filter", sw.lap());
 
-        let resolution = partloc_cloud::scan_resolution(&dense_points, &viewpoint, sc.max_range);
-        tracing::debug!(?resolution, "scan resolution");
-        timings.push("scene_resolution", sw.lap());
         let dense = PointCloud::from_points(dense_points);
         let grid = partloc_cloud::filter::voxel_downsample(&dense, voxel)
             .map_err(|e| LocateError::Other(e.to_string()))?;
@@ -432,7 +437,7 @@ impl Scene {
             viewpoint_source,
             viewpoint_known,
             viewpoint_warning,
-            resolution,
+            resolution: std::sync::OnceLock::new(),
             input_points,
             invalid_points,
             dense_points: dense.points,

@@ -56,7 +56,7 @@ fn cad_mesh_is_found_in_the_astra_scan_as_recorded_and_in_the_camera_frame() {
     in_camera.transform(&camera.inverse());
 
     let (a, scene) = run(&recorded, &model, &config);
-    let focal = scene.resolution.unwrap().focal_px;
+    let focal = scene.resolution().unwrap().focal_px;
     assert!((focal / 570.0 - 1.0).abs() < 0.03, "focal {focal:.1} px");
     let found = a
         .found
