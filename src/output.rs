@@ -145,6 +145,12 @@ impl CandidateJson {
 #[derive(Debug, Serialize)]
 pub struct LocateJson {
     pub found: bool,
+    /// `found`, `ambiguous` (two poses explain the scan: see the best candidate's `rival`) or
+    /// `not_found`.
+    pub verdict: &'static str,
+    /// For `not_found`: the tests that refused the best candidate (its `refused_by`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub reasons: Vec<&'static str>,
     /// The winning model (when found) or the best rejected one.
     pub model: Option<String>,
     /// `scene_from_model` when found; null otherwise.
@@ -175,8 +181,14 @@ pub struct LocateJson {
 impl LocateJson {
     pub fn new(result: &LocateResult, timings: Option<Timings>) -> Self {
         let best = result.found.as_ref().or_else(|| result.best());
+        let verdict = result.verdict();
         LocateJson {
             found: result.found.is_some(),
+            verdict: verdict.name(),
+            reasons: match verdict {
+                partloc_locate::Verdict::NotFound { reasons, .. } => reasons,
+                _ => Vec::new(),
+            },
             model: best.map(|c| c.model_name.clone()),
             pose: result
                 .found

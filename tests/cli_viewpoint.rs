@@ -112,6 +112,15 @@ fn scans_without_the_recorders_invalid_points_give_the_same_pose() {
     write_pcd(&bare_path, &bare, PcdEncoding::Binary).unwrap();
     let (v, err) = locate(&data, &bare_path, &[]);
     assert_eq!(v["found"], false, "a pose from a guessed viewpoint");
+    assert_eq!(v["verdict"], "not_found");
+    assert!(
+        v["reasons"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|r| r == "viewpoint_known"),
+        "{v}"
+    );
     for c in v["candidates"].as_array().unwrap() {
         let refused: Vec<&str> = c["refused_by"]
             .as_array()

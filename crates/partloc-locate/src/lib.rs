@@ -13,7 +13,9 @@
 //!   recorder's invalid point, or the origin of a camera-frame cloud; else unknown).
 //! - [`Scene::prepare`]: scene clean-up, table removal, features; [`Scene::resolution`]: the
 //!   scan's angular resolution measured from it.
-//! - [`locate`]: global alignment and refinement of every model, best one by score, decision.
+//! - [`locate`]: global alignment and refinement of every model, best one by score, decision;
+//!   [`LocateResult::verdict`]: found, ambiguous (with the rival pose) or not found (with the
+//!   tests that refused it).
 //!
 //! ## Stages
 //! 1. Scene clean-up: drop the repeated invalid point (the recorder's camera origin), points beyond
@@ -71,7 +73,7 @@ pub use config::{
 pub use model::{Model, ModelKind};
 pub use model_file::{MODEL_FILE_MAGIC, MODEL_FILE_VERSION};
 pub use pipeline::{
-    Candidate, Check, LocateResult, Rival, Timings, chamfer_terms, evaluate_pose, locate,
+    Candidate, Check, LocateResult, Rival, Timings, Verdict, chamfer_terms, evaluate_pose, locate,
 };
 pub use scene::{
     MAX_COARSENESS, MAX_VIEW_HALF_ANGLE_DEG, Scene, SensorViewpoint, VALIDATED_FOOTPRINT_M,

@@ -197,6 +197,61 @@ impl LocateResult {
     pub fn best(&self) -> Option<&Candidate> {
         self.candidates.iter().min_by(|a, b| rank(a, b))
     }
+
+    /// The answer with its reasons: found, ambiguous (two poses explain the scan nearly as
+    /// well: turn the part or look again), or not found with the tests that refused the best
+    /// candidate.
+    pub fn verdict(&self) -> Verdict<'_> {
+        if let Some(c) = &self.found {
+            return Verdict::Found(c);
+        }
+        match self.best() {
+            Some(best) => match &best.rival {
+                Some(rival) if best.ambiguous => Verdict::Ambiguous { best, rival },
+                _ => Verdict::NotFound {
+                    best: Some(best),
+                    reasons: best.refused_by(),
+                },
+            },
+            None => Verdict::NotFound {
+                best: None,
+                reasons: Vec::new(),
+            },
+        }
+    }
+}
+
+/// What [`LocateResult::verdict`] says.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Verdict<'a> {
+    /// The part is there, at this candidate's pose.
+    Found(&'a Candidate),
+    /// Two poses explain the scan within the ambiguity margin: the best and its rival.
+    Ambiguous {
+        /// The better of the two by the chamfer cost.
+        best: &'a Candidate,
+        /// The other.
+        rival: &'a Rival,
+    },
+    /// Not found: the best attempt (none when no model gave a hypothesis) and the evidence
+    /// names of the tests that refused it.
+    NotFound {
+        /// The best candidate, refused.
+        best: Option<&'a Candidate>,
+        /// The tests that refused it.
+        reasons: Vec<&'static str>,
+    },
+}
+
+impl Verdict<'_> {
+    /// `found`, `ambiguous` or `not_found`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Verdict::Found(_) => "found",
+            Verdict::Ambiguous { .. } => "ambiguous",
+            Verdict::NotFound { .. } => "not_found",
+        }
+    }
 }
 
 /// Orders candidates best first: accepted, then higher fitness, lower RMSE, lower index.

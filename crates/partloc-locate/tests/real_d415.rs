@@ -503,6 +503,7 @@ fn regression_older_relay_mesh_turned_end_for_end_is_ambiguous() {
                 c.refused_by()
             );
             assert_eq!(c.refused_by(), ["rival_cost_excess"]);
+            assert_eq!(r.verdict().name(), "ambiguous");
             let rival = c.rival.as_ref().unwrap();
             assert!(rival.rotation_deg > 170.0, "{:.1} deg", rival.rotation_deg);
             assert!(
