@@ -210,20 +210,17 @@ impl SensorViewpoint {
 
     /// [`view_spread_deg`] of the cloud's points around `position`, the repeated invalid point
     /// left out.
+    /// A deterministic sample of about 8000 points: the 98th percentile of their angles is
+    /// within a fraction of a degree of the whole cloud's.
     pub fn spread_deg(&self, cloud: &PointCloud, position: &Point3<f64>) -> Option<f64> {
-        match self.invalid {
-            Some((p, _)) => {
-                let valid: Vec<Point3f> = cloud
-                    .points
-                    .iter()
-                    .step_by((cloud.points.len() / 40_000).max(1))
-                    .filter(|q| **q != p)
-                    .copied()
-                    .collect();
-                view_spread_deg(&valid, position)
-            }
-            None => view_spread_deg(&cloud.points, position),
-        }
+        let sample: Vec<Point3f> = cloud
+            .points
+            .iter()
+            .step_by((cloud.points.len() / 8_000).max(1))
+            .filter(|q| self.invalid.is_none_or(|(p, _)| **q != p))
+            .copied()
+            .collect();
+        view_spread_deg(&sample, position)
     }
 }
 
