@@ -113,6 +113,8 @@ pub fn run(root: &Path, options: &BopOptions, config: &LocateConfig) -> Result<(
     }
     let mut results = Vec::new();
     let mut found = 0usize;
+    // Targets not found, by the first test that refused the best candidate (or `ambiguous`).
+    let mut refusals: std::collections::BTreeMap<&str, usize> = std::collections::BTreeMap::new();
     let mut asked = 0usize;
     // The pixel rays of the last camera: BOP images of a scene share their intrinsics.
     let mut projector: Option<(partloc_core::camera::CameraModel, DepthProjector)> = None;
@@ -163,6 +165,16 @@ pub fn run(root: &Path, options: &BopOptions, config: &LocateConfig) -> Result<(
             if let Some(c) = r.found.as_ref().or_else(|| r.best()) {
                 drawn.push((*obj, c.scene_from_model, r.found.is_some()));
             }
+            match r.verdict() {
+                partloc_locate::Verdict::Found(_) => {}
+                partloc_locate::Verdict::Ambiguous { .. } => {
+                    *refusals.entry("ambiguous").or_insert(0) += 1
+                }
+                partloc_locate::Verdict::NotFound { reasons, .. } => {
+                    let first = reasons.first().copied().unwrap_or("no hypothesis");
+                    *refusals.entry(first).or_insert(0) += 1;
+                }
+            }
             if let Some(c) = &r.found {
                 found += 1;
                 image_results.push((*obj, c.fitness, c.scene_from_model));
@@ -202,6 +214,13 @@ pub fn run(root: &Path, options: &BopOptions, config: &LocateConfig) -> Result<(
         out.display(),
         t0.elapsed().as_secs_f64()
     );
+    if !refusals.is_empty() {
+        let by: Vec<String> = refusals.iter().map(|(k, n)| format!("{k} {n}")).collect();
+        eprintln!(
+            "not found, by the first test that refused: {}",
+            by.join(", ")
+        );
+    }
     Ok(())
 }
 
