@@ -127,16 +127,26 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
     // A cloud in the robot's base frame given with the camera's pose: the camera's position
     // is the sensor position, and the poses found are already in the base frame.
     let mut scene_in_base_frame = false;
+    // Which frame: the points lie in front of the camera along its optical axis (z of the
+    // optical frame) either in the camera frame (seen from the origin along z) or in the base
+    // frame (seen from the camera's position along its axis there). The camera frame wins a tie.
     let sensor = partloc_locate::SensorViewpoint::of(&scene_cloud, &config.scene);
     if let Some(b) = &base_from_camera
-        && !sensor.known
+        && sensor.source == "origin (camera frame)"
     {
         let camera = Point3::from(b.translation.vector);
-        let spread = |v: &Point3<f64>| sensor.spread_deg(&scene_cloud, v).unwrap_or(f64::INFINITY);
-        let (from_origin, from_camera) = (spread(&Point3::origin()), spread(&camera));
-        if from_camera <= partloc_locate::MAX_VIEW_HALF_ANGLE_DEG {
+        let axis_in_base = b.rotation * Vector3::z();
+        let spread = |v: &Point3<f64>, axis: &Vector3<f64>| {
+            sensor
+                .spread_about_deg(&scene_cloud, v, axis)
+                .unwrap_or(f64::INFINITY)
+        };
+        let from_origin = spread(&Point3::origin(), &Vector3::z());
+        let from_camera = spread(&camera, &axis_in_base);
+        let limit = partloc_locate::MAX_VIEW_HALF_ANGLE_DEG;
+        if from_camera <= limit && from_origin > limit {
             eprintln!(
-                "scene {}: in the robot's base frame (its points spread {from_camera:.0} deg around the camera of --camera-pose, {from_origin:.0} deg around the origin); the camera's position is the sensor position",
+                "scene {}: in the robot's base frame (98 % of its points within {from_camera:.0} deg of the optical axis of the camera of --camera-pose, {from_origin:.0} deg of the origin's z axis); the camera's position is the sensor position",
                 scene_path.display()
             );
             config.scene.viewpoint = Some([camera.x, camera.y, camera.z]);

@@ -1,8 +1,8 @@
 //! The sensor position of a scan as users have it: the real D415 x-sweep scene with its invalid
 //! points removed (as ROS drivers deliver clouds), with and without a PCD `VIEWPOINT`, with
 //! `--viewpoint`, with `--camera-pose`, and moved into the camera frame, gives the pose found in
-//! the recorder's own file; without any way to know the sensor's position nothing is found and
-//! stderr says why, once.
+//! the recorder's own file, and so does its segmented object cloud; without any way to know the
+//! sensor's position nothing is found and stderr says why, once.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
@@ -198,5 +198,18 @@ fn scans_without_the_recorders_invalid_points_give_the_same_pose() {
     );
     let (dt, dr) = difference(&truth, &pose(&v, "pose_base"));
     assert!(dt < 0.3 && dr < 0.25, "pose_base: {dt:.3} mm, {dr:.3} deg");
+
+    // The recorder's own segmented object cloud (pass-through and plane removal: the relay and a
+    // few stray points, its side face now the dominant plane, no table): with the camera's pose
+    // the same pose, within the sampling of a cloud of 4217 points (measured: 0.59 mm,
+    // 0.60 deg).
+    let object = data.join("clouds/d415_x_sweep/scene_1_object.pcd");
+    let (v, err) = locate(&data, &object, &["--camera-pose", handeye_arg]);
+    assert_eq!(v["found"], true, "segmented object cloud: {err}");
+    let (dt, dr) = difference(&truth, &pose(&v, "pose_base"));
+    assert!(
+        dt < 1.0 && dr < 1.0,
+        "segmented object cloud: {dt:.3} mm, {dr:.3} deg"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

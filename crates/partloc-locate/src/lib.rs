@@ -76,8 +76,8 @@ pub use pipeline::{
     Candidate, Check, LocateResult, Rival, Timings, Verdict, chamfer_terms, evaluate_pose, locate,
 };
 pub use scene::{
-    MAX_COARSENESS, MAX_VIEW_HALF_ANGLE_DEG, Scene, SensorViewpoint, VALIDATED_FOOTPRINT_M,
-    view_spread_deg,
+    MAX_COARSENESS, MAX_VIEW_HALF_ANGLE_DEG, Scene, SensorViewpoint, TABLE_MIN_WIDTH_VOXELS,
+    VALIDATED_FOOTPRINT_M, view_spread_about_deg, view_spread_deg,
 };
 
 /// Errors of the pipeline (the inputs cannot be used).

@@ -105,6 +105,51 @@ pub const VALIDATED_FOOTPRINT_M: f64 = 0.00125;
 /// 3 m).
 pub const MAX_COARSENESS: f64 = 4.0;
 
+/// The narrowest width, in voxels, of a plane that is taken for the table: 30, more than a part
+/// whose voxel is derived from its size (`features.voxel_size = "auto"`: diameter / 28). A
+/// smaller dominant plane is a face of the part itself, as in an already segmented object cloud
+/// (the thesis's `scene_N_object.pcd`: the relay's 64 mm side face, 16 voxels wide), and is
+/// kept; a table seen by a depth camera spans hundreds of voxels.
+pub const TABLE_MIN_WIDTH_VOXELS: f64 = 30.0;
+
+/// Whether the inliers of `fit` span at least `width` metres across their narrower in-plane
+/// direction (a uniformly covered strip of width `w` has variance `w^2 / 12` across it).
+fn plane_is_wider_than(points: &[Point3f], fit: &partloc_cloud::PlaneFit, width: f64) -> bool {
+    let n = fit.plane.normal;
+    let u = if n.x.abs() < 0.9 {
+        nalgebra::Vector3::x()
+    } else {
+        nalgebra::Vector3::y()
+    };
+    let a = n.cross(&u).normalize();
+    let b = n.cross(&a);
+    let count = fit.inliers.len() as f64;
+    if count < 3.0 {
+        return false;
+    }
+    let (mut sa, mut sb, mut saa, mut sbb, mut sab) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for &i in &fit.inliers {
+        let p = points[i].coords.cast::<f64>();
+        let (x, y) = (a.dot(&p), b.dot(&p));
+        sa += x;
+        sb += y;
+        saa += x * x;
+        sbb += y * y;
+        sab += x * y;
+    }
+    let (ma, mb) = (sa / count, sb / count);
+    let (caa, cbb, cab) = (
+        saa / count - ma * ma,
+        sbb / count - mb * mb,
+        sab / count - ma * mb,
+    );
+    // The smaller eigenvalue of the 2 x 2 covariance.
+    let half_trace = 0.5 * (caa + cbb);
+    let disc = (0.25 * (caa - cbb).powi(2) + cab * cab).sqrt();
+    let narrow = (half_trace - disc).max(0.0);
+    (12.0 * narrow).sqrt() >= width
+}
+
 /// The widest angle from the viewpoint at which a depth sensor records points, half its
 /// field of view: 75 deg (the widest common depth cameras, such as the Azure Kinect's wide mode
 /// at 120 deg across, see within 60-65 deg of their axis). A cloud whose points spread further
@@ -130,13 +175,37 @@ pub fn view_spread_deg(points: &[Point3f], viewpoint: &Point3<f64>) -> Option<f6
         .iter()
         .fold(nalgebra::Vector3::zeros(), |a, d| a + d)
         .try_normalize(1e-9)?;
+    Some(spread_about(&dirs, &mean))
+}
+
+/// Like [`view_spread_deg`], about a given viewing `axis` (a camera's optical axis in the
+/// cloud's frame) instead of the points' mean direction: points behind the camera spread over
+/// 90 deg. `None` without points away from the viewpoint or with a zero axis.
+pub fn view_spread_about_deg(
+    points: &[Point3f],
+    viewpoint: &Point3<f64>,
+    axis: &nalgebra::Vector3<f64>,
+) -> Option<f64> {
+    let axis = axis.try_normalize(1e-12)?;
+    let step = (points.len() / 20_000).max(1);
+    let dirs: Vec<nalgebra::Vector3<f64>> = points
+        .iter()
+        .step_by(step)
+        .filter(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
+        .filter_map(|p| (p.coords.cast::<f64>() - viewpoint.coords).try_normalize(1e-9))
+        .collect();
+    (!dirs.is_empty()).then(|| spread_about(&dirs, &axis))
+}
+
+/// The angle from `axis` (unit) within which 98 % of the unit `dirs` (not empty) lie, degrees.
+fn spread_about(dirs: &[nalgebra::Vector3<f64>], axis: &nalgebra::Vector3<f64>) -> f64 {
     let mut angles: Vec<f64> = dirs
         .iter()
-        .map(|d| d.dot(&mean).clamp(-1.0, 1.0).acos().to_degrees())
+        .map(|d| d.dot(axis).clamp(-1.0, 1.0).acos().to_degrees())
         .collect();
     let k = ((angles.len() as f64 * 0.98) as usize).min(angles.len() - 1);
     angles.select_nth_unstable_by(k, f64::total_cmp);
-    Some(angles[k])
+    angles[k]
 }
 
 /// Where the sensor was when it recorded a cloud, and how that is known.
@@ -213,14 +282,28 @@ impl SensorViewpoint {
     /// A deterministic sample of about 8000 points: the 98th percentile of their angles is
     /// within a fraction of a degree of the whole cloud's.
     pub fn spread_deg(&self, cloud: &PointCloud, position: &Point3<f64>) -> Option<f64> {
-        let sample: Vec<Point3f> = cloud
+        view_spread_deg(&self.sample(cloud), position)
+    }
+
+    /// [`view_spread_about_deg`] of the cloud's points seen from `position` along `axis`, the
+    /// repeated invalid point left out (the same sample as [`SensorViewpoint::spread_deg`]).
+    pub fn spread_about_deg(
+        &self,
+        cloud: &PointCloud,
+        position: &Point3<f64>,
+        axis: &nalgebra::Vector3<f64>,
+    ) -> Option<f64> {
+        view_spread_about_deg(&self.sample(cloud), position, axis)
+    }
+
+    fn sample(&self, cloud: &PointCloud) -> Vec<Point3f> {
+        cloud
             .points
             .iter()
             .step_by((cloud.points.len() / 8_000).max(1))
             .filter(|q| self.invalid.is_none_or(|(p, _)| **q != p))
             .copied()
-            .collect();
-        view_spread_deg(&sample, position)
+            .collect()
     }
 }
 
@@ -361,6 +444,7 @@ impl Scene {
                 config.plane.iterations,
                 config.seed,
             )
+            && plane_is_wider_than(&grid.points, &fit, TABLE_MIN_WIDTH_VOXELS * voxel)
         {
             let mut n = fit.plane.normal;
             let mut d = fit.plane.d;
@@ -547,6 +631,29 @@ mod tests {
             v.known && v.warning.is_some(),
             "a doubtful configured position is said"
         );
+    }
+
+    /// A table much wider than the part is a table; a part's own face, the dominant plane of a
+    /// segmented object cloud, is not.
+    #[test]
+    fn only_a_plane_wider_than_the_part_is_the_table() {
+        let grid = |w: usize, h: usize| -> Vec<Point3f> {
+            (0..w * h)
+                .map(|i| Point3f::new((i % w) as f32 * 0.004, (i / w) as f32 * 0.004, 0.0))
+                .collect()
+        };
+        for (w, h, table) in [(150, 100, true), (23, 16, false), (150, 16, false)] {
+            let pts = grid(w, h);
+            let fit = partloc_cloud::PlaneFit {
+                plane: partloc_cloud::Plane {
+                    normal: nalgebra::Vector3::z(),
+                    d: 0.0,
+                },
+                inliers: (0..pts.len()).collect(),
+            };
+            let wide = plane_is_wider_than(&pts, &fit, TABLE_MIN_WIDTH_VOXELS * 0.004);
+            assert_eq!(wide, table, "{w} x {h} voxels");
+        }
     }
 
     #[test]
