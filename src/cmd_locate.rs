@@ -86,6 +86,32 @@ pub struct LocateArgs {
     /// `--bop`, a folder: one `SCENE_IMAGE.png` per image over its RGB (or depth) image.
     #[arg(long, value_name = "FILE")]
     pub render_png: Option<PathBuf>,
+    /// The depth camera whose noise model is scaled to the noise measured on the scan's table
+    /// (and used as it is without a table): `auto` takes the D415's shape and reports what it
+    /// measured (JSON `scan_noise`). Overrides `scene.sensor` of the configuration.
+    #[arg(long, value_enum)]
+    pub sensor: Option<SensorChoiceArg>,
+}
+
+/// `--sensor` of `locate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SensorChoiceArg {
+    Auto,
+    D415,
+    D435,
+    Astra,
+}
+
+impl From<SensorChoiceArg> for partloc_locate::SensorSetting {
+    fn from(s: SensorChoiceArg) -> Self {
+        use partloc_locate::SensorSetting;
+        match s {
+            SensorChoiceArg::Auto => SensorSetting::Auto,
+            SensorChoiceArg::D415 => SensorSetting::D415,
+            SensorChoiceArg::D435 => SensorSetting::D435,
+            SensorChoiceArg::Astra => SensorSetting::Astra,
+        }
+    }
 }
 
 pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
@@ -93,6 +119,9 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
     let mut config = load_config(args.config.as_deref())?;
     if let Some(s) = args.seed {
         config.seed = s;
+    }
+    if let Some(s) = args.sensor {
+        config.scene.sensor = s.into();
     }
     if let (Some(root), Some(out)) = (&args.bop, &args.out) {
         let options = crate::cmd_locate_bop::BopOptions {
@@ -192,6 +221,12 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
             scene.viewpoint.coords.as_slice(),
             scene.viewpoint_source
         );
+        eprintln!(
+            "scan noise: {:.2} mm + {:.2} mm/m^2 z^2, {}",
+            scene.noise.model.sigma_a_m * 1e3,
+            scene.noise.model.sigma_b_per_m * 1e3,
+            scene.noise.source()
+        );
         for (stage, ms) in &timings.0 {
             eprintln!("  {stage:<18} {ms:8.2} ms");
         }
@@ -212,6 +247,7 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
             report.pose_base = Some(crate::output::PoseJson::new(&base_from_model));
         }
         report.viewpoint_warning = scene.viewpoint_warning.clone();
+        report.scan_noise = Some(crate::output::ScanNoiseJson::new(&scene, result.best()));
         if let Some(r) = &scene.resolution() {
             report.scan_focal_px = Some(r.focal_px);
             report.footprint_mm_at_part = result.best().map(|c| {

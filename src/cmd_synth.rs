@@ -44,6 +44,10 @@ pub struct SynthArgs {
     /// The depth sensor imitated: its intrinsics, noise and working distances.
     #[arg(long, value_enum, default_value = "d415")]
     pub sensor: SensorArg,
+    /// Multiplies the sensor's depth noise (`sigma(z) = a + b z^2`), e.g. 2 or 3 for a unit
+    /// noisier than the profile's.
+    #[arg(long, value_name = "FACTOR", default_value_t = 1.0)]
+    pub noise_scale: f64,
 }
 
 /// Sensor profile on the command line.
@@ -162,13 +166,21 @@ pub fn run(args: SynthArgs) -> Result<()> {
             .collect::<Result<_>>()?
     };
     let sensor = SensorProfile::from(args.sensor);
-    let params = SynthParams {
+    if !(args.noise_scale.is_finite() && args.noise_scale >= 0.0) {
+        bail!(
+            "--noise-scale must be a number >= 0, got {}",
+            args.noise_scale
+        );
+    }
+    let mut params = SynthParams {
         mode: args.mode.into(),
         images: args.images,
         ..sensor.params()
     };
-    if sensor != SensorProfile::D415 {
-        eprintln!("sensor: {}", sensor.name());
+    params.noise.sigma_a_m *= args.noise_scale;
+    params.noise.sigma_b_per_m *= args.noise_scale;
+    if sensor != SensorProfile::D415 || args.noise_scale != 1.0 {
+        eprintln!("sensor: {}, noise x {}", sensor.name(), args.noise_scale);
     }
     let scenes = if args.mode == ModeArg::Single {
         models.len()

@@ -173,9 +173,58 @@ pub struct LocateJson {
     /// Why the sensor position is doubtful or unknown (then nothing is found), when it is.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub viewpoint_warning: Option<String>,
+    /// The scan's depth noise model and the distances the decision derived from it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scan_noise: Option<ScanNoiseJson>,
     pub candidates: Vec<CandidateJson>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub timings_ms: Option<TimingsJson>,
+}
+
+/// The scan's depth noise (see `partloc_locate::noise`) in a report.
+#[derive(Debug, Serialize)]
+pub struct ScanNoiseJson {
+    /// How the model was obtained, in words.
+    pub source: String,
+    /// The sensor profile whose shape it has.
+    pub profile: &'static str,
+    /// The measured factor on the profile (1: not measured).
+    pub scale: f64,
+    /// `sigma(z) = a + b z^2` along the viewing ray.
+    pub sigma_a_m: f64,
+    pub sigma_b_per_m: f64,
+    /// Table points measured, and their median range.
+    pub table_points: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub table_range_m: Option<f64>,
+    /// At the best candidate: its range, the noise there and the inlier distance the decision
+    /// used (`decision.noise_inlier_factor` x sigma, at least `refine.fine_distance`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub range_at_part_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sigma_at_part_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inlier_distance_m: Option<f64>,
+}
+
+impl ScanNoiseJson {
+    pub fn new(scene: &partloc_locate::Scene, best: Option<&Candidate>) -> Self {
+        let n = &scene.noise;
+        let range = best.map(|c| c.range_m);
+        let sigma = range.map(|r| n.sigma(r));
+        ScanNoiseJson {
+            source: n.source(),
+            profile: n.profile.name(),
+            scale: n.scale,
+            sigma_a_m: n.model.sigma_a_m,
+            sigma_b_per_m: n.model.sigma_b_per_m,
+            table_points: n.table_points,
+            table_range_m: n.table_range_m,
+            range_at_part_m: range,
+            sigma_at_part_m: sigma,
+            inlier_distance_m: best.map(|c| c.inlier_distance_m),
+        }
+    }
 }
 
 impl LocateJson {
@@ -204,6 +253,7 @@ impl LocateJson {
             viewpoint_warning: None,
             scan_focal_px: None,
             footprint_mm_at_part: None,
+            scan_noise: None,
             candidates: result.candidates.iter().map(CandidateJson::new).collect(),
             timings_ms: timings.map(TimingsJson),
         }

@@ -12,6 +12,7 @@
 //! - [`knn::NearestNeighbors`]: k-nearest, radius and hybrid queries; [`knn::BruteForce`] is the
 //!   reference implementation that the kd-tree is tested against.
 //! - [`lm::levenberg_marquardt`]: small dense nonlinear least squares with covariance.
+//! - [`sensor::SensorKind`]: the built-in depth camera profiles and their [`sensor::DepthNoise`].
 //!
 //! ## Conventions
 //! - Units: metres and radians inside partloc. Files in millimetres are converted at the I/O
@@ -30,6 +31,7 @@ pub mod image;
 pub mod knn;
 pub mod lm;
 pub mod mesh;
+pub mod sensor;
 pub mod shapes;
 pub mod transform;
 

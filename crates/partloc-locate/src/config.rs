@@ -85,6 +85,36 @@ pub struct SceneConfig {
     pub remove_repeated_point: bool,
     /// Sensor position in the scene frame when it is known (otherwise detected or the origin).
     pub viewpoint: Option<[f64; 3]>,
+    /// The depth camera: the shape of its noise model, scaled to the noise measured on the
+    /// scan's table, and the model as it is where there is no table (see [`crate::noise`]).
+    pub sensor: SensorSetting,
+}
+
+/// Which sensor profile shapes the scan's noise model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SensorSetting {
+    /// Measured on the table in the D415's shape; the D415's noise without a table.
+    #[default]
+    Auto,
+    /// Intel RealSense D415.
+    D415,
+    /// Intel RealSense D435.
+    D435,
+    /// Orbbec Astra.
+    Astra,
+}
+
+impl SensorSetting {
+    /// The profile whose shape the noise model takes.
+    pub fn profile(self) -> partloc_core::sensor::SensorKind {
+        use partloc_core::sensor::SensorKind;
+        match self {
+            SensorSetting::Auto | SensorSetting::D415 => SensorKind::D415,
+            SensorSetting::D435 => SensorKind::D435,
+            SensorSetting::Astra => SensorKind::Astra,
+        }
+    }
 }
 
 impl Default for SceneConfig {
@@ -95,6 +125,7 @@ impl Default for SceneConfig {
             crop_max: None,
             remove_repeated_point: true,
             viewpoint: None,
+            sensor: SensorSetting::Auto,
         }
     }
 }
@@ -312,6 +343,16 @@ impl Default for RefineConfig {
     }
 }
 
+/// The distances of the fit at one pose, set through the scan's noise there (see
+/// [`LocateConfig::fit_at_noise`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitDistances {
+    /// A model point with a scene point within this distance is an inlier (metres).
+    pub inlier_m: f64,
+    /// The largest inlier RMSE of an accepted pose (metres).
+    pub max_rmse_m: f64,
+}
+
 /// When a pose counts as found.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -378,6 +419,10 @@ pub struct DecisionConfig {
     /// ambiguity test see each pose at its best; the reported pose stays the fine ICP's. Not run
     /// for a model with a symmetry axis (the rotation about it is unobservable).
     pub polish_iterations: usize,
+    /// The inlier distance in units of the scan's depth noise at the part (see
+    /// [`crate::noise`] and [`LocateConfig::fit_at_noise`]); `refine.fine_distance` is its
+    /// floor.
+    pub noise_inlier_factor: f64,
     /// Stop searching further clusters once an accepted pose reaches this fitness.
     pub early_accept_fitness: f64,
     /// CAD meshes: judge a pose in a scan coarser at the part than the validated footprint
@@ -418,6 +463,7 @@ impl Default for DecisionConfig {
             max_seen_through_group: 18,
             ambiguity_margin: 0.10,
             polish_iterations: 30,
+            noise_inlier_factor: 2.5,
             early_accept_fitness: 0.95,
             scale_to_footprint: true,
         }
@@ -425,6 +471,26 @@ impl Default for DecisionConfig {
 }
 
 impl LocateConfig {
+    /// The fit's distances for a pose where the scan's depth noise is `sigma` (metres): the
+    /// inlier distance is `decision.noise_inlier_factor x sigma`, at least
+    /// `refine.fine_distance` (the mesh's and the pose's own error, which the noise does not
+    /// cover); the RMSE bound keeps its ratio to it. The free-space tests' tolerances stay
+    /// derived from `refine.fine_distance`: they are several noise widths already, and grown
+    /// with the noise they let poses of the part through on objects of its size.
+    pub fn fit_at_noise(&self, sigma: f64) -> FitDistances {
+        let floor = self.refine.fine_distance;
+        let wanted = self.decision.noise_inlier_factor * sigma;
+        let inlier_m = if wanted.is_finite() && wanted > floor {
+            wanted
+        } else {
+            floor
+        };
+        FitDistances {
+            inlier_m,
+            max_rmse_m: self.decision.max_rmse * inlier_m / floor.max(f64::MIN_POSITIVE),
+        }
+    }
+
     /// Parses a TOML configuration; missing keys keep their defaults, unknown keys are errors.
     pub fn from_toml(text: &str) -> Result<Self, String> {
         let cfg: LocateConfig = toml::from_str(text).map_err(|e| e.to_string())?;
@@ -455,6 +521,12 @@ impl LocateConfig {
             pos("features.voxel_size", v)?;
         }
         pos("global.distance_factor", self.global.distance_factor)?;
+        let k = self.decision.noise_inlier_factor;
+        if !(k.is_finite() && k >= 0.0) {
+            return Err(format!(
+                "decision.noise_inlier_factor must be a number >= 0 (0 keeps refine.fine_distance), got {k}"
+            ));
+        }
         if !(3..=4).contains(&self.global.ransac_n) {
             return Err(format!(
                 "global.ransac_n must be 3 or 4, got {}",

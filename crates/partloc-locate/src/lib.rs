@@ -23,7 +23,9 @@
 //!    sensor position ([`SensorViewpoint`]) no pose is reported.
 //! 2. Voxel grid (centroid) at a voxel derived from the model's diameter.
 //! 3. RANSAC plane (the table) removed for the search, with a band of three times the table's own
-//!    scatter; kept for scoring.
+//!    scatter; kept for scoring. The scan's depth noise measured on it ([`noise`]): every
+//!    inlier distance of the fit is set through the noise at the part
+//!    ([`LocateConfig::fit_at_noise`]).
 //! 4. Normals (oriented to the sensor); Euclidean clusters of the points off the table.
 //! 5. Hypotheses: point pair voting (Drost 2010, the default) on the neighbourhood of each
 //!    part-sized cluster, or RANSAC on FPFH correspondences (`global.method = "fpfh"`, the
@@ -59,6 +61,7 @@ mod config;
 mod matching;
 mod model;
 pub mod model_file;
+pub mod noise;
 mod pipeline;
 pub mod plausibility;
 pub mod resting;
@@ -67,11 +70,13 @@ pub mod symmetry;
 pub mod visibility;
 
 pub use config::{
-    AutoLength, DecisionConfig, FeatureConfig, FineObjective, GlobalConfig, GlobalMethod,
-    LocateConfig, PlaneConfig, RefineConfig, RestingConfig, SceneConfig,
+    AutoLength, DecisionConfig, FeatureConfig, FineObjective, FitDistances, GlobalConfig,
+    GlobalMethod, LocateConfig, PlaneConfig, RefineConfig, RestingConfig, SceneConfig,
+    SensorSetting,
 };
 pub use model::{Model, ModelKind};
 pub use model_file::{MODEL_FILE_MAGIC, MODEL_FILE_VERSION};
+pub use noise::ScanNoise;
 pub use pipeline::{
     Candidate, Check, LocateResult, Rival, Timings, Verdict, chamfer_terms, evaluate_pose, locate,
 };

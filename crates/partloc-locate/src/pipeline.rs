@@ -108,6 +108,12 @@ pub struct Candidate {
     /// by the see-through along the whole scan (CAD models): it still explains the scan's
     /// surface as well as its chamfer cost says, and counts as a rival in the ambiguity test.
     pub seen_through_far: bool,
+    /// Range of the model's centroid from the sensor at this pose (metres).
+    pub range_m: f64,
+    /// The inlier distance the fitness and the distance tests were made with: the scan's
+    /// depth noise at `range_m` times `decision.noise_inlier_factor`, at least
+    /// `refine.fine_distance` (see [`crate::LocateConfig::at_scan_noise`]).
+    pub inlier_distance_m: f64,
     /// RANSAC iterations used.
     pub ransac_iterations: usize,
     /// True when the scores pass the decision thresholds.
@@ -745,7 +751,7 @@ fn choose_by_chamfer(
     let fits = |c: &Candidate| {
         c.accepted
             || (c.fitness >= d.min_fitness_cad
-                && c.rmse <= d.max_rmse
+                && c.rmse <= d.max_rmse * c.inlier_distance_m / config.refine.fine_distance
                 && c.under_table <= d.max_under_table)
     };
     // Polishing only matters where poses are compared (with one, there is nothing to compare),
@@ -1746,6 +1752,19 @@ enum Alternative {
     Rival(Isometry3),
 }
 
+/// The centroid of the model's dense points, in the model's frame (a recorded view's frame is
+/// the sensor's, far from the part).
+fn model_centre(model: &Model) -> nalgebra::Point3<f64> {
+    let n = model.dense_points.len().max(1) as f64;
+    let sum = model
+        .dense_points
+        .iter()
+        .fold(nalgebra::Vector3::zeros(), |acc, p| {
+            acc + p.coords.cast::<f64>()
+        });
+    nalgebra::Point3::from(sum / n)
+}
+
 /// Fine ICP of the dense model (its part expected visible) against the dense scene around the
 /// pose, then the scores.
 #[allow(clippy::too_many_arguments)]
@@ -1761,6 +1780,9 @@ fn refine_and_score(
     timings: &mut Timings,
 ) -> Candidate {
     let mut sw = Stopwatch::start();
+    // The fit's distances in the scan's noise at the part (see `crate::noise`).
+    let range = (coarse * model_centre(model) - scene.viewpoint).norm();
+    let fit = config.fit_at_noise(scene.noise.sigma(range));
     let mut fine = *coarse;
     // The shell at the coarse pose, and the one at the latest pose when that differs.
     let first = local_scene(scene, model, model_tree, &fine, region);
@@ -1780,10 +1802,7 @@ fn refine_and_score(
             half_space: table_penalty(model, model_tree, scene, config, local, &fine, src.len()),
             ..Default::default()
         };
-        let mut fine_icp = icp_config(
-            config.refine.fine_distance * 1.5,
-            config.refine.max_iterations,
-        );
+        let mut fine_icp = icp_config(fit.inlier_m * 1.5, config.refine.max_iterations);
         // A CAD mesh's normals are exact where the scan's (PCA of a dozen noisy points) are
         // not, and bend at the part's edges: the symmetric objective uses both.
         if model.kind == ModelKind::Surface
@@ -1828,6 +1847,7 @@ fn refine_and_score(
         model_tree,
         scene,
         config,
+        &fit,
         local,
         fine,
         ransac_iterations,
@@ -1852,6 +1872,7 @@ fn refine_and_score(
             model_tree,
             scene,
             config,
+            &fit,
             &first,
             *coarse,
             ransac_iterations,
@@ -1880,6 +1901,7 @@ fn score_candidate(
     model_tree: &KdTree,
     scene: &Scene,
     config: &LocateConfig,
+    fit: &crate::FitDistances,
     local: &LocalScene,
     fine: Isometry3,
     ransac_iterations: usize,
@@ -1964,7 +1986,7 @@ fn score_candidate(
     } else {
         visible
     };
-    let s = score(model, local, &fine, config.refine.fine_distance, &visible);
+    let s = score(model, local, &fine, fit.inlier_m, &visible);
     tracing::debug!(
         self_visible = self_visible.len(),
         occluded = rays.iter().filter(|&&r| r == RayCheck::Occluded).count(),
@@ -2001,8 +2023,8 @@ fn score_candidate(
             "rmse_m",
             "decision.max_rmse",
             s.rmse,
-            d.max_rmse,
-            s.rmse <= d.max_rmse,
+            fit.max_rmse_m,
+            s.rmse <= fit.max_rmse_m,
         ),
         check(
             &mut checks,
@@ -2225,6 +2247,8 @@ fn score_candidate(
         seen_through_group,
         ambiguous: false,
         seen_through_far,
+        range_m: (fine * model_centre(model) - scene.viewpoint).norm(),
+        inlier_distance_m: fit.inlier_m,
         ransac_iterations,
         accepted,
         checks,

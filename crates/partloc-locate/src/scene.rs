@@ -49,6 +49,8 @@ pub struct Scene {
     pub plane: Option<(nalgebra::Vector3<f64>, f64)>,
     /// Points within this distance of the plane (metres) count as the table.
     pub plane_band: f64,
+    /// The scan's depth noise, measured on the table (see [`crate::noise`]).
+    pub noise: crate::ScanNoise,
     /// Diameter (bounding-box diagonal) of the cleaned scene.
     pub diameter: f64,
     /// Which viewing rays carry scene data (see [`Scene::coverage`]), built on first use.
@@ -474,6 +476,18 @@ impl Scene {
             );
             plane = Some((n, d));
         }
+        let noise = match plane {
+            Some(plane) => crate::noise::measure_on_table(
+                &dense.points,
+                plane,
+                &viewpoint,
+                config.plane.distance_threshold,
+                sc.sensor.profile(),
+            ),
+            None => crate::ScanNoise::prior(sc.sensor.profile()),
+        };
+        tracing::debug!(source = noise.source(), "scan noise");
+        timings.push("scan_noise", sw.lap());
         let points = grid.points;
         let points_index =
             KdTree::new_built(&points).map_err(|e| LocateError::Other(e.to_string()))?;
@@ -531,6 +545,7 @@ impl Scene {
             object_index,
             plane,
             plane_band,
+            noise,
             diameter,
             coverage: std::sync::OnceLock::new(),
             timings,

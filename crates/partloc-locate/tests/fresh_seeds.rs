@@ -147,3 +147,47 @@ fn present_parts_are_found_and_right() {
         "seed {seed}: {right} of {targets} found and right"
     );
 }
+
+/// The relay seen by an Orbbec Astra-like sensor (`partloc synth --sensor astra`: 570 px,
+/// 0.75-1.2 m, `sigma = 0.6 mm + 1.8 mm/m^2 z^2`, 2.3-3 times the D415's noise there): the
+/// inlier distance follows the noise measured on the scan's table (see
+/// `partloc_locate::noise`). With the fixed 3 mm of the D415 the relay was found in 12 of 20
+/// images of a set of this kind (seed 201); with the noise measured, 19-20 of 20, none wrong.
+/// Here at least 80 % found and right, none wrong.
+#[test]
+fn relay_in_astra_like_scans_is_found_and_right() {
+    let Some(bench) = partloc_testdata::bench_dir() else {
+        return;
+    };
+    let config = LocateConfig::default();
+    let relay = partloc_io::bop::BopDataset::open(bench.join("relay_single_v1"), "test").unwrap();
+    let mesh = relay.read_model_m(1).unwrap();
+    let model = Model::from_mesh("relay", &mesh, &config).unwrap();
+    let params = SynthParams {
+        images: 10,
+        ..partloc_synth::SensorProfile::Astra.params()
+    };
+    let seed = base_seed() + 2;
+    let images = partloc_synth::synthesize(&params, std::slice::from_ref(&mesh), seed).unwrap();
+    let (mut right, mut wrong, mut targets) = (0, Vec::new(), 0);
+    for img in &images {
+        let r = search(img, &model, &config);
+        for gt in &img.gt {
+            targets += 1;
+            let Some(c) = &r.found else { continue };
+            let (dr, dt) =
+                partloc_core::transform::pose_error(&c.scene_from_model, &gt.camera_from_model);
+            if dr.to_degrees() < 5.0 && dt < 0.005 {
+                right += 1;
+            } else {
+                wrong.push((img.im_id, dr.to_degrees(), dt * 1e3));
+            }
+        }
+    }
+    eprintln!("seed {seed}: {right} of {targets} right, wrong (image, deg, mm): {wrong:?}");
+    assert!(wrong.is_empty(), "seed {seed}: wrong poses {wrong:?}");
+    assert!(
+        right as f64 >= 0.8 * targets as f64,
+        "seed {seed}: {right} of {targets} found and right"
+    );
+}

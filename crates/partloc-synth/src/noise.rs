@@ -43,9 +43,10 @@ impl NoiseParams {
     /// D415-like defaults: `sigma = 0.5 mm + 1.5 mm/m^2 z^2`, 55 mm baseline, edge dropout 0.5,
     /// 5 % flying pixels, 0.2 % random dropout, valid 0.16..2.5 m.
     pub fn d415() -> Self {
+        let sigma = partloc_core::sensor::SensorKind::D415.depth_noise();
         NoiseParams {
-            sigma_a_m: 0.5e-3,
-            sigma_b_per_m: 1.5e-3,
+            sigma_a_m: sigma.sigma_a_m,
+            sigma_b_per_m: sigma.sigma_b_per_m,
             baseline_m: 0.055,
             edge_dropout: 0.5,
             flying_fraction: 0.05,

@@ -9,6 +9,7 @@ use crate::stable::{StablePose, stable_poses};
 use nalgebra::{Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use partloc_core::camera::CameraModel;
 use partloc_core::image::{DepthImage, GrayImage, Image, RgbImage};
+use partloc_core::sensor::SensorKind;
 use partloc_core::{Isometry3, TriangleMesh};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
@@ -143,7 +144,8 @@ impl SensorProfile {
             SensorProfile::D435 => SynthParams {
                 camera: CameraModel::pinhole(640, 480, 383.0, 383.0, 320.0, 240.0),
                 noise: NoiseParams {
-                    sigma_b_per_m: 2.5e-3,
+                    sigma_a_m: SensorKind::D435.depth_noise().sigma_a_m,
+                    sigma_b_per_m: SensorKind::D435.depth_noise().sigma_b_per_m,
                     baseline_m: 0.050,
                     z_min_m: 0.2,
                     ..NoiseParams::d415()
@@ -155,8 +157,8 @@ impl SensorProfile {
             SensorProfile::Astra => SynthParams {
                 camera: CameraModel::pinhole(640, 480, 570.0, 570.0, 319.5, 239.5),
                 noise: NoiseParams {
-                    sigma_a_m: 0.6e-3,
-                    sigma_b_per_m: 1.8e-3,
+                    sigma_a_m: SensorKind::Astra.depth_noise().sigma_a_m,
+                    sigma_b_per_m: SensorKind::Astra.depth_noise().sigma_b_per_m,
                     baseline_m: 0.075,
                     edge_dropout: 0.6,
                     z_min_m: 0.6,
