@@ -347,6 +347,8 @@ impl Default for RefineConfig {
 /// [`LocateConfig::fit_at_noise`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FitDistances {
+    /// The scan's depth noise at the pose (metres).
+    pub sigma_m: f64,
     /// A model point with a scene point within this distance is an inlier (metres).
     pub inlier_m: f64,
     /// The largest inlier RMSE of an accepted pose (metres).
@@ -486,6 +488,7 @@ impl LocateConfig {
             floor
         };
         FitDistances {
+            sigma_m: sigma,
             inlier_m,
             max_rmse_m: self.decision.max_rmse * inlier_m / floor.max(f64::MIN_POSITIVE),
         }

@@ -2147,8 +2147,16 @@ fn score_candidate(
     // CAD meshes only: a recorded view holds just the surface its sensor saw, so its points
     // behind a foreign surface are hidden by it, not inside it.
     if accepted && model.kind == ModelKind::Surface && config.decision.max_embedded < 1.0 {
-        embedded = embedded_fraction(model, model_tree, &local.around, scene, config, &fine, dist)
-            / self_visible.len().max(1) as f64;
+        embedded = embedded_fraction(
+            model,
+            model_tree,
+            &local.around,
+            scene,
+            config,
+            fit,
+            &fine,
+            dist,
+        ) / self_visible.len().max(1) as f64;
         tracing::debug!(embedded, fitness = s.fitness, "embedded in another object");
         accepted = check(
             &mut checks,
@@ -2258,22 +2266,25 @@ fn score_candidate(
 
 /// The number of the model's dense points (all of them, hidden sides included) that `pose` puts
 /// inside another object ([`crate::plausibility::embedded_count`]): behind a scene point of
-/// `around` that no model point lies within two fine distances of, by more than two fine
-/// distances (four times the depth noise at 0.75 m) and less than `decision.embedded_depth`. `dist`:
-/// the pose's distance from the sensor (the depth image's cell is half a voxel there).
+/// `around` that no model point lies within the explained distance of, by more than it and less
+/// than `decision.embedded_depth`. The explained distance is four times the scan's depth noise
+/// at the pose, at least two fine distances (four times the D415's noise at 0.75 m). `dist`: the
+/// pose's distance from the sensor (the depth image's cell is half a voxel there).
+#[allow(clippy::too_many_arguments)]
 fn embedded_fraction(
     model: &Model,
     model_tree: &KdTree,
     around: &[Point3f],
     scene: &Scene,
     config: &LocateConfig,
+    fit: &crate::FitDistances,
     pose: &Isometry3,
     dist: f64,
 ) -> f64 {
     let t = pose.cast::<f32>();
     let world: Vec<Point3f> = model.dense_points.iter().map(|p| t * p).collect();
     let model_from_scene = pose.inverse().cast::<f32>();
-    let explained_d = 2.0 * config.refine.fine_distance;
+    let explained_d = (2.0 * config.refine.fine_distance).max(4.0 * fit.sigma_m);
     let explained_d2 = (explained_d * explained_d) as f32;
     // The voxel model is within half a voxel of every dense point: a scene point within the
     // distance of a dense point is within it and half a voxel of a voxel point.

@@ -7,7 +7,9 @@
 //!   were studied on gave 0.3-1 %, `partloc synth --mode absent`, seeds 5-21);
 //! - present: each part in its own images; at least 85 % are found and right (ADD-S under a
 //!   tenth of the diameter, which the symmetric bushing needs), and at most one found pose is
-//!   wrong (the benchmark sets of this kind: 0.95-1.0 right, at most one wrong in 60).
+//!   wrong (the benchmark sets of this kind: 0.95-1.0 right, at most one wrong in 60); at three
+//!   times the D415's noise at least 80 %;
+//! - the relay in Astra-like scans: at least 80 % found and right, none wrong.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use partloc_core::{Point3f, TriangleMesh};
@@ -108,17 +110,36 @@ fn absent_parts_stay_within_the_false_positive_budget() {
 
 #[test]
 fn present_parts_are_found_and_right() {
+    present_parts(1.0, 8, 1, 0.85);
+}
+
+/// A unit three times noisier than the D415 profile (`partloc synth --noise-scale 3`: 3 mm at
+/// 0.6 m, the 3 mm inlier distance of the D415 at one sigma): the fit's and the embedded
+/// test's distances follow the noise measured on the table (at a fixed 3 mm, 11 of 20 of the
+/// relay and 41 of 60 of the parts in sets of this kind, seeds 302 and 304; measured: 18 and
+/// 57).
+#[test]
+fn present_parts_in_three_times_noisier_scans_are_found_and_right() {
+    present_parts(3.0, 4, 3, 0.8);
+}
+
+/// Each part in `images` images of its own at `noise` times the D415's noise (seed offset
+/// `offset`): at least `floor` of them found and right (ADD-S under a tenth of the diameter),
+/// at most one wrong.
+fn present_parts(noise: f64, images: usize, offset: u64, floor: f64) {
     let Some(bench) = partloc_testdata::bench_dir() else {
         return;
     };
     let config = LocateConfig::default();
     let parts = parts(&bench, &config);
-    let params = SynthParams {
+    let mut params = SynthParams {
         mode: SynthMode::Single,
-        images: 8,
+        images,
         ..SynthParams::default()
     };
-    let seed = base_seed() + 1;
+    params.noise.sigma_a_m *= noise;
+    params.noise.sigma_b_per_m *= noise;
+    let seed = base_seed() + offset;
     let images = partloc_synth::synthesize(&params, &parts.meshes, seed).unwrap();
     let (mut right, mut wrong, mut targets) = (0, Vec::new(), 0);
     for img in &images {
@@ -140,10 +161,12 @@ fn present_parts_are_found_and_right() {
             }
         }
     }
-    eprintln!("seed {seed}: {right} of {targets} right, wrong (part, image, ADD-S m): {wrong:?}");
+    eprintln!(
+        "seed {seed}, noise x{noise}: {right} of {targets} right, wrong (part, image, ADD-S m): {wrong:?}"
+    );
     assert!(wrong.len() <= 1, "seed {seed}: wrong poses {wrong:?}");
     assert!(
-        right as f64 >= 0.85 * targets as f64,
+        right as f64 >= floor * targets as f64,
         "seed {seed}: {right} of {targets} found and right"
     );
 }
