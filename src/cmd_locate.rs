@@ -91,6 +91,10 @@ pub struct LocateArgs {
     /// measured (JSON `scan_noise`). Overrides `scene.sensor` of the configuration.
     #[arg(long, value_enum)]
     pub sensor: Option<SensorChoiceArg>,
+    /// Write the full evidence of every hypothesis refined and scored (JSON: each test's value,
+    /// limit and outcome, the scan's noise, the distances derived from it) to this file.
+    #[arg(long, value_name = "FILE", conflicts_with = "bop")]
+    pub trace: Option<PathBuf>,
 }
 
 /// `--sensor` of `locate`.
@@ -208,6 +212,20 @@ pub fn run(args: LocateArgs, verbose: u8) -> Result<()> {
             &models,
             &model_units,
         )?;
+    }
+    if let Some(path) = &args.trace {
+        let trace =
+            crate::output::TraceJson::new(scene_path.display().to_string(), &scene, &result);
+        let text = serde_json::to_string_pretty(&trace)?;
+        std::fs::write(path, text + "\n")
+            .with_context(|| format!("--trace: cannot write {}", path.display()))?;
+        if verbose > 0 {
+            eprintln!(
+                "trace: {} hypotheses written to {}",
+                result.hypotheses.len(),
+                path.display()
+            );
+        }
     }
     if verbose > 0 {
         eprintln!(

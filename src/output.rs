@@ -68,6 +68,12 @@ pub struct CandidateJson {
     pub seen_through_group: usize,
     /// CAD meshes: another pose explains the scene as well.
     pub ambiguous: bool,
+    /// Range of the model's centroid from the sensor, the scan's depth noise there, the inlier
+    /// distance the fit used, and the inlier RMSE in units of that noise.
+    pub range_m: f64,
+    pub noise_sigma_m: f64,
+    pub inlier_distance_m: f64,
+    pub rmse_in_noise: Option<f64>,
     pub pose: PoseJson,
     /// The tests that refused the pose (evidence names of `checks`); empty when accepted.
     pub refused_by: Vec<&'static str>,
@@ -117,6 +123,11 @@ impl CandidateJson {
             filled_holes: c.filled_holes,
             seen_through_group: c.seen_through_group,
             ambiguous: c.ambiguous,
+            range_m: c.range_m,
+            noise_sigma_m: c.noise_sigma_m,
+            inlier_distance_m: c.inlier_distance_m,
+            rmse_in_noise: (c.rmse.is_finite() && c.noise_sigma_m > 0.0)
+                .then(|| c.rmse / c.noise_sigma_m),
             pose: PoseJson::new(&c.scene_from_model),
             refused_by: c.refused_by(),
             checks: c
@@ -181,6 +192,39 @@ pub struct LocateJson {
     pub timings_ms: Option<TimingsJson>,
 }
 
+/// What `locate --trace FILE` writes: the scan as prepared and every hypothesis refined and
+/// scored, with all its evidence.
+#[derive(Debug, Serialize)]
+pub struct TraceJson {
+    pub scene: String,
+    pub viewpoint: [f64; 3],
+    pub viewpoint_source: String,
+    pub voxel_m: f64,
+    pub scene_points: usize,
+    pub points_off_table: usize,
+    pub table_band_m: f64,
+    pub scan_noise: ScanNoiseJson,
+    pub verdict: &'static str,
+    pub hypotheses: Vec<CandidateJson>,
+}
+
+impl TraceJson {
+    pub fn new(scene_name: String, scene: &partloc_locate::Scene, result: &LocateResult) -> Self {
+        TraceJson {
+            scene: scene_name,
+            viewpoint: [scene.viewpoint.x, scene.viewpoint.y, scene.viewpoint.z],
+            viewpoint_source: scene.viewpoint_source.to_string(),
+            voxel_m: scene.voxel,
+            scene_points: scene.dense_points.len(),
+            points_off_table: scene.object_points.len(),
+            table_band_m: scene.plane_band,
+            scan_noise: ScanNoiseJson::new(scene, result.best()),
+            verdict: result.verdict().name(),
+            hypotheses: result.hypotheses.iter().map(CandidateJson::new).collect(),
+        }
+    }
+}
+
 /// The scan's depth noise (see `partloc_locate::noise`) in a report.
 #[derive(Debug, Serialize)]
 pub struct ScanNoiseJson {
@@ -211,7 +255,8 @@ impl ScanNoiseJson {
     pub fn new(scene: &partloc_locate::Scene, best: Option<&Candidate>) -> Self {
         let n = &scene.noise;
         let range = best.map(|c| c.range_m);
-        let sigma = range.map(|r| n.sigma(r));
+        // The noise the fit used (at the pose it was refined from).
+        let sigma = best.map(|c| c.noise_sigma_m);
         ScanNoiseJson {
             source: n.source(),
             profile: n.profile.name(),

@@ -114,6 +114,8 @@ pub struct Candidate {
     /// depth noise at `range_m` times `decision.noise_inlier_factor`, at least
     /// `refine.fine_distance` (see [`crate::LocateConfig::at_scan_noise`]).
     pub inlier_distance_m: f64,
+    /// The scan's depth noise at `range_m` (metres; see [`crate::noise`]).
+    pub noise_sigma_m: f64,
     /// RANSAC iterations used.
     pub ransac_iterations: usize,
     /// True when the scores pass the decision thresholds.
@@ -187,6 +189,42 @@ pub struct Rival {
     pub translation_m: f64,
 }
 
+/// Every refined hypothesis of a [`locate`] call, gathered from the threads that refine them.
+#[derive(Debug, Default)]
+struct Trace(std::sync::Mutex<Vec<Candidate>>);
+
+impl Trace {
+    fn record(&self, c: &Candidate) {
+        // A poisoned lock means a panic elsewhere, reported there; the trace goes without.
+        if let Ok(mut v) = self.0.lock() {
+            v.push(c.clone());
+        }
+    }
+
+    /// The hypotheses in an order that does not depend on the threads' timing: by model, then
+    /// by [`rank`], then by pose.
+    fn into_sorted(self) -> Vec<Candidate> {
+        let mut v = self.0.into_inner().unwrap_or_else(|e| e.into_inner());
+        v.sort_by(|a, b| {
+            a.model_index
+                .cmp(&b.model_index)
+                .then_with(|| rank(a, b))
+                .then_with(|| pose_key(&a.scene_from_model).cmp(&pose_key(&b.scene_from_model)))
+        });
+        v.dedup_by(|a, b| {
+            a.model_index == b.model_index && a.scene_from_model == b.scene_from_model
+        });
+        v
+    }
+}
+
+/// A total order on poses (their bits), for sorting only.
+fn pose_key(p: &Isometry3) -> [u64; 7] {
+    let t = p.translation.vector;
+    let q = p.rotation.coords;
+    [t.x, t.y, t.z, q.x, q.y, q.z, q.w].map(f64::to_bits)
+}
+
 /// The answer of [`locate`].
 #[derive(Debug, Clone)]
 pub struct LocateResult {
@@ -194,6 +232,9 @@ pub struct LocateResult {
     pub found: Option<Candidate>,
     /// Every model's best candidate, in model order.
     pub candidates: Vec<Candidate>,
+    /// Every hypothesis refined and scored, with all its evidence, as scored (before the choice
+    /// between them that marks a candidate ambiguous): by model, best first (`locate --trace`).
+    pub hypotheses: Vec<Candidate>,
     /// Stage timings of the matching (scene preparation timings are in [`Scene::timings`]).
     pub timings: Timings,
 }
@@ -526,6 +567,7 @@ fn align_model(
     model: &Model,
     scene: &Scene,
     config: &LocateConfig,
+    trace: &Trace,
     timings: &mut Timings,
 ) -> Result<Candidate, LocateError> {
     let mut sw = Stopwatch::start();
@@ -581,6 +623,7 @@ fn align_model(
             config,
             coarse,
             Vec::new(),
+            trace,
             timings,
             &mut sw,
         );
@@ -700,6 +743,7 @@ fn align_model(
                 config,
                 &c.pose,
                 c.iterations,
+                trace,
                 timings,
             );
             sw.lap();
@@ -723,6 +767,7 @@ fn align_model(
         config,
         coarse,
         refined,
+        trace,
         timings,
         &mut sw,
     )
@@ -904,6 +949,7 @@ fn best_refined(
     config: &LocateConfig,
     mut coarse: Vec<Coarse>,
     refined: Vec<(Isometry3, Candidate)>,
+    trace: &Trace,
     timings: &mut Timings,
     sw: &mut Stopwatch,
 ) -> Result<Candidate, LocateError> {
@@ -944,6 +990,7 @@ fn best_refined(
             config,
             pose,
             iterations,
+            trace,
             timings,
         )
     };
@@ -1777,6 +1824,34 @@ fn refine_and_score(
     config: &LocateConfig,
     coarse: &Isometry3,
     ransac_iterations: usize,
+    trace: &Trace,
+    timings: &mut Timings,
+) -> Candidate {
+    let cand = refine_and_score_untraced(
+        model_index,
+        model,
+        model_tree,
+        scene,
+        region,
+        config,
+        coarse,
+        ransac_iterations,
+        timings,
+    );
+    trace.record(&cand);
+    cand
+}
+
+#[allow(clippy::too_many_arguments)]
+fn refine_and_score_untraced(
+    model_index: usize,
+    model: &Model,
+    model_tree: &KdTree,
+    scene: &Scene,
+    region: Option<&ChamferCost>,
+    config: &LocateConfig,
+    coarse: &Isometry3,
+    ransac_iterations: usize,
     timings: &mut Timings,
 ) -> Candidate {
     let mut sw = Stopwatch::start();
@@ -2257,6 +2332,7 @@ fn score_candidate(
         seen_through_far,
         range_m: (fine * model_centre(model) - scene.viewpoint).norm(),
         inlier_distance_m: fit.inlier_m,
+        noise_sigma_m: fit.sigma_m,
         ransac_iterations,
         accepted,
         checks,
@@ -2407,6 +2483,7 @@ pub fn locate(
     }
     let mut timings = Timings::default();
     let mut candidates = Vec::new();
+    let trace = Trace::default();
     for (i, model) in models.iter().enumerate() {
         if model.diameter > scene.diameter * 1.5 {
             return Err(LocateError::ModelLargerThanScene {
@@ -2415,15 +2492,16 @@ pub fn locate(
                 scene_size: scene.diameter,
             });
         }
-        match align_model(i, model, scene, config, &mut timings) {
+        match align_model(i, model, scene, config, &trace, &mut timings) {
             Ok(c) => candidates.push(c),
             Err(e) => tracing::info!("{e}"),
         }
     }
     // Without the sensor's position the free-space and visibility evidence was computed from a
     // guess: no pose is reported as found (the candidates keep their scores for inspection).
+    let mut hypotheses = trace.into_sorted();
     if !scene.viewpoint_known {
-        for c in &mut candidates {
+        for c in candidates.iter_mut().chain(hypotheses.iter_mut()) {
             c.accepted = false;
             check(
                 &mut c.checks,
@@ -2443,6 +2521,7 @@ pub fn locate(
     Ok(LocateResult {
         found,
         candidates,
+        hypotheses,
         timings,
     })
 }
