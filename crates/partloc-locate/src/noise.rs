@@ -2,30 +2,31 @@
 //!
 //! A depth camera's noise grows with the square of the range (`sigma(z) = a + b z^2`, see
 //! [`partloc_core::sensor`]), and differs between sensors, units and days by a factor of two
-//! or more: a D415 at 0.5 m scatters about 0.9 mm, an Astra at 1.2 m about 3 mm. The fit's
+//! or more. Measured as below, the real D415 scans of the thesis scatter 0.47-0.62 mm at the
+//! relay (0.47-0.64 m), its Astra scan 1.3 mm at 0.95 m; the D415 profile says 0.8-1.1 mm, the
+//! Astra's 2.2 mm. The fit's
 //! inlier distance and RMSE bound are set through the noise at the part (see
 //! [`crate::LocateConfig::fit_at_noise`]).
 //!
-//! The noise is measured on the table: of the points within the plane's RANSAC threshold, the
-//! second differences of the plane distances of neighbouring pixels (see [`measure_on_table`]),
-//! divided by the cosine between the plane's normal and the viewing ray (the noise is along the
-//! ray) and by the shape of the sensor profile's `sigma(z)` at their range; their spread (a
-//! trimmed RMS, see [`trimmed_sigma`]) scales the profile. Without a table (a segmented object cloud, a scan with the
-//! plane switched off) the profile is taken as it is and the report says so.
+//! The noise is measured on the table: cut into patches of a small part's size, a plane fitted
+//! to each, the residuals along the viewing ray over the shape of the sensor profile's
+//! `sigma(z)` at the patch's range; the median over the patches scales the profile (see
+//! [`measure_on_table`]). Without a table (a segmented object cloud, a scan with the plane
+//! switched off) the profile is taken as it is and the report says so.
 
 use nalgebra::{Point3, Vector3};
 use partloc_core::Point3f;
 use partloc_core::sensor::{DepthNoise, SensorKind};
 use serde::Serialize;
 
-/// At most this many table points enter the estimate (a deterministic stride over the scan).
+/// At most about this many points of the scan are looked at (a deterministic stride).
 const MAX_SAMPLES: usize = 20_000;
-/// Fewer table points than this give no estimate (the profile is used).
-const MIN_SAMPLES: usize = 200;
-/// The viewing rays of neighbouring pixels are closer than this (radians): 1/f is 1.6 mrad for
-/// a 616 px D415, 2.6 mrad for a 383 px D435 stream. An angle, not a distance: the noise moves
-/// points along their rays, not across.
-const MAX_PIXEL_ANGLE: f64 = 0.01;
+/// The side of a table patch (metres): about a small part's extent.
+const PATCH_M: f64 = 0.03;
+/// A patch with fewer points says nothing.
+const MIN_PATCH_POINTS: f64 = 15.0;
+/// Fewer patches than this give no estimate (the profile is used).
+const MIN_PATCHES: usize = 8;
 /// Rays more grazing than this cosine to the table's normal are left out: their along-ray
 /// noise projects onto the plane's normal by a factor too small to divide by safely.
 const MIN_COSINE: f64 = 0.3;
@@ -84,15 +85,16 @@ impl ScanNoise {
 
 /// Measures the depth noise on the table `normal . p + offset = 0` (unit normal) among
 /// `points`, seen from `viewpoint`: the points within `band` of the plane, in the shape of
-/// `profile`. The profile as it is when fewer than [`MIN_SAMPLES`] table points qualify.
+/// `profile`. The profile as it is when fewer than [`MIN_PATCHES`] patches of the table
+/// qualify.
 ///
-/// The noise is the pixel-to-pixel scatter, not the table's departure from a plane (a real
-/// table sags, a sensor's depth bends over its field of view: a rigid fit absorbs both over a
-/// part's extent): the second difference `r[i-1] - 2 r[i] + r[i+1]` of the plane distances of
-/// three consecutive points of the scan (neighbouring pixels of one row, for a cloud in the
-/// sensor's raster order; their rays within [`MAX_PIXEL_ANGLE`]) cancels any
-/// linear trend, and has the variance `6 sigma^2` for independent noise. A cloud not in raster
-/// order has too few such triples and gets the profile.
+/// The noise that matters for a fit is the scatter about the surface over a part's extent, not
+/// the table's departure from one plane across the whole scan (a real table sags, a sensor's
+/// depth bends over its field of view; a rigid fit absorbs both over a part): the table is cut
+/// into square patches of [`PATCH_M`], a plane fitted to each (least squares), and the RMS of
+/// the residuals along the viewing ray (divided by the cosine to the normal) over the shape of
+/// `sigma(z)` at the patch's range is one patch's scale. The median over the patches is robust
+/// to those that hold a part's foot or an edge.
 pub fn measure_on_table(
     points: &[Point3f],
     plane: (Vector3<f64>, f64),
@@ -102,34 +104,22 @@ pub fn measure_on_table(
 ) -> ScanNoise {
     let shape = profile.depth_noise();
     let (n, d) = plane;
-    let on_table = |p: &Point3f| {
+    // Coordinates in the plane.
+    let u = n
+        .cross(&Vector3::x())
+        .try_normalize(1e-9)
+        .unwrap_or_else(|| n.cross(&Vector3::y()).normalize());
+    let v = n.cross(&u);
+    let stride = (points.len() / MAX_SAMPLES).max(1);
+    let mut patches: std::collections::HashMap<(i64, i64), Patch> =
+        std::collections::HashMap::new();
+    for p in points.iter().step_by(stride) {
         let p = p.coords.cast::<f64>();
         let r = n.dot(&p) + d;
-        (r.abs() <= band).then_some((p, r))
-    };
-    let stride = (points.len() / (2 * MAX_SAMPLES)).max(1);
-    let mut normalized = Vec::new();
-    let mut ranges = Vec::new();
-    let mut i = 1;
-    while i + 1 < points.len() && normalized.len() < MAX_SAMPLES {
-        let here = i;
-        i += stride.max(1);
-        let (Some((a, ra)), Some((b, rb)), Some((c, rc))) = (
-            on_table(&points[here - 1]),
-            on_table(&points[here]),
-            on_table(&points[here + 1]),
-        ) else {
-            continue;
-        };
-        let v = viewpoint.coords;
-        let apart = |p: &Vector3<f64>, q: &Vector3<f64>| {
-            let (u, w) = (p - v, q - v);
-            u.cross(&w).norm() / (u.norm() * w.norm()).max(f64::MIN_POSITIVE)
-        };
-        if apart(&a, &b) > MAX_PIXEL_ANGLE || apart(&b, &c) > MAX_PIXEL_ANGLE {
+        if r.abs() > band {
             continue;
         }
-        let ray = b - viewpoint.coords;
+        let ray = p - viewpoint.coords;
         let range = ray.norm();
         if range <= 0.0 {
             continue;
@@ -138,14 +128,44 @@ pub fn measure_on_table(
         if cosine < MIN_COSINE {
             continue;
         }
-        let second_difference = ra - 2.0 * rb + rc;
-        normalized.push(second_difference / 6f64.sqrt() / cosine / shape.sigma(range));
-        ranges.push(range);
+        // The point's place on the table is where its viewing ray meets the plane: the noise
+        // moves the point along the ray, and a place that moved with it would correlate with
+        // the residual and let the patch's plane absorb part of the noise.
+        let at = viewpoint.coords + ray * ((range + r / cosine) / range);
+        let (x, y) = (u.dot(&at), v.dot(&at));
+        let key = ((x / PATCH_M).floor() as i64, (y / PATCH_M).floor() as i64);
+        let (cx, cy) = (
+            (key.0 as f64 + 0.5) * PATCH_M,
+            (key.1 as f64 + 0.5) * PATCH_M,
+        );
+        patches
+            .entry(key)
+            .or_default()
+            .add(x - cx, y - cy, r, range, cosine);
     }
-    if normalized.len() < MIN_SAMPLES {
+    // Each patch's residual variance in units of the profile's, and its degrees of freedom.
+    let mut variances = Vec::new();
+    let mut freedoms = Vec::new();
+    let mut ranges = Vec::new();
+    let mut used = 0;
+    for patch in patches.values() {
+        if let Some((rms, range, cosine)) = patch.residual_rms()
+            && cosine >= MIN_COSINE
+        {
+            variances.push((rms / cosine / shape.sigma(range)).powi(2));
+            freedoms.push(patch.n - 3.0);
+            ranges.push(range);
+            used += patch.n as usize;
+        }
+    }
+    if variances.len() < MIN_PATCHES {
         return ScanNoise::prior(profile);
     }
-    let scale = trimmed_sigma(&mut normalized);
+    // A patch's variance over sigma^2 is chi-square over its k degrees of freedom, whose median
+    // is (1 - 2 / 9k)^3 of its mean (Wilson and Hilferty 1931): the median over the patches,
+    // divided by that, estimates sigma^2.
+    let k = median(&mut freedoms);
+    let scale = (median(&mut variances) / (1.0 - 2.0 / (9.0 * k)).powi(3)).sqrt();
     if !scale.is_finite() || scale <= 0.0 {
         return ScanNoise::prior(profile);
     }
@@ -153,25 +173,62 @@ pub fn measure_on_table(
         model: shape.scaled(scale),
         profile,
         scale,
-        table_points: normalized.len(),
+        table_points: used,
         table_range_m: Some(median(&mut ranges)),
     }
 }
 
-/// The standard deviation of zero-centred `values` from the smallest 90 % of their
-/// magnitudes: the largest tenth (a part's foot in the table band, flying pixels) left out, and
-/// the RMS of the rest divided by that of a Gaussian cut at its 90 % quantile (1.645 sigma:
-/// `sqrt(1 - 2 x 1.645 phi(1.645) / 0.9)` = 0.7894). Not the median absolute value: on a depth
-/// image quantized to millimetres most second differences of a flat table are exactly zero.
-fn trimmed_sigma(values: &mut [f64]) -> f64 {
-    const KEPT: f64 = 0.9;
-    const RMS_OF_KEPT: f64 = 0.7894;
-    values.sort_unstable_by(|a, b| a.abs().total_cmp(&b.abs()));
-    let kept = ((values.len() as f64 * KEPT) as usize)
-        .max(1)
-        .min(values.len());
-    let sum2: f64 = values[..kept].iter().map(|e| e * e).sum();
-    (sum2 / kept as f64).sqrt() / RMS_OF_KEPT
+/// Sums for the least-squares plane `r = a + b x + c y` of one patch.
+#[derive(Debug, Default)]
+struct Patch {
+    n: f64,
+    sx: f64,
+    sy: f64,
+    sxx: f64,
+    sxy: f64,
+    syy: f64,
+    sr: f64,
+    sxr: f64,
+    syr: f64,
+    srr: f64,
+    range: f64,
+    cosine: f64,
+}
+
+impl Patch {
+    fn add(&mut self, x: f64, y: f64, r: f64, range: f64, cosine: f64) {
+        self.n += 1.0;
+        self.sx += x;
+        self.sy += y;
+        self.sxx += x * x;
+        self.sxy += x * y;
+        self.syy += y * y;
+        self.sr += r;
+        self.sxr += x * r;
+        self.syr += y * r;
+        self.srr += r * r;
+        self.range += range;
+        self.cosine += cosine;
+    }
+
+    /// The residuals' RMS about the patch's plane, its mean range and cosine; `None` for a
+    /// patch with fewer than [`MIN_PATCH_POINTS`] points.
+    fn residual_rms(&self) -> Option<(f64, f64, f64)> {
+        if self.n < MIN_PATCH_POINTS {
+            return None;
+        }
+        let a = nalgebra::Matrix3::new(
+            self.n, self.sx, self.sy, self.sx, self.sxx, self.sxy, self.sy, self.sxy, self.syy,
+        );
+        let b = Vector3::new(self.sr, self.sxr, self.syr);
+        let beta = a.lu().solve(&b)?;
+        let ss = (self.srr - beta.dot(&b)).max(0.0);
+        Some((
+            (ss / (self.n - 3.0)).sqrt(),
+            self.range / self.n,
+            self.cosine / self.n,
+        ))
+    }
 }
 
 fn median(values: &mut [f64]) -> f64 {
@@ -194,7 +251,7 @@ mod tests {
 
     /// A table 0.8-1.0 m from a sensor looking down at it, scanned row by row (2 mm pixels),
     /// bent by a 3 mm wave (a sagging table, a sensor's warp) and with Gaussian noise along the
-    /// ray: `true_noise` is measured within 5 %, the wave left out.
+    /// ray of `truth`.
     fn raster_table(truth: DepthNoise, seed: u64) -> (Vec<Point3f>, Point3<f64>) {
         let mut rng = Pcg64::seed_from_u64(seed);
         let viewpoint = Point3::new(0.0, 0.0, 0.8);
@@ -213,6 +270,7 @@ mod tests {
         (points, viewpoint)
     }
 
+    /// The noise put in is measured within 3 %, the wave left out.
     #[test]
     fn measured_noise_matches_the_noise_put_in() {
         for (profile, factor, seed) in [
@@ -228,26 +286,29 @@ mod tests {
             assert!(m.measured());
             for z in [0.8, 1.0] {
                 let ratio = m.sigma(z) / truth.sigma(z);
-                assert!((ratio - 1.0).abs() < 0.05, "{profile:?} x{factor}: {ratio}");
+                assert!((ratio - 1.0).abs() < 0.03, "{profile:?} x{factor}: {ratio}");
             }
         }
     }
 
-    /// The same table in a random order has no neighbouring pixels: the profile, said so.
+    /// The same table in a random order (a cloud that is not a depth image's raster) is
+    /// measured alike: the estimate needs no pixel neighbourhoods.
     #[test]
-    fn a_cloud_out_of_raster_order_gets_the_profile() {
+    fn a_cloud_out_of_raster_order_is_measured_alike() {
         use rand::seq::SliceRandom;
         let truth = SensorKind::D415.depth_noise().scaled(2.0);
         let (mut points, viewpoint) = raster_table(truth, 5);
+        let plane = (Vector3::z(), 0.0);
+        let ordered = measure_on_table(&points, plane, &viewpoint, 0.02, SensorKind::D415);
         points.shuffle(&mut Pcg64::seed_from_u64(6));
-        let m = measure_on_table(
-            &points,
-            (Vector3::z(), 0.0),
-            &viewpoint,
-            0.02,
-            SensorKind::D415,
+        let shuffled = measure_on_table(&points, plane, &viewpoint, 0.02, SensorKind::D415);
+        assert!(shuffled.measured(), "{}", shuffled.source());
+        assert!((shuffled.scale / ordered.scale - 1.0).abs() < 0.05);
+        assert!(
+            (shuffled.scale / 2.0 - 1.0).abs() < 0.05,
+            "{}",
+            shuffled.scale
         );
-        assert!(!m.measured(), "{}", m.source());
     }
 
     #[test]

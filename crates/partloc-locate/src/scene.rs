@@ -476,6 +476,7 @@ impl Scene {
             );
             plane = Some((n, d));
         }
+        timings.push("plane", sw.lap());
         let noise = match plane {
             Some(plane) => crate::noise::measure_on_table(
                 &dense.points,
@@ -492,7 +493,7 @@ impl Scene {
         let points_index =
             KdTree::new_built(&points).map_err(|e| LocateError::Other(e.to_string()))?;
         let object_points = object_points.unwrap_or_else(|| points.clone());
-        timings.push("plane", sw.lap());
+        timings.push("scene_index", sw.lap());
         if object_points.len() < 10 {
             return Err(LocateError::EmptyScene(format!(
                 "only {} points above the table",
