@@ -56,16 +56,16 @@ pub struct CandidateJson {
     pub model_points: usize,
     pub see_through: f64,
     /// CAD meshes: the share of the outline where the scene continues the part's surface.
-    pub continuation: f64,
+    pub continuation: Option<f64>,
     pub under_table: f64,
     /// The share of the model's points inside another object (behind a scene surface the model
     /// does not explain).
-    pub embedded: f64,
+    pub embedded: Option<f64>,
     /// CAD meshes: the share of the rays through the model's holes along which the scan has a
     /// surface at the rim's level (where the part claims free space).
-    pub filled_holes: f64,
+    pub filled_holes: Option<f64>,
     /// CAD meshes: the largest linked group of model points the sensor saw through.
-    pub seen_through_group: usize,
+    pub seen_through_group: Option<usize>,
     /// CAD meshes: another pose explains the scene as well.
     pub ambiguous: bool,
     /// Range of the model's centroid from the sensor, the scan's depth noise there, the inlier

@@ -81,27 +81,27 @@ pub struct Candidate {
     /// bounding ball; for CAD candidates that pass the other thresholds, anywhere in the scan
     /// (see [`crate::plausibility::far_see_through`]).
     pub see_through: f64,
-    /// Fraction of the model's outline where the scene continues at its depth (computed for
-    /// candidates that pass the other thresholds; 0 for the others).
-    pub continuation: f64,
+    /// Fraction of the model's outline where the scene continues at its depth (CAD meshes;
+    /// `None` where it was not computed: a test before it refused the pose).
+    pub continuation: Option<f64>,
     /// Fraction of the model's points more than the table band and a voxel below the table
     /// plane: a part cannot rest inside the table, so a pose that sinks it there (a plate
     /// fitted onto the table top) is not accepted.
     pub under_table: f64,
     /// Model points (hidden sides included) inside another object, as a fraction of the
     /// self-visible ones: behind a scene surface the model does not explain, at less than
-    /// `decision.embedded_depth` (computed for CAD candidates that pass the other thresholds; 0
-    /// for the others; see [`crate::plausibility`]).
-    pub embedded: f64,
+    /// `decision.embedded_depth` (CAD meshes; `None` where it was not computed: a test before it
+    /// refused the pose; see [`crate::plausibility`]).
+    pub embedded: Option<f64>,
     /// Fraction of the rays through the model's holes (CAD meshes) along which the scan has a
-    /// surface at the level of the hole's rim, where the part claims free space (computed for
-    /// CAD candidates that pass the other thresholds; 0 for the others; see
+    /// surface at the level of the hole's rim, where the part claims free space (`None` where it
+    /// was not computed: a test before it refused the pose; see
     /// [`crate::plausibility::filled_holes`]).
-    pub filled_holes: f64,
-    /// The largest group of linked seen-through model points (CAD meshes; computed for CAD
-    /// candidates that pass the other thresholds; 0 for the others; see
+    pub filled_holes: Option<f64>,
+    /// The largest group of linked seen-through model points (CAD meshes; `None` where it was
+    /// not computed: a test before it refused the pose; see
     /// [`crate::plausibility::largest_group`]).
-    pub seen_through_group: usize,
+    pub seen_through_group: Option<usize>,
     /// Two different poses explain the scene equally well (CAD models): not accepted.
     pub ambiguous: bool,
     /// Passed the fitness, RMSE, local see-through, occlusion and table checks and was refused
@@ -1812,6 +1812,14 @@ fn model_centre(model: &Model) -> nalgebra::Point3<f64> {
     nalgebra::Point3::from(sum / n)
 }
 
+/// The value of the test `evidence` among `checks`, if it was made.
+fn made(checks: &[Check], evidence: &str) -> Option<f64> {
+    checks
+        .iter()
+        .find(|c| c.evidence == evidence)
+        .map(|c| c.value)
+}
+
 /// Fine ICP of the dense model (its part expected visible) against the dense scene around the
 /// pose, then the scores.
 #[allow(clippy::too_many_arguments)]
@@ -2185,7 +2193,6 @@ fn score_candidate(
     } else {
         Vec::new()
     };
-    let mut continuation = 0.0;
     // CAD surfaces only: a recorded view carries the bits of table and clutter its segmentation
     // left around the part, which continue the scene at its outline by construction.
     if accepted && model.kind == ModelKind::Surface {
@@ -2200,7 +2207,7 @@ fn score_candidate(
             (1.5 * model.voxel) as f32,
             |p| table.is_some_and(|(n, d)| (n.dot(&p.coords.cast::<f64>()) + d).abs() <= band),
         );
-        continuation = c.fraction();
+        let continuation = c.fraction();
         tracing::debug!(
             continued = c.continued,
             edge = c.edge,
@@ -2218,11 +2225,10 @@ fn score_candidate(
         );
     }
     timings.push("refine_outline", sw.lap());
-    let mut embedded = 0.0;
     // CAD meshes only: a recorded view holds just the surface its sensor saw, so its points
     // behind a foreign surface are hidden by it, not inside it.
     if accepted && model.kind == ModelKind::Surface && config.decision.max_embedded < 1.0 {
-        embedded = embedded_fraction(
+        let embedded = embedded_fraction(
             model,
             model_tree,
             &local.around,
@@ -2243,7 +2249,6 @@ fn score_candidate(
         );
     }
     timings.push("refine_embedded", sw.lap());
-    let mut filled_holes = 0.0;
     // CAD meshes only (a recorded view's holes are where its sensor lost data): the scan
     // inside the model's holes and recesses at the level of their rims, where the model claims
     // free space (see `plausibility::filled_holes`).
@@ -2263,7 +2268,7 @@ fn score_candidate(
                 recess: true,
             },
         );
-        filled_holes = fill.fraction();
+        let filled_holes = fill.fraction();
         tracing::debug!(
             holes = fill.holes,
             filled = fill.filled,
@@ -2280,13 +2285,12 @@ fn score_candidate(
         );
     }
     timings.push("refine_holes", sw.lap());
-    let mut seen_through_group = 0;
     // CAD meshes only: a compact group of the seen-through points is a feature of the part
     // (pins, a hub) predicted where the scan shows what lies behind it; the sensor's edge
     // dropout and a pose a voxel off leave thin strips along the outline instead (see
     // `plausibility::largest_group`). Linked at 1.5 dense spacings.
     if accepted && model.kind == ModelKind::Surface {
-        seen_through_group =
+        let seen_through_group =
             crate::plausibility::largest_group(&seen, (1.5 * model.voxel / 2.5) as f32);
         tracing::debug!(
             seen_through_group,
@@ -2323,11 +2327,11 @@ fn score_candidate(
         visible_points: s.visible,
         model_points: model.dense_points.len(),
         see_through,
-        continuation,
+        continuation: made(&checks, "continuation"),
         under_table: under,
-        embedded,
-        filled_holes,
-        seen_through_group,
+        embedded: made(&checks, "embedded"),
+        filled_holes: made(&checks, "filled_holes"),
+        seen_through_group: made(&checks, "seen_through_group").map(|v| v as usize),
         ambiguous: false,
         seen_through_far,
         range_m: (fine * model_centre(model) - scene.viewpoint).norm(),

@@ -113,7 +113,7 @@ fn regression_bracket_plate_on_a_box_top_shows_the_box_through_its_holes() {
     off.decision.max_filled_holes = 1.0;
     let r = absent_image_search_with(&bench, 11, 57, 1, &off);
     let found = r.found.expect("reported without the hole check");
-    assert!(found.filled_holes > 0.5, "{found:?}");
+    assert!(found.filled_holes.is_some_and(|f| f > 0.5), "{found:?}");
 }
 
 /// Regression: image 62 of `partloc synth --mode absent --seed 14` had the flanged cylinder
@@ -149,7 +149,10 @@ fn regression_flanged_cylinder_with_a_seen_through_group() {
         .found
         .clone()
         .unwrap_or_else(|| panic!("not reported without the group check: {:?}", r.best()));
-    assert!(found.seen_through_group > 18, "{found:?}");
+    assert!(
+        found.seen_through_group.is_some_and(|g| g > 18),
+        "{found:?}"
+    );
 }
 
 /// Regression: image 12 of `partloc synth --mode absent --seed 5` had the flanged cylinder
@@ -175,5 +178,5 @@ fn regression_flanged_cylinder_bore_filled_flush_with_its_rim() {
         .found
         .clone()
         .unwrap_or_else(|| panic!("not reported without the hole check: {:?}", r.best()));
-    assert!(found.filled_holes > 0.5, "{found:?}");
+    assert!(found.filled_holes.is_some_and(|f| f > 0.5), "{found:?}");
 }
