@@ -83,6 +83,7 @@ fn prepare(args: PrepareArgs) -> Result<()> {
         loaded.points.len(),
         loaded.features.len()
     );
+    #[cfg(feature = "ppf")]
     match &loaded.ppf {
         Some(p) => println!(
             "  point pairs: {} stored from {} points",

@@ -234,7 +234,12 @@ pub struct GlobalConfig {
 impl Default for GlobalConfig {
     fn default() -> Self {
         GlobalConfig {
-            method: GlobalMethod::Ppf,
+            // Point pair voting where it is built in (cargo feature `ppf`).
+            method: if cfg!(feature = "ppf") {
+                GlobalMethod::Ppf
+            } else {
+                GlobalMethod::Fpfh
+            },
             ppf_step_factor: 0.05,
             ppf_reference_stride: 5,
             ppf_hypotheses: 16,
@@ -542,6 +547,11 @@ impl LocateConfig {
         if !(self.global.edge_length_ratio > 0.0 && self.global.edge_length_ratio < 1.0) {
             return Err("global.edge_length_ratio must be in (0, 1)".into());
         }
+        if self.global.method == GlobalMethod::Ppf && !cfg!(feature = "ppf") {
+            return Err(
+                "global.method = \"ppf\": this partloc was built without the `ppf` feature (see the README's Patents section); use \"fpfh\"".into(),
+            );
+        }
         pos("global.ppf_step_factor", self.global.ppf_step_factor)?;
         if self.global.ppf_max_bucket_factor.is_nan() || self.global.ppf_max_bucket_factor < 0.0 {
             return Err("global.ppf_max_bucket_factor must be >= 0".into());
@@ -598,6 +608,8 @@ impl LocateConfig {
 mod tests {
     use super::*;
 
+    // The file names the default method, point pair voting.
+    #[cfg(feature = "ppf")]
     #[test]
     fn repo_config_file_equals_defaults() {
         let text = include_str!("../../../config/locate.toml");
@@ -616,5 +628,15 @@ mod tests {
         let cfg = LocateConfig::from_toml("[features]\nvoxel_size = 0.004\n").unwrap();
         assert_eq!(cfg.features.voxel_size, AutoLength::Metres(0.004));
         assert!(LocateConfig::from_toml("[features]\nvoxel_size = \"big\"\n").is_err());
+    }
+
+    /// Built without point pair voting, the default is FPFH and asking for point pairs is a
+    /// clear error naming the key.
+    #[cfg(not(feature = "ppf"))]
+    #[test]
+    fn without_the_ppf_feature_point_pairs_are_refused() {
+        assert_eq!(LocateConfig::default().global.method, GlobalMethod::Fpfh);
+        let e = LocateConfig::from_toml("[global]\nmethod = \"ppf\"\n").unwrap_err();
+        assert!(e.contains("global.method") && e.contains("ppf"), "{e}");
     }
 }

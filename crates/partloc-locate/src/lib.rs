@@ -56,6 +56,10 @@
 //! - Deterministic: the same inputs and seed give bit-identical poses and scores on any number of
 //!   threads.
 
+// Without point pair voting, the ranking of its hypotheses and the resting-pose sweep that joins
+// them are unused.
+#![cfg_attr(not(feature = "ppf"), allow(dead_code))]
+
 mod cluster;
 mod config;
 mod matching;

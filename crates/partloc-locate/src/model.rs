@@ -4,6 +4,7 @@ use crate::{GlobalMethod, LocateConfig, LocateError};
 use partloc_cloud::KdTree;
 use partloc_core::knn::NearestNeighbors;
 use partloc_core::{Isometry3, Point3f, PointCloud, TriangleMesh, Vector3f};
+#[cfg(feature = "ppf")]
 use partloc_registration::{PpfConfig, PpfModel};
 
 /// Where a model came from; decides how visibility is judged.
@@ -37,7 +38,9 @@ pub struct Model {
     pub normals: Vec<Vector3f>,
     /// FPFH descriptors of the voxel-grid points (empty unless `global.method = "fpfh"`).
     pub features: Vec<[f32; 33]>,
-    /// Point pair table (when the global method votes with point pairs for this model).
+    /// Point pair table (when the global method votes with point pairs for this model; cargo
+    /// feature `ppf`).
+    #[cfg(feature = "ppf")]
     pub ppf: Option<PpfModel>,
     /// Axis of near rotational symmetry (CAD surfaces only; see [`crate::symmetry`]).
     pub symmetry_axis: Option<crate::symmetry::SymmetryAxis>,
@@ -137,6 +140,7 @@ pub(crate) fn grid_representatives(
 }
 
 /// The point pair settings for a model of `diameter` metres.
+#[cfg(feature = "ppf")]
 pub(crate) fn ppf_config(diameter: f64, config: &LocateConfig) -> PpfConfig {
     let mut c = PpfConfig::for_diameter(diameter);
     c.distance_step = config.global.ppf_step_factor * diameter;
@@ -278,6 +282,7 @@ impl Model {
             }
             _ => Vec::new(),
         };
+        #[cfg(feature = "ppf")]
         let ppf = if config.global.method == GlobalMethod::Ppf {
             let pc = ppf_config(diameter, config);
             let idx =
@@ -303,6 +308,7 @@ impl Model {
             points: sparse.points,
             normals: sparse_normals,
             features,
+            #[cfg(feature = "ppf")]
             ppf,
             symmetry_axis,
             ambiguities,

@@ -29,6 +29,7 @@
 use crate::symmetry::SymmetryAxis;
 use crate::{AutoLength, GlobalMethod, LocateConfig, LocateError, Model, ModelKind};
 use partloc_core::{Isometry3, Point3f, Vector3f};
+#[cfg(feature = "ppf")]
 use partloc_registration::{PpfConfig, PpfModel, PpfParts};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -179,6 +180,122 @@ fn put_f32s(out: &mut Vec<u8>, v: &[f32]) {
     }
 }
 
+/// The point pair table's header, array lengths (points, offsets, entries) and bytes.
+#[cfg(feature = "ppf")]
+fn ppf_section(model: &Model) -> (Option<PpfHeader>, [usize; 3], Vec<u8>) {
+    let parts = model.ppf.as_ref().map(PpfModel::to_parts);
+    let header = parts.as_ref().map(|p| PpfHeader {
+        distance_step: Exact(p.config.distance_step),
+        angle_bins: p.config.angle_bins,
+        rotation_bins: p.config.rotation_bins,
+        spread_votes: p.config.spread_votes,
+        coplanar_tolerance: p.config.coplanar_tolerance.map(Exact),
+        max_bucket_factor: p.config.max_bucket_factor.map(Exact),
+        reference_stride: p.config.reference_stride,
+        peaks_per_reference: p.config.peaks_per_reference,
+        cluster_rotation: Exact(p.config.cluster_rotation),
+        cluster_translation: Exact(p.config.cluster_translation),
+        max_hypotheses: p.config.max_hypotheses,
+        max_distance: Exact32(p.max_distance),
+        distance_bins: p.distance_bins,
+    });
+    let counts = parts.as_ref().map_or([0; 3], |p| {
+        [p.points.len(), p.offsets.len(), p.entries.len()]
+    });
+    let mut out = Vec::new();
+    if let Some(p) = &parts {
+        for q in &p.points {
+            put_f32s(&mut out, q.coords.as_slice());
+        }
+        for n in &p.normals {
+            put_f32s(&mut out, n.as_slice());
+        }
+        for o in &p.offsets {
+            out.extend_from_slice(&o.to_le_bytes());
+        }
+        for (i, a) in &p.entries {
+            out.extend_from_slice(&i.to_le_bytes());
+            out.extend_from_slice(&a.to_le_bytes());
+        }
+    }
+    (header, counts, out)
+}
+
+/// Without the `ppf` feature a model holds no point pair table.
+#[cfg(not(feature = "ppf"))]
+fn ppf_section(_model: &Model) -> (Option<PpfHeader>, [usize; 3], Vec<u8>) {
+    (None, [0; 3], Vec::new())
+}
+
+/// The point pair table of a file, checked against the settings this partloc derives from
+/// `config`.
+#[cfg(feature = "ppf")]
+fn read_ppf_section(
+    h: &Header,
+    r: &mut Reader<'_>,
+    diameter: f64,
+    config: &LocateConfig,
+) -> Result<Option<PpfModel>, LocateError> {
+    let c = &h.counts;
+    let ppf = match &h.ppf {
+        None => None,
+        Some(p) => {
+            let ppf_points = r.vec3s(c.ppf_points, "ppf points")?;
+            let ppf_normals = r.vec3s(c.ppf_points, "ppf normals")?;
+            let offsets = r.records(c.ppf_offsets, 4, "ppf offsets", |b| {
+                u32::from_le_bytes([b[0], b[1], b[2], b[3]])
+            })?;
+            let entries = r.records(c.ppf_entries, 8, "ppf entries", |b| {
+                (u32::from_le_bytes([b[0], b[1], b[2], b[3]]), f32_at(b, 4))
+            })?;
+            let parts = PpfParts {
+                config: PpfConfig {
+                    distance_step: p.distance_step.0,
+                    angle_bins: p.angle_bins,
+                    rotation_bins: p.rotation_bins,
+                    spread_votes: p.spread_votes,
+                    coplanar_tolerance: p.coplanar_tolerance.map(|x| x.0),
+                    max_bucket_factor: p.max_bucket_factor.map(|x| x.0),
+                    reference_stride: p.reference_stride,
+                    peaks_per_reference: p.peaks_per_reference,
+                    cluster_rotation: p.cluster_rotation.0,
+                    cluster_translation: p.cluster_translation.0,
+                    max_hypotheses: p.max_hypotheses,
+                },
+                points: points_of(ppf_points),
+                normals: vectors_of(ppf_normals),
+                max_distance: p.max_distance.0,
+                distance_bins: p.distance_bins,
+                offsets,
+                entries,
+            };
+            // The voting settings travel with the table; they must be the ones this
+            // partloc derives from the configuration (as `from_mesh` would use them).
+            if parts.config != crate::model::ppf_config(diameter, config) {
+                return Err(bad(format!(
+                    "point pair settings {:?} differ from this partloc's for the \
+                     configuration (prepared by partloc {}): prepare the model again",
+                    parts.config, h.partloc_version
+                )));
+            }
+            Some(PpfModel::from_parts(parts).map_err(|e| bad(format!("point pair table: {e}")))?)
+        }
+    };
+    Ok(ppf)
+}
+
+/// A build without the `ppf` feature cannot use a file's point pair table: refused, saying why.
+#[cfg(not(feature = "ppf"))]
+fn refuse_ppf_section(h: &Header) -> Result<(), LocateError> {
+    match h.ppf {
+        Some(_) => Err(bad(
+            "the file holds a point pair table, and this partloc was built without the `ppf` \
+             feature: prepare the model again with global.method = \"fpfh\"",
+        )),
+        None => Ok(()),
+    }
+}
+
 fn bad(reason: impl Into<String>) -> LocateError {
     LocateError::BadModelFile(reason.into())
 }
@@ -277,7 +394,7 @@ impl Model {
     /// the keys of `config` it was prepared with (pass the configuration given to
     /// [`Model::from_mesh`] / [`Model::from_cloud`]).
     pub fn to_bytes(&self, config: &LocateConfig) -> Vec<u8> {
-        let ppf_parts = self.ppf.as_ref().map(PpfModel::to_parts);
+        let (ppf_header, ppf_counts, ppf_bytes) = ppf_section(self);
         let header = Header {
             format: FORMAT_NAME.into(),
             partloc_version: env!("CARGO_PKG_VERSION").into(),
@@ -299,29 +416,15 @@ impl Model {
                 ],
                 mean_deviation: Exact(a.mean_deviation),
             }),
-            ppf: ppf_parts.as_ref().map(|p| PpfHeader {
-                distance_step: Exact(p.config.distance_step),
-                angle_bins: p.config.angle_bins,
-                rotation_bins: p.config.rotation_bins,
-                spread_votes: p.config.spread_votes,
-                coplanar_tolerance: p.config.coplanar_tolerance.map(Exact),
-                max_bucket_factor: p.config.max_bucket_factor.map(Exact),
-                reference_stride: p.config.reference_stride,
-                peaks_per_reference: p.config.peaks_per_reference,
-                cluster_rotation: Exact(p.config.cluster_rotation),
-                cluster_translation: Exact(p.config.cluster_translation),
-                max_hypotheses: p.config.max_hypotheses,
-                max_distance: Exact32(p.max_distance),
-                distance_bins: p.distance_bins,
-            }),
+            ppf: ppf_header,
             counts: Counts {
                 dense_points: self.dense_points.len(),
                 points: self.points.len(),
                 features: self.features.len(),
                 ambiguities: self.ambiguities.len(),
-                ppf_points: ppf_parts.as_ref().map_or(0, |p| p.points.len()),
-                ppf_offsets: ppf_parts.as_ref().map_or(0, |p| p.offsets.len()),
-                ppf_entries: ppf_parts.as_ref().map_or(0, |p| p.entries.len()),
+                ppf_points: ppf_counts[0],
+                ppf_offsets: ppf_counts[1],
+                ppf_entries: ppf_counts[2],
             },
         };
         // Serializing plain structs of strings, numbers and maps cannot fail.
@@ -353,21 +456,7 @@ impl Model {
                 out.extend_from_slice(&x.to_le_bytes());
             }
         }
-        if let Some(p) = &ppf_parts {
-            for q in &p.points {
-                put_f32s(&mut out, q.coords.as_slice());
-            }
-            for n in &p.normals {
-                put_f32s(&mut out, n.as_slice());
-            }
-            for o in &p.offsets {
-                out.extend_from_slice(&o.to_le_bytes());
-            }
-            for (i, a) in &p.entries {
-                out.extend_from_slice(&i.to_le_bytes());
-                out.extend_from_slice(&a.to_le_bytes());
-            }
-        }
+        out.extend_from_slice(&ppf_bytes);
         out
     }
 
@@ -492,53 +581,10 @@ impl Model {
                 })
             }
         };
-        let ppf = match &h.ppf {
-            None => None,
-            Some(p) => {
-                let ppf_points = r.vec3s(c.ppf_points, "ppf points")?;
-                let ppf_normals = r.vec3s(c.ppf_points, "ppf normals")?;
-                let offsets = r.records(c.ppf_offsets, 4, "ppf offsets", |b| {
-                    u32::from_le_bytes([b[0], b[1], b[2], b[3]])
-                })?;
-                let entries = r.records(c.ppf_entries, 8, "ppf entries", |b| {
-                    (u32::from_le_bytes([b[0], b[1], b[2], b[3]]), f32_at(b, 4))
-                })?;
-                let parts = PpfParts {
-                    config: PpfConfig {
-                        distance_step: p.distance_step.0,
-                        angle_bins: p.angle_bins,
-                        rotation_bins: p.rotation_bins,
-                        spread_votes: p.spread_votes,
-                        coplanar_tolerance: p.coplanar_tolerance.map(|x| x.0),
-                        max_bucket_factor: p.max_bucket_factor.map(|x| x.0),
-                        reference_stride: p.reference_stride,
-                        peaks_per_reference: p.peaks_per_reference,
-                        cluster_rotation: p.cluster_rotation.0,
-                        cluster_translation: p.cluster_translation.0,
-                        max_hypotheses: p.max_hypotheses,
-                    },
-                    points: points_of(ppf_points),
-                    normals: vectors_of(ppf_normals),
-                    max_distance: p.max_distance.0,
-                    distance_bins: p.distance_bins,
-                    offsets,
-                    entries,
-                };
-                // The voting settings travel with the table; they must be the ones this
-                // partloc derives from the configuration (as `from_mesh` would use them).
-                if parts.config != crate::model::ppf_config(diameter, config) {
-                    return Err(bad(format!(
-                        "point pair settings {:?} differ from this partloc's for the \
-                         configuration (prepared by partloc {}): prepare the model again",
-                        parts.config, h.partloc_version
-                    )));
-                }
-                Some(
-                    PpfModel::from_parts(parts)
-                        .map_err(|e| bad(format!("point pair table: {e}")))?,
-                )
-            }
-        };
+        #[cfg(feature = "ppf")]
+        let ppf = read_ppf_section(&h, &mut r, diameter, config)?;
+        #[cfg(not(feature = "ppf"))]
+        refuse_ppf_section(&h)?;
         if r.pos != bytes.len() {
             return Err(bad(format!(
                 "{} bytes after the last array (at byte {})",
@@ -546,8 +592,12 @@ impl Model {
                 r.pos
             )));
         }
+        #[cfg(feature = "ppf")]
+        let has_ppf = ppf.is_some();
+        #[cfg(not(feature = "ppf"))]
+        let has_ppf = false;
         match config.global.method {
-            GlobalMethod::Ppf if ppf.is_none() => {
+            GlobalMethod::Ppf if !has_ppf => {
                 return Err(bad("global method ppf but no point pair table"));
             }
             GlobalMethod::Fpfh if features.is_empty() => {
@@ -565,6 +615,7 @@ impl Model {
             points: points_of(points),
             normals: vectors_of(normals),
             features,
+            #[cfg(feature = "ppf")]
             ppf,
             symmetry_axis,
             ambiguities,
@@ -573,7 +624,9 @@ impl Model {
     }
 }
 
-#[cfg(test)]
+// The tests' model carries a point pair table.
+#[cfg(all(test, feature = "ppf"))]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
     use crate::{Scene, locate};

@@ -576,6 +576,7 @@ fn align_model(
         voxel * config.refine.coarse_distance_factor,
         config.refine.max_iterations,
     );
+    #[cfg(feature = "ppf")]
     if let Some(ppf) = &model.ppf {
         let targets = neighbourhood_targets(model, scene, config);
         let model_tree = model
@@ -1244,6 +1245,7 @@ fn front_fitness(model: &Model, scene: &Scene, pose: &Isometry3, max_distance: f
 
 /// Point pair voting on every target, the clusters of poses ranked by their front fitness, the
 /// best `refine.fine_candidates * 3` refined by the coarse ICP and ranked again.
+#[cfg(feature = "ppf")]
 #[allow(clippy::too_many_arguments)]
 fn ppf_coarse(
     model: &Model,

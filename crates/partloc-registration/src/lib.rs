@@ -19,7 +19,8 @@
 //! - [`icp_with_options`]: the same with [`IcpOptions`]: a one-sided plane constraint on the
 //!   source in the same Gauss–Newton system ([`HalfSpacePenalty`], e.g. a part kept out of the
 //!   table it rests on) and the rejection of pairs whose normals disagree.
-//! - [`ppf_match`] (and [`ppf_match_top`], with a chosen number of pose clusters): global
+//! - [`ppf_match`] (cargo feature `ppf`, on by default; and [`ppf_match_top`], with a chosen
+//!   number of pose clusters): global
 //!   alignment by point pair feature voting (Drost 2010) against a
 //!   [`PpfModel`] table ([`PpfConfig`], [`PpfHypothesis`]); needs only oriented points, so a CAD
 //!   model's full surface matches a one-sided scan. [`PpfModel::to_parts`] /
@@ -56,6 +57,7 @@ pub mod error;
 pub mod features;
 pub mod icp;
 pub mod kabsch;
+#[cfg(feature = "ppf")]
 pub mod ppf;
 pub mod ransac;
 mod reduce;
@@ -69,6 +71,7 @@ pub use icp::{
     icp_clouds, icp_with_normal_field, icp_with_options,
 };
 pub use kabsch::rigid_from_correspondences;
+#[cfg(feature = "ppf")]
 pub use ppf::{PpfConfig, PpfHypothesis, PpfModel, PpfParts, ppf_match, ppf_match_top};
 pub use ransac::{RansacConfig, RansacResult, ransac_feature_matching, ransac_on_features};
 pub use score::{RegistrationScore, evaluate_registration};
