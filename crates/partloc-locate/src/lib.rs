@@ -16,6 +16,14 @@
 //! - [`locate`]: global alignment and refinement of every model, best one by score, decision;
 //!   [`LocateResult::verdict`]: found, ambiguous (with the rival pose) or not found (with the
 //!   tests that refused it).
+//! - [`noise::measure_on_table`]: the scan's depth noise ([`ScanNoise`], in a
+//!   [`partloc_core::sensor`] profile's shape), which sets the fit's distances
+//!   ([`LocateConfig::fit_at_noise`]); [`Scene::noise`] holds it.
+//! - [`LocateResult::hypotheses`]: every hypothesis refined and scored, with all its evidence
+//!   (`partloc locate --trace`).
+//!
+//! Cargo feature `ppf` (default): point pair voting (Drost 2010, patented; see the README);
+//! without it the hypotheses come from RANSAC on FPFH correspondences.
 //!
 //! ## Stages
 //! 1. Scene clean-up: drop the repeated invalid point (the recorder's camera origin), points beyond

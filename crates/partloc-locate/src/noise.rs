@@ -85,13 +85,13 @@ impl ScanNoise {
 
 /// Measures the depth noise on the table `normal . p + offset = 0` (unit normal) among
 /// `points`, seen from `viewpoint`: the points within `band` of the plane, in the shape of
-/// `profile`. The profile as it is when fewer than [`MIN_PATCHES`] patches of the table
+/// `profile`. The profile as it is when fewer than 8 patches of the table
 /// qualify.
 ///
 /// The noise that matters for a fit is the scatter about the surface over a part's extent, not
 /// the table's departure from one plane across the whole scan (a real table sags, a sensor's
 /// depth bends over its field of view; a rigid fit absorbs both over a part): the table is cut
-/// into square patches of [`PATCH_M`], a plane fitted to each (least squares), and the RMS of
+/// into square patches of 3 cm, a plane fitted to each (least squares), and the RMS of
 /// the residuals along the viewing ray (divided by the cosine to the normal) over the shape of
 /// `sigma(z)` at the patch's range is one patch's scale. The median over the patches is robust
 /// to those that hold a part's foot or an edge.

@@ -112,7 +112,7 @@ pub struct Candidate {
     pub range_m: f64,
     /// The inlier distance the fitness and the distance tests were made with: the scan's
     /// depth noise at `range_m` times `decision.noise_inlier_factor`, at least
-    /// `refine.fine_distance` (see [`crate::LocateConfig::at_scan_noise`]).
+    /// `refine.fine_distance` (see [`crate::LocateConfig::fit_at_noise`]).
     pub inlier_distance_m: f64,
     /// The scan's depth noise at `range_m` (metres; see [`crate::noise`]).
     pub noise_sigma_m: f64,

@@ -11,7 +11,7 @@
 //! front of the part hides it behind its own thickness and the free space between them; a
 //! model point a few millimetres to a few centimetres behind a foreign surface (one the model
 //! does not explain) lies inside the object that surface belongs to, for every object at least
-//! that thick. [`embedded_fraction`] counts such points.
+//! that thick. [`embedded_count`] counts such points.
 //!
 //! A pose can also put model points where the sensor saw through them to a surface far behind:
 //! the box part's pins and raised step fitted over a plain distractor box with the table 5 to
@@ -31,7 +31,7 @@ use crate::visibility::ViewFrame;
 use partloc_core::{Point3f, Vector3f};
 use rayon::prelude::*;
 
-/// Settings of [`embedded_fraction`].
+/// Settings of [`embedded_count`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EmbeddedSettings {
     /// Angular cell of the depth image the scene is binned into (radians).
