@@ -268,7 +268,7 @@ pub struct RestingConfig {
     /// Generate them (CAD meshes in a scene with a table plane). On by default: they find the
     /// L-bracket seen edge-on that the voting misses (parts_single_v1 60 of 60, 59 without), for
     /// a sweep of about 5 ms per image (relay_single_v1 median 0.086 s with and without them in
-    /// the same session, within the machine's noise).
+    /// the same run, alternating).
     pub enabled: bool,
     /// Step of the sweep about the table normal (degrees); the best placements are then refined
     /// by halving steps three times (to an eighth of it).
@@ -394,8 +394,8 @@ pub struct DecisionConfig {
     /// CAD meshes: the largest fraction of the rays through the model's holes (or into its
     /// recesses) along which the scan may show a surface at the level of the hole's rim
     /// (inside the hole, where the part claims free space; see `plausibility::filled_holes`),
-    /// when at least `min_filled_hole_cells` rays do. 1 turns the check off. Measured (session
-    /// 7) at the 441 found poses of the recall sets (parts_single_v1, relay_single_v1, the
+    /// when at least `min_filled_hole_cells` rays do. 1 turns the check off. Measured
+    /// at the 441 found poses of the recall sets (parts_single_v1, relay_single_v1, the
     /// generator sets parts_s2, parts_s5, parts_distractors_s3, parts_noise2x_s4,
     /// other_parts_s31 and the four relay sets): at most 3 filled rays (of 29, 0.10), and where
     /// the fraction passes 0.3 at most 1; the 29 poses on absent parts of seeds 5-16: 10 of
@@ -409,7 +409,7 @@ pub struct DecisionConfig {
     /// CAD meshes: the largest group of seen-through expected-visible model points (linked at
     /// 1.5 dense spacings) a pose may have: a larger one is a feature of the part (pins, a
     /// hub) where the scan shows what lies behind it (see `plausibility::largest_group`).
-    /// Measured (session 7) at the 441 found poses of the recall sets (parts_single_v1,
+    /// Measured at the 441 found poses of the recall sets (parts_single_v1,
     /// relay_single_v1, the generator sets parts_s2, parts_s5, parts_distractors_s3,
     /// parts_noise2x_s4, other_parts_s31 and the four relay sets): at most 12 points; the poses on
     /// absent parts (seeds 5-16, 29 poses) 0 to 44 (over the bound: the flanged cylinder 44,
