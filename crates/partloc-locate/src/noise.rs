@@ -262,7 +262,7 @@ mod tests {
                 let on_table = Vector3::new(x, y, 0.003 * (5.0 * x).sin());
                 let ray = on_table - viewpoint.coords;
                 let range = ray.norm();
-                let e = normal(&mut rng) * truth.sigma(range);
+                let e = partloc_synth::noise::standard_normal(&mut rng) * truth.sigma(range);
                 let p = viewpoint.coords + ray * ((range + e) / range);
                 points.push(Point3f::new(p.x as f32, p.y as f32, p.z as f32));
             }
@@ -324,12 +324,5 @@ mod tests {
         assert!(!m.measured());
         assert_eq!(m.model, SensorKind::Astra.depth_noise());
         assert!(m.source().contains("astra profile"));
-    }
-
-    fn normal(rng: &mut Pcg64) -> f64 {
-        use rand::RngExt;
-        let u1: f64 = 1.0 - rng.random::<f64>();
-        let u2: f64 = rng.random::<f64>();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
 }

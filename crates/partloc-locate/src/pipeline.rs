@@ -797,7 +797,7 @@ fn choose_by_chamfer(
     let fits = |c: &Candidate| {
         c.accepted
             || (c.fitness >= d.min_fitness_cad
-                && c.rmse <= d.max_rmse * c.inlier_distance_m / config.refine.fine_distance
+                && c.rmse <= config.fit_at_noise(c.noise_sigma_m).max_rmse_m
                 && c.under_table <= d.max_under_table)
     };
     // Polishing only matters where poses are compared (with one, there is nothing to compare),
@@ -1837,33 +1837,6 @@ fn refine_and_score(
     trace: &Trace,
     timings: &mut Timings,
 ) -> Candidate {
-    let cand = refine_and_score_untraced(
-        model_index,
-        model,
-        model_tree,
-        scene,
-        region,
-        config,
-        coarse,
-        ransac_iterations,
-        timings,
-    );
-    trace.record(&cand);
-    cand
-}
-
-#[allow(clippy::too_many_arguments)]
-fn refine_and_score_untraced(
-    model_index: usize,
-    model: &Model,
-    model_tree: &KdTree,
-    scene: &Scene,
-    region: Option<&ChamferCost>,
-    config: &LocateConfig,
-    coarse: &Isometry3,
-    ransac_iterations: usize,
-    timings: &mut Timings,
-) -> Candidate {
     let mut sw = Stopwatch::start();
     // The fit's distances in the scan's noise at the part (see `crate::noise`).
     let range = (coarse * model_centre(model) - scene.viewpoint).norm();
@@ -1926,7 +1899,7 @@ fn refine_and_score_untraced(
         timings.push("refine_local_scene", sw.lap());
     }
     let local = moved.as_ref().unwrap_or(&first);
-    let cand = score_candidate(
+    let mut cand = score_candidate(
         model_index,
         model,
         model_tree,
@@ -1971,9 +1944,10 @@ fn refine_and_score_untraced(
             "fine ICP lowered the fitness: the pose before it scored too"
         );
         if rank(&before, &cand) == std::cmp::Ordering::Less {
-            return before;
+            cand = before;
         }
     }
+    trace.record(&cand);
     cand
 }
 

@@ -185,7 +185,7 @@ fn multi_template_scenes_match_the_thesis_or_better() {
             c.fitness,
             c.rmse * 1e3
         );
-        // The issue asks for at least the thesis's figures, computed the thesis's way.
+        // At least the thesis's figures, computed the thesis's way.
         assert!(f5 >= fit, "{scene}: fitness {f5:.4} < thesis {fit:.4}");
         assert!(
             r5 <= rmse,
